@@ -1,0 +1,36 @@
+"""Build script of the tlp_planner_ros ament_python package."""
+
+from glob import glob
+import os
+
+from setuptools import find_packages
+from setuptools import setup
+
+package_name = 'tlp_planner_ros'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        (os.path.join('share', package_name, 'config'), sorted(glob('config/*.yaml'))),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='tlp_planner_ros maintainers',
+    maintainer_email='maintainers@tlp-planner.dev',
+    description='Jerk-limited, time-optimal trajectory planning (TLP-ILM) as a ROS 2 node.',
+    license='Apache-2.0',
+    extras_require={
+        'test': ['pytest'],
+    },
+    entry_points={
+        'console_scripts': [
+            'tlp_plan = tlp_planner_ros.cli:main',
+            'tlp_planner_node = tlp_planner_ros.node:main',
+            'tlp_demo = tlp_planner_ros.demo:main',
+        ],
+    },
+)

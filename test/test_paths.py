@@ -1,0 +1,307 @@
+"""Tests of the concrete paths: splines, the butterfly curve and sampled arrays."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from tlp_planner_ros.core.paths import (ButterflyPath, random_spline_path, SampledPath,
+                                        SplinePath)
+
+WAYPOINTS = np.array([
+    [0.0, 0.0, 0.0],
+    [0.4, -0.2, 0.1],
+    [0.9, 0.3, -0.4],
+    [1.2, 0.8, 0.0],
+    [0.7, 1.1, 0.5],
+    [0.2, 0.9, 0.9],
+])
+
+
+def _fd(path, s, h=1e-5):
+    """Central finite differences of q, q', q'' at ``s``."""
+    plus, minus = path.evaluate(s + h), path.evaluate(s - h)
+    return ((plus.q - minus.q) / (2 * h), (plus.dq - minus.dq) / (2 * h),
+            (plus.ddq - minus.ddq) / (2 * h))
+
+
+def test_spline_interpolates_waypoints_with_chord_length_knots():
+    path = SplinePath(WAYPOINTS)
+    steps = np.linalg.norm(np.diff(WAYPOINTS, axis=0), axis=1)
+    knots = np.concatenate([[0.0], np.cumsum(steps)]) / steps.sum()
+    np.testing.assert_allclose(path.knots, knots, atol=1e-15)
+    assert path.length == pytest.approx(steps.sum(), rel=1e-14)
+    samples = path.evaluate(knots)
+    np.testing.assert_allclose(samples.q, WAYPOINTS, atol=1e-9)
+    assert path.dof == 3 and path.domain == (0.0, 1.0)
+
+
+def test_spline_natural_ends_by_default():
+    samples = SplinePath(WAYPOINTS).evaluate(np.array([0.0, 1.0]))
+    np.testing.assert_allclose(samples.ddq, 0.0, atol=1e-9)
+    np.testing.assert_allclose(samples.dddq, 0.0, atol=1e-9)
+    assert np.all(np.linalg.norm(samples.dq, axis=1) > 0.1)
+
+
+def test_spline_prescribed_end_derivatives():
+    start_dq, start_ddq = np.array([1.0, -2.0, 0.5]), np.array([3.0, 0.0, -1.0])
+    goal_dq, goal_ddq = np.array([-0.5, 0.2, 2.0]), np.array([0.0, 4.0, 1.0])
+    path = SplinePath(WAYPOINTS, start_dq=start_dq, start_ddq=start_ddq, goal_dq=goal_dq,
+                      goal_ddq=goal_ddq)
+    samples = path.evaluate(np.array([0.0, 1.0]))
+    np.testing.assert_allclose(samples.dq[0], start_dq, atol=1e-9)
+    np.testing.assert_allclose(samples.ddq[0], start_ddq, atol=1e-9)
+    np.testing.assert_allclose(samples.dq[1], goal_dq, atol=1e-9)
+    np.testing.assert_allclose(samples.ddq[1], goal_ddq, atol=1e-9)
+    np.testing.assert_allclose(samples.q, WAYPOINTS[[0, -1]], atol=1e-9)
+    only_dq = SplinePath(WAYPOINTS, start_dq=start_dq).evaluate(np.array([0.0]))
+    np.testing.assert_allclose(only_dq.dq[0], start_dq, atol=1e-9)
+    np.testing.assert_allclose(only_dq.ddq[0], 0.0, atol=1e-9)
+
+
+def test_spline_is_c3_across_knots():
+    path = SplinePath(WAYPOINTS)
+    knots = path.knots[1:-1]
+    delta = 1e-9
+    left, right = path.evaluate(knots - delta), path.evaluate(knots + delta)
+    scale = np.abs(path.evaluate(np.linspace(0, 1, 1001)).dddq).max()
+    assert scale > 1.0
+    for name in ('q', 'dq', 'ddq', 'dddq'):
+        jump = np.abs(getattr(right, name) - getattr(left, name)).max()
+        assert jump < 1e-6 * scale, (name, jump)
+    # The fourth derivative is continuous too (quintic, C4): q''' has no kink beyond O(delta).
+    h = 1e-4
+    d4_left = (left.dddq - path.evaluate(knots - h).dddq) / (h - delta)
+    d4_right = (path.evaluate(knots + h).dddq - right.dddq) / (h - delta)
+    assert np.abs(d4_right - d4_left).max() < 1e-2 * np.abs(d4_left).max() + 1e-6
+
+
+def test_spline_derivatives_match_finite_differences():
+    path = SplinePath(WAYPOINTS)
+    s = np.linspace(0.05, 0.95, 37)
+    samples = path.evaluate(s)
+    dq, ddq, dddq = _fd(path, s)
+    np.testing.assert_allclose(samples.dq, dq, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(samples.ddq, ddq, rtol=1e-6, atol=1e-5)
+    np.testing.assert_allclose(samples.dddq, dddq, rtol=1e-6, atol=1e-4)
+
+
+def test_spline_through_two_waypoints():
+    path = SplinePath([[0.0, 1.0], [2.0, -1.0]])
+    samples = path.evaluate(np.array([0.0, 0.5, 1.0]))
+    np.testing.assert_allclose(samples.q, [[0.0, 1.0], [1.0, 0.0], [2.0, -1.0]], atol=1e-12)
+
+
+@pytest.mark.parametrize('start_velocity, start_acceleration, goal_velocity, goal_acceleration', [
+    ([0.3, -0.2, 0.1], [1.0, 2.0, -3.0], [0.2, 0.0, -0.4], [-0.5, 0.1, 0.3]),
+    ([0.3, -0.2, 0.1], None, None, None),
+    (None, [0.5, -1.0, 0.2], None, [0.0, 0.7, -0.1]),
+    ([1e-3, 0.0, 0.0], [0.0, 0.0, 2.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]),
+])
+def test_through_states_reproduces_joint_states(start_velocity, start_acceleration,
+                                                goal_velocity, goal_acceleration):
+    path, states = SplinePath.through_states(WAYPOINTS, start_velocity, start_acceleration,
+                                             goal_velocity, goal_acceleration)
+    samples = path.evaluate(np.array([0.0, 1.0]))
+    length = path.length
+    ends = ((0, states.sd0, states.sdd0, start_velocity, start_acceleration),
+            (1, states.sdf, states.sddf, goal_velocity, goal_acceleration))
+    for row, sd, sdd, qd, qdd in ends:
+        qd = np.zeros(3) if qd is None else np.array(qd)
+        qdd = np.zeros(3) if qdd is None else np.array(qdd)
+        dq, ddq = samples.dq[row], samples.ddq[row]
+        np.testing.assert_allclose(dq * sd, qd, atol=1e-9)
+        np.testing.assert_allclose(ddq * sd ** 2 + dq * sdd, qdd, atol=1e-9)
+        assert sd >= 0.0
+        if np.any(qd) or np.any(qdd):
+            # Natural magnitude |q'| = L, q'' orthogonal to q'.
+            assert np.linalg.norm(dq) == pytest.approx(length, rel=1e-9)
+            assert abs(dq @ ddq) < 1e-9 * max(1.0, np.linalg.norm(ddq)) * length
+        else:
+            np.testing.assert_allclose(ddq, 0.0, atol=1e-9)
+            np.testing.assert_allclose(samples.dddq[row], 0.0, atol=1e-9)
+    np.testing.assert_allclose(samples.q, WAYPOINTS[[0, -1]], atol=1e-9)
+    assert states.squared == (states.sd0 ** 2, states.sdd0, states.sdf ** 2, states.sddf)
+
+
+def test_through_states_from_rest_with_acceleration_starts_along_it():
+    qdd0 = np.array([0.0, 2.0, 0.0])
+    path, states = SplinePath.through_states(WAYPOINTS, start_acceleration=qdd0,
+                                             goal_acceleration=[0.0, 0.0, 1.5])
+    samples = path.evaluate(np.array([0.0, 1.0]))
+    np.testing.assert_allclose(samples.dq[0], [0.0, path.length, 0.0], atol=1e-9)
+    assert states.sd0 == 0.0 and states.sdd0 == pytest.approx(2.0 / path.length)
+    # Coming to rest while the joints accelerate along +z: the path arrives along -z,
+    # decelerating (sddf < 0).
+    np.testing.assert_allclose(samples.dq[1], [0.0, 0.0, -path.length], atol=1e-9)
+    assert states.sdf == 0.0 and states.sddf == pytest.approx(-1.5 / path.length)
+
+
+def test_through_states_moving_start_values():
+    qd0, qdd0 = np.array([0.6, 0.8, 0.0]), np.array([1.0, 0.0, 2.0])
+    path, states = SplinePath.through_states(WAYPOINTS, qd0, qdd0)
+    length = path.length
+    assert states.sd0 == pytest.approx(1.0 / length, rel=1e-12)
+    dq0 = qd0 / states.sd0
+    assert states.sdd0 == pytest.approx((qdd0 @ dq0) / (dq0 @ dq0), rel=1e-12)
+
+
+def test_repeated_waypoints_removed_with_warning():
+    repeated = np.vstack([WAYPOINTS[:2], WAYPOINTS[1:2], WAYPOINTS[2:]])
+    with pytest.warns(UserWarning, match='repeated waypoint'):
+        path = SplinePath(repeated)
+    np.testing.assert_array_equal(path.waypoints, WAYPOINTS)
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')
+        SplinePath(WAYPOINTS)
+
+
+@pytest.mark.parametrize('waypoints, match', [
+    ([[0.0, 1.0], [0.0, 1.0]], 'zero-length'),
+    ([[0.0, 1.0], [0.0, 1.0], [0.0, 1.0]], 'zero-length'),
+    ([[0.0, 1.0]], 'waypoints.*at least 2'),
+    ([0.0, 1.0, 2.0], 'waypoints.*2-D'),
+    ([[0.0, 1.0], [np.nan, 1.0], [2.0, 3.0]], 'waypoints: waypoint 1, axis 0 is nan'),
+    ([[0.0, 1.0], [1.0, np.inf]], 'waypoints: waypoint 1, axis 1 is inf'),
+    ([['a', 'b'], ['c', 'd']], 'waypoints'),
+])
+def test_spline_rejects_bad_waypoints(waypoints, match):
+    with pytest.raises(ValueError, match=match):
+        SplinePath(waypoints)
+
+
+@pytest.mark.parametrize('keyword, value, match', [
+    ('start_dq', [1.0, 2.0], 'start_dq: expected 3 values'),
+    ('goal_ddq', [1.0, np.nan, 0.0], 'goal_ddq: axis 1 is nan'),
+    ('start_ddq', [[1.0, 2.0, 3.0]], 'start_ddq: expected 3 values'),
+])
+def test_spline_rejects_bad_end_derivatives(keyword, value, match):
+    with pytest.raises(ValueError, match=match):
+        SplinePath(WAYPOINTS, **{keyword: value})
+
+
+@pytest.mark.parametrize('keyword, value, match', [
+    ('start_velocity', [0.1, np.inf, 0.0], 'start_velocity: axis 1 is inf'),
+    ('goal_acceleration', [0.1, 0.0], 'goal_acceleration: expected 3 values'),
+])
+def test_through_states_rejects_bad_states(keyword, value, match):
+    with pytest.raises(ValueError, match=match):
+        SplinePath.through_states(WAYPOINTS, **{keyword: value})
+
+
+def test_evaluate_rejects_points_outside_domain():
+    path = SplinePath(WAYPOINTS)
+    with pytest.raises(ValueError, match='s: point 1 is 1.5, outside'):
+        path.evaluate(np.array([0.0, 1.5]))
+    with pytest.raises(ValueError, match='s: point 0 is nan'):
+        path.evaluate(np.array([np.nan]))
+    samples = path.evaluate(np.array([-1e-15, 1.0 + 1e-15]))
+    assert samples.s[0] == 0.0 and samples.s[1] == 1.0
+
+
+def test_butterfly_values_and_derivatives():
+    path = ButterflyPath()
+    start = path.evaluate(np.array([0.0, 1.0]))
+    np.testing.assert_allclose(start.q, [[0.0, 5.0 * (np.e - 2.0)]] * 2, atol=1e-12)
+    u = np.linspace(0.003, 0.997, 211)
+    samples = path.evaluate(u)
+    t = 12 * np.pi * u
+    factor = np.exp(np.cos(t)) - 2 * np.cos(4 * t) - np.sin(t / 12) ** 5
+    np.testing.assert_allclose(samples.q, 5 * np.column_stack([np.sin(t), np.cos(t)]) *
+                               factor[:, None], atol=1e-12)
+    for h in (1e-6,):
+        dq, ddq, dddq = _fd(path, u, h)
+        for name, exact, approx in (('dq', samples.dq, dq), ('ddq', samples.ddq, ddq),
+                                    ('dddq', samples.dddq, dddq)):
+            error = np.abs(exact - approx).max() / np.abs(exact).max()
+            assert error < 1e-6, (name, error)
+
+
+def test_butterfly_rejects_bad_scale():
+    with pytest.raises(ValueError, match='scale'):
+        ButterflyPath(scale=0.0)
+
+
+def _butterfly_arrays(points):
+    samples = ButterflyPath().evaluate(np.linspace(0.0, 1.0, points))
+    return samples.s, samples.q, samples.dq, samples.ddq, samples.dddq
+
+
+def test_sampled_path_round_trip_on_its_grid():
+    arrays = _butterfly_arrays(301)
+    path = SampledPath(*arrays)
+    samples = path.evaluate(arrays[0].copy())
+    for name, stored in zip(('s', 'q', 'dq', 'ddq', 'dddq'), arrays):
+        np.testing.assert_array_equal(getattr(samples, name), stored)
+    np.testing.assert_array_equal(path.default_grid(301), arrays[0])
+    assert path.default_grid(11).size == 11
+    assert path.dof == 2 and path.domain == (0.0, 1.0)
+
+
+@pytest.mark.parametrize('degree', [5, 7])
+def test_sampled_path_interpolates_off_grid(degree):
+    arrays = _butterfly_arrays(2001)
+    path = SampledPath(*arrays, degree=degree)
+    u = np.random.default_rng(4).uniform(0.0, 1.0, 500)
+    samples, exact = path.evaluate(u), ButterflyPath().evaluate(u)
+    tolerances = {'q': 1e-9, 'dq': 1e-7, 'ddq': 1e-5, 'dddq': 1e-3 if degree == 7 else 2e-2}
+    for name, tolerance in tolerances.items():
+        error = (np.abs(getattr(samples, name) - getattr(exact, name)).max()
+                 / np.abs(getattr(exact, name)).max())
+        assert error < tolerance, (name, error)
+    # q', q'' and q''' are the derivatives of the interpolant of q.
+    dq, ddq, dddq = _fd(path, np.clip(u, 1e-4, 1 - 1e-4), 1e-7)
+    inner = path.evaluate(np.clip(u, 1e-4, 1 - 1e-4))
+    np.testing.assert_allclose(inner.dq, dq, rtol=1e-5, atol=1e-3)
+
+
+def test_sampled_path_degree_seven_is_c3_and_matches_nodes():
+    arrays = _butterfly_arrays(201)
+    path = SampledPath(*arrays)
+    nodes = arrays[0][1:-1]
+    delta = 1e-10
+    left, right = path.evaluate(nodes - delta), path.evaluate(nodes + delta)
+    for index, name in enumerate(('q', 'dq', 'ddq', 'dddq'), start=1):
+        stored = arrays[index][1:-1]
+        scale = np.abs(arrays[index]).max()
+        assert np.abs(left.__getattribute__(name) - stored).max() < 1e-6 * scale
+        assert np.abs(right.__getattribute__(name) - stored).max() < 1e-6 * scale
+
+
+@pytest.mark.parametrize('change, match', [
+    ({'s': [0.0, 0.5, 0.5, 1.0]}, 's: grid is not strictly increasing at point 2'),
+    ({'s': [0.0, 0.6, 0.4, 1.0]}, 's: grid is not strictly increasing at point 2'),
+    ({'s': [0.0, np.nan, 0.5, 1.0]}, 's: point 1 is nan'),
+    ({'s': [[0.0, 0.3, 0.6, 1.0]]}, 's: expected a 1-D grid'),
+    ({'q': np.zeros((3, 2))}, 'q: expected 4 rows'),
+    ({'dq': np.zeros((5, 2))}, 'dq: expected 4 rows'),
+    ({'ddq': np.zeros((4, 3))}, 'ddq: expected 2 axes'),
+    ({'dddq': np.array([[0.0, 0.0]] * 3 + [[np.inf, 0.0]])},
+     'dddq: grid point 3, axis 0 is inf'),
+    ({'q': np.array([[0.0, 0.0]] * 2 + [[0.0, np.nan]] * 2)}, 'q: grid point 2, axis 1'),
+])
+def test_sampled_path_rejects_bad_input(change, match):
+    arrays = {'s': np.linspace(0.0, 1.0, 4), 'q': np.zeros((4, 2)), 'dq': np.ones((4, 2)),
+              'ddq': np.zeros((4, 2)), 'dddq': np.zeros((4, 2))}
+    arrays.update(change)
+    with pytest.raises(ValueError, match=match):
+        SampledPath(**arrays)
+
+
+def test_sampled_path_rejects_single_point_and_bad_degree():
+    with pytest.raises(ValueError, match='s: expected at least 2 grid points'):
+        SampledPath([0.0], [[0.0]], [[0.0]], [[0.0]], [[0.0]])
+    with pytest.raises(ValueError, match='degree'):
+        SampledPath(*_butterfly_arrays(5), degree=3)
+
+
+def test_random_spline_path_is_seeded_and_in_range():
+    first, second = random_spline_path(7), random_spline_path(7)
+    np.testing.assert_array_equal(first.waypoints, second.waypoints)
+    assert first.waypoints.shape == (50, 7)
+    assert first.waypoints.min() >= -0.5 and first.waypoints.max() <= 0.5
+    assert not np.array_equal(random_spline_path(8).waypoints, first.waypoints)
+    expected = np.random.default_rng(7).uniform(-0.5, 0.5, (50, 7))
+    np.testing.assert_array_equal(first.waypoints, expected)
+    small = random_spline_path(1, waypoints=4, dof=2, low=0.0, high=2.0)
+    assert small.dof == 2 and small.waypoints.max() <= 2.0

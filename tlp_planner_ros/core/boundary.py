@@ -1,0 +1,117 @@
+"""Boundary states in physical terms, converted to the path parameter and checked.
+
+A joint velocity qd on a path q(s) is only reachable if it lies along the tangent:
+qd = q'(s) s-dot with s-dot >= 0. The joint acceleration must then satisfy
+qdd = q''(s) s-dot^2 + q'(s) s-ddot. Both are solved in the least-squares sense and the
+residual decides: a state off the tangent, or pointing backwards, is rejected with a
+message saying by how much.
+"""
+
+from __future__ import annotations
+
+from typing import Optional
+
+import numpy as np
+
+from .geometry import PathSamples
+from .lp import GridModel, ParameterBoundary
+from .problem import BoundaryState
+
+
+def _vector(name: str, value: Optional[np.ndarray], dof: int) -> np.ndarray:
+    """Validate an optional per-axis vector (None means zero)."""
+    if value is None:
+        return np.zeros(dof)
+    array = np.asarray(value, dtype=float).reshape(-1)
+    if array.size == 0:
+        return np.zeros(dof)
+    if array.size != dof:
+        raise ValueError(f'{name}: expected {dof} values (one per axis), got {array.size}')
+    bad = np.flatnonzero(~np.isfinite(array))
+    if bad.size:
+        raise ValueError(f'{name}: axis {int(bad[0])} is {array[bad[0]]}, expected a finite '
+                         'number')
+    return array
+
+
+def path_rates(where: str, dq: np.ndarray, ddq: np.ndarray, velocity: Optional[np.ndarray],
+               acceleration: Optional[np.ndarray], tolerance: float = 1e-6
+               ) -> tuple[float, float]:
+    """Return (s-dot, s-ddot) for a joint state at a path point with tangent dq, curvature ddq.
+
+    ``where`` ('start' or 'goal') is used in error messages. ``tolerance`` is the largest
+    accepted residual relative to the size of the state.
+    """
+    dof = dq.size
+    qd = _vector(f'{where} velocity', velocity, dof)
+    qdd = _vector(f'{where} acceleration', acceleration, dof)
+    tangent2 = float(dq @ dq)
+    if tangent2 <= 0.0:
+        raise ValueError(f'{where}: the path has no tangent there (q\' = 0)')
+    sd = float(qd @ dq) / tangent2
+    residual = np.linalg.norm(qd - dq * sd)
+    scale = max(np.linalg.norm(qd), 1e-12)
+    if residual > tolerance * scale and residual > 1e-12:
+        angle = np.degrees(np.arccos(np.clip(abs(sd) * np.sqrt(tangent2) / scale, -1.0, 1.0)))
+        raise ValueError(f'{where} velocity is not along the path tangent: it is {angle:.3g} '
+                         f'degrees off (residual {residual:.3g})')
+    if sd < 0.0:
+        raise ValueError(f'{where} velocity points backwards along the path')
+    sdd = float((qdd - ddq * sd * sd) @ dq) / tangent2
+    residual = np.linalg.norm(qdd - ddq * sd * sd - dq * sdd)
+    scale = max(np.linalg.norm(qdd), np.linalg.norm(ddq) * sd * sd, 1e-12)
+    if residual > tolerance * scale and residual > 1e-12:
+        raise ValueError(f'{where} acceleration is inconsistent with the path: the part '
+                         f'normal to the path differs from q\'\' s-dot^2 by {residual:.3g}')
+    return sd, sdd
+
+
+def tangential_state(dq: np.ndarray, ddq: np.ndarray, feedrate: float,
+                     tangential_acceleration: float) -> BoundaryState:
+    """Joint-space state for a feedrate F = |q'| s-dot and tangential acceleration dF/dt."""
+    speed = float(np.linalg.norm(dq))
+    if speed <= 0.0:
+        raise ValueError('the path has no tangent at this point (q\' = 0)')
+    if feedrate < 0.0 or not np.isfinite(feedrate):
+        raise ValueError(f'feedrate: expected a finite value >= 0, got {feedrate}')
+    sd = feedrate / speed
+    # F' = d|q'|/ds = q'.q'' / |q'|; dF/dt = F' s-dot^2 + |q'| s-ddot
+    dspeed = float(dq @ ddq) / speed
+    sdd = (tangential_acceleration - dspeed * sd * sd) / speed
+    return BoundaryState(velocity=dq * sd, acceleration=ddq * sd * sd + dq * sdd)
+
+
+def parameter_boundary(path: PathSamples, start: BoundaryState, goal: BoundaryState,
+                       tolerance: float = 1e-6) -> ParameterBoundary:
+    """Convert start and goal joint states to (s-dot0^2, s-ddot0, s-dotf^2, s-ddotf)."""
+    sd0, sdd0 = path_rates('start', path.dq[0], path.ddq[0], start.velocity,
+                           start.acceleration, tolerance)
+    sdf, sddf = path_rates('goal', path.dq[-1], path.ddq[-1], goal.velocity,
+                           goal.acceleration, tolerance)
+    if sd0 == 0.0 and sdd0 < 0.0:
+        raise ValueError('start: at rest with an acceleration pointing backwards along the path')
+    if sdf == 0.0 and sddf > 0.0:
+        raise ValueError('goal: at rest with an acceleration pointing forwards along the path '
+                         '(it could only be reached moving backwards)')
+    return ParameterBoundary(a_start=sd0 * sd0, b_start=sdd0, a_goal=sdf * sdf, b_goal=sddf)
+
+
+def check_within_limits(model: GridModel, boundary: ParameterBoundary,
+                        relative_tolerance: float = 1e-9) -> None:
+    """Raise ValueError when a boundary state itself exceeds a first- or second-order limit."""
+    for where, node, a, b in (('start', 0, boundary.a_start, boundary.b_start),
+                              ('goal', model.points - 1, boundary.a_goal, boundary.b_goal)):
+        a_max = model.a_max[node]
+        if a > a_max * (1.0 + relative_tolerance):
+            raise ValueError(f'{where} velocity exceeds the velocity limits: path speed '
+                             f'{np.sqrt(a):.6g} > {np.sqrt(max(a_max, 0.0)):.6g} allowed there')
+        if model.n.shape[1]:
+            value = model.n[node] * a + model.m[node] * b
+            limit = model.g[node]
+            excess = value - limit
+            scale = np.maximum(np.abs(limit), np.abs(value)) * relative_tolerance + 1e-12
+            bad = np.flatnonzero(excess > scale)
+            if bad.size:
+                k = int(bad[np.argmax(excess[bad])])
+                raise ValueError(f'{where} state exceeds the {model.second_labels[k]} '
+                                 f'(by {excess[k]:.6g})')

@@ -1,0 +1,64 @@
+"""Path geometry on a grid: the one structure every constraint and algorithm reads.
+
+A path is a map q(s) from a scalar path parameter s in [s_start, s_end] to the n axes of the
+machine. Everything downstream (constraints, linear programs, time mapping, verification)
+only ever needs q and its first three derivatives with respect to s on some grid, so a path
+is anything that can produce a :class:`PathSamples` for a given grid.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class PathSamples:
+    """q(s) and its derivatives q', q'', q''' (with respect to s) at the grid points ``s``.
+
+    Shapes: ``s`` is (N,), the others (N, n) for n axes. ``s`` is strictly increasing.
+    """
+
+    s: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+    dddq: np.ndarray
+
+    @property
+    def dof(self) -> int:
+        """Number of axes n."""
+        return int(self.q.shape[1])
+
+    @property
+    def size(self) -> int:
+        """Number of grid points N."""
+        return int(self.s.shape[0])
+
+
+class Path(ABC):
+    """A C3 path q(s), s in [s_start, s_end], that can be evaluated on any grid."""
+
+    @property
+    @abstractmethod
+    def dof(self) -> int:
+        """Number of axes n."""
+
+    @property
+    @abstractmethod
+    def domain(self) -> tuple[float, float]:
+        """The parameter interval (s_start, s_end), s_start < s_end."""
+
+    @abstractmethod
+    def evaluate(self, s: np.ndarray) -> PathSamples:
+        """Return q, q', q'', q''' at the parameter values ``s`` (1-D, inside the domain)."""
+
+    def default_grid(self, points: int) -> np.ndarray:
+        """Return ``points`` grid points spread over the domain.
+
+        The default is uniform in s; paths whose speed |q'| varies strongly may override it.
+        """
+        start, end = self.domain
+        return np.linspace(start, end, int(points))

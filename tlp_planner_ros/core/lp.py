@@ -1,0 +1,611 @@
+"""Discretised linear programs (6), (7), (10), (11) and (12) of the paper, assembled with numpy.
+
+Discretisation (grid s_0 < ... < s_N, h_i = s_{i+1} - s_i):
+
+* Third-order programs use a_i = s-dot^2 and b_i = s-ddot at the grid points, and a constant
+  c_i = (b_{i+1} - b_i) / h_i on each interval, so b is piecewise linear, a is piecewise
+  quadratic and a_{i+1} - a_i = h_i (b_i + b_{i+1}) holds exactly (the kinematic chain (5b)).
+* Second-order programs use a_i at the grid points and one b_i per interval:
+  a_{i+1} = a_i + 2 h_i b_i (a piecewise linear, b piecewise constant).
+
+Constraints are imposed at grid points. Third-order rows are imposed at both ends of every
+interval, with that interval's c (c is constant on an interval, a and b are not), and their
+right-hand side
+f a^(-1/2) is replaced by the tangent of a^(-1/2) at a linearisation point lambda_i,
+``l(a; lambda) = 1.5 lambda^(-1/2) - 0.5 lambda^(-3/2) a <= a^(-1/2)`` (TLP, ILM), or by the
+constant f lambda^(-1/2) (the conservative substitution (12) of the LP baseline).
+
+Ends at rest. With a = b = 0 at an end the c = s-dddot / s-dot model cannot start: a
+quadratic a(s) = c s^2 takes infinite time to leave s = 0, and a^(-1/2) is unbounded. The
+first (last) interval then gets a model of its own, constant s-dddot = j from rest
+(s = j t^3 / 6), for which a_1 = 1.5 h_0 b_1 exactly, the effective c at the far end of the
+interval is b_1 / (3 h_0), and the jerk at the rest point itself is t j <= f with
+j = b_1^(3/2) / sqrt(6 h_0), a simple bound on b_1. All of this stays linear.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import threading
+import time
+from dataclasses import dataclass
+from typing import Optional, Sequence
+
+import highspy
+import numpy as np
+import scipy.sparse as sp
+
+from .constraints import Constraint, SecondOrderRows, ThirdOrderRows
+from .geometry import PathSamples
+
+INF = highspy.kHighsInf
+
+# Relative floor for linearisation points that are zero away from a fixed end (only reached
+# when the second-order profile itself stops inside the path).
+_LINEARISATION_FLOOR = 1e-12
+
+
+@dataclass(frozen=True)
+class ParameterBoundary:
+    """Boundary conditions in the path parameter: (s-dot0^2, s-ddot0, s-dotf^2, s-ddotf)."""
+
+    a_start: float = 0.0
+    b_start: float = 0.0
+    a_goal: float = 0.0
+    b_goal: float = 0.0
+
+    def scaled(self, factor: float) -> 'ParameterBoundary':
+        """Return the boundary multiplied by ``factor`` (the p/M steps of ILM (11e)-(11f))."""
+        return ParameterBoundary(self.a_start * factor, self.b_start * factor,
+                                 self.a_goal * factor, self.b_goal * factor)
+
+    @property
+    def start_at_rest(self) -> bool:
+        """True when the start has zero velocity and zero acceleration."""
+        return self.a_start == 0.0 and self.b_start == 0.0
+
+    @property
+    def goal_at_rest(self) -> bool:
+        """True when the goal has zero velocity and zero acceleration."""
+        return self.a_goal == 0.0 and self.b_goal == 0.0
+
+    def as_tuple(self) -> tuple[float, float, float, float]:
+        """(a_start, b_start, a_goal, b_goal)."""
+        return (self.a_start, self.b_start, self.a_goal, self.b_goal)
+
+
+def _stack_rows(rows: Sequence, fields: Sequence[str]) -> tuple[list[np.ndarray], list[str],
+                                                                 list[str]]:
+    """Concatenate the (N, K) coefficient arrays of several row blocks along K."""
+    arrays = [np.hstack([getattr(block, name) for block in rows]) for name in fields]
+    labels = [label for block in rows for label in block.labels]
+    kinds = [block.kind for block in rows for _ in block.labels]
+    return arrays, labels, kinds
+
+
+@dataclass
+class GridModel:
+    """All constraints evaluated on the grid: the only input the linear programs need.
+
+    ``a_max`` (N+1,) is the tightest first-order bound on a (inf where none). The
+    second-order rows n a + m b <= g and third-order rows r a + s b + t c <= f a^(-1/2) are
+    (N+1, K) arrays; ``*_labels[k]`` names row k. ``second_active`` masks second-order rows
+    that can bind somewhere in 0 <= a <= a_max (the others are dropped, see
+    :func:`second_order_activity`).
+    """
+
+    s: np.ndarray
+    h: np.ndarray
+    a_max: np.ndarray
+    n: np.ndarray
+    m: np.ndarray
+    g: np.ndarray
+    second_labels: list[str]
+    second_kinds: list[str]
+    second_active: np.ndarray
+    r: np.ndarray
+    s3: np.ndarray
+    t: np.ndarray
+    f: np.ndarray
+    third_labels: list[str]
+    third_kinds: list[str]
+    third_active: np.ndarray
+
+    @property
+    def points(self) -> int:
+        """Number of grid points N + 1."""
+        return int(self.s.size)
+
+    @classmethod
+    def build(cls, path: PathSamples, constraints: Sequence[Constraint]) -> 'GridModel':
+        """Evaluate every constraint on the grid of ``path`` and stack the coefficients."""
+        points = path.size
+        a_max = np.full(points, np.inf)
+        second: list[SecondOrderRows] = []
+        third: list[ThirdOrderRows] = []
+        for constraint in constraints:
+            bound = constraint.velocity_bound(path)
+            if bound is not None:
+                a_max = np.minimum(a_max, bound)
+            rows2 = constraint.second_order(path)
+            if rows2 is not None:
+                second.append(rows2)
+            rows3 = constraint.third_order(path)
+            if rows3 is not None:
+                third.append(rows3)
+        empty = np.zeros((points, 0))
+        if second:
+            (n, m, g), labels2, kinds2 = _stack_rows(second, ('n', 'm', 'g'))
+        else:
+            n = m = g = empty
+            labels2, kinds2 = [], []
+        if third:
+            (r, s3, t, f), labels3, kinds3 = _stack_rows(third, ('r', 's', 't', 'f'))
+            if np.any(f <= 0.0):
+                node, row = np.argwhere(f <= 0.0)[0]
+                raise ValueError(f'{labels3[row]}: third-order limit must be positive, got '
+                                 f'{f[node, row]} at grid point {node}')
+        else:
+            r = s3 = t = f = empty
+            labels3, kinds3 = [], []
+        a_max, active2 = second_order_activity(n, m, g, a_max)
+        active3 = np.any(np.stack([r, s3, t]) != 0.0, axis=0)
+        return cls(s=path.s, h=np.diff(path.s), a_max=a_max, n=n, m=m, g=g,
+                   second_labels=labels2, second_kinds=kinds2, second_active=active2,
+                   r=r, s3=s3, t=t, f=f, third_labels=labels3, third_kinds=kinds3,
+                   third_active=active3)
+
+
+def second_order_activity(n: np.ndarray, m: np.ndarray, g: np.ndarray,
+                          a_max: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Fold rows without b into the bound on a and mark the rows that can ever bind.
+
+    At each grid point a row n a + m b <= g with m > 0 is an upper line
+    b <= (g - n a) / m over 0 <= a <= a_max (m < 0 gives a lower line). A line that lies
+    on or beyond another line of the same side at both ends of that interval can never be
+    the binding one (lines are affine, so comparing the ends is exact), and is dropped from
+    every program. Rows with m = 0 are bounds on a: n a <= g with n > 0 tightens a_max.
+    Returns the tightened a_max and the (N+1, K) mask of rows to keep.
+    """
+    if n.shape[1] == 0:
+        return a_max, np.zeros(n.shape, dtype=bool)
+    pure_a = m == 0.0
+    with np.errstate(divide='ignore', invalid='ignore'):
+        bound = np.where(pure_a & (n > 0.0), g / np.where(n > 0.0, n, 1.0), np.inf)
+    a_max = np.minimum(a_max, bound.min(axis=1))
+    # rows with m == 0 and n <= 0: n a <= g is a lower bound on a (kept) or always true.
+    keep = ~pure_a | ((n < 0.0) & (g < 0.0))
+    keep |= (n == 0.0) & (m == 0.0) & (g < 0.0)  # 0 <= g < 0: infeasible, let HiGHS see it
+    a_end = np.where(np.isfinite(a_max), np.maximum(a_max, 0.0), 0.0)[:, None]
+    finite_end = np.isfinite(a_max)[:, None]
+    with np.errstate(divide='ignore', invalid='ignore'):
+        at0 = np.where(pure_a, 0.0, g / np.where(pure_a, 1.0, m))
+        at_end = np.where(pure_a, 0.0, (g - n * a_end) / np.where(pure_a, 1.0, m))
+        slope = np.where(pure_a, 0.0, -n / np.where(pure_a, 1.0, m))
+    for side in (1.0, -1.0):
+        # On the upper side (m > 0) smaller lines dominate; on the lower side larger ones.
+        member = (np.sign(m) == side) & ~pure_a
+        v0 = np.where(member, side * at0, np.inf)
+        v1 = np.where(member, side * np.where(finite_end, at_end, slope), np.inf)
+        # dominated[j] if some other member i has v0_i <= v0_j and v1_i <= v1_j,
+        # ties broken by index so that one of two identical lines survives.
+        le0 = v0[:, :, None] <= v0[:, None, :]
+        le1 = v1[:, :, None] <= v1[:, None, :]
+        strict = (v0[:, :, None] < v0[:, None, :]) | (v1[:, :, None] < v1[:, None, :])
+        k = n.shape[1]
+        lower_index = np.arange(k)[:, None] < np.arange(k)[None, :]
+        dominates = le0 & le1 & (strict | lower_index) & member[:, :, None]
+        dominates &= ~np.eye(k, dtype=bool)[None, :, :]
+        keep &= ~(member & dominates.any(axis=1))
+    return a_max, keep
+
+
+@dataclass
+class LinearProgram:
+    """A maximisation LP in the form HiGHS takes, with row provenance for reports.
+
+    ``row_label[i]`` indexes the owning list of labels (second-order rows first, then
+    third-order rows, offset by the number of second-order labels; -1 for the kinematic
+    equalities) and ``row_node[i]`` is the grid point of row i.
+    """
+
+    cost: np.ndarray
+    matrix: sp.csc_matrix
+    row_lower: np.ndarray
+    row_upper: np.ndarray
+    col_lower: np.ndarray
+    col_upper: np.ndarray
+    row_label: np.ndarray
+    row_node: np.ndarray
+    labels: list[str]
+    order: int
+    structure: tuple
+
+
+@dataclass
+class LpSolution:
+    """Result of one HiGHS solve."""
+
+    status: str
+    optimal: bool
+    x: Optional[np.ndarray]
+    objective: float
+    iterations: int
+    basis: object
+    solve_time: float
+
+
+def _rest_jerk_bound(model: GridModel, node: int, h: float) -> float:
+    """Largest |b| next to an end at rest allowed by the jerk rows at that end, t j <= f.
+
+    With constant s-dddot = j from rest over an interval h, j = |b|^(3/2) / sqrt(6 h) at the
+    interval's far end, so t_k j <= f_k for every row with t_k > 0 gives
+    |b| <= (6 h)^(1/3) min_k (f_k / t_k)^(2/3).
+    """
+    t = model.t[node]
+    f = model.f[node]
+    positive = (t > 0.0) & model.third_active[node]
+    if not np.any(positive):
+        return np.inf
+    return float((6.0 * h) ** (1.0 / 3.0) * np.min(f[positive] / t[positive]) ** (2.0 / 3.0))
+
+
+def second_order_lp(model: GridModel, boundary: ParameterBoundary) -> LinearProgram:
+    """Problem (6): maximise the integral of a with second-order rows only.
+
+    Only the boundary velocities (6c) are imposed. Rows are imposed at both ends of each
+    interval (a_i, b_i) and (a_{i+1}, b_i), which makes it a relaxation of every third-order
+    program on the same grid.
+    """
+    points = model.points
+    intervals = points - 1
+    num_col = points + intervals
+    # kinematics: a_{i+1} - a_i - 2 h_i b_i = 0
+    i = np.arange(intervals)
+    eq_rows = np.repeat(i, 3)
+    eq_cols = np.column_stack([i + 1, i, points + i]).ravel()
+    eq_vals = np.column_stack([np.ones(intervals), -np.ones(intervals), -2.0 * model.h]).ravel()
+    # second-order rows at (node, interval) pairs: left ends and right ends of intervals
+    nodes = np.concatenate([i, i + 1])
+    ivals = np.concatenate([i, i])
+    rows, cols, vals, upper, label, node_of = _second_order_block(
+        model, nodes, a_col=nodes, b_col=points + ivals, start_row=intervals)
+    matrix = sp.csc_matrix((np.concatenate([eq_vals, vals]),
+                            (np.concatenate([eq_rows, rows]), np.concatenate([eq_cols, cols]))),
+                           shape=(intervals + upper.size, num_col))
+    col_lower = np.concatenate([np.zeros(points), np.full(intervals, -INF)])
+    col_upper = np.concatenate([_finite_or_inf(model.a_max), np.full(intervals, INF)])
+    col_lower[0] = col_upper[0] = boundary.a_start
+    col_lower[points - 1] = col_upper[points - 1] = boundary.a_goal
+    cost = np.zeros(num_col)
+    cost[:points] = _trapezoid_weights(model.h)
+    row_lower = np.concatenate([np.zeros(intervals), np.full(upper.size, -INF)])
+    row_upper = np.concatenate([np.zeros(intervals), upper])
+    return LinearProgram(
+        cost=cost, matrix=_scale_rows(matrix, row_lower, row_upper, intervals), row_lower=row_lower,
+        row_upper=row_upper, col_lower=col_lower, col_upper=col_upper,
+        row_label=np.concatenate([np.full(intervals, -1), label]),
+        row_node=np.concatenate([i, node_of]), labels=list(model.second_labels), order=2,
+        structure=('second', points, upper.size))
+
+
+def third_order_lp(model: GridModel, boundary: ParameterBoundary, linearisation: np.ndarray,
+                   mode: str = 'tangent') -> LinearProgram:
+    """Problems (7), (10), (11) (``mode='tangent'``) and (12) (``mode='substitution'``).
+
+    ``linearisation`` (N+1,) holds the point lambda at which a^(-1/2) is linearised in each
+    third-order row: a-bar for (7) and (12), a-tilde for (10), a*_{p-1} for ILM step p.
+    Where a is fixed by the boundary, the fixed value is used (the row is then exact).
+    """
+    if mode not in ('tangent', 'substitution'):
+        raise ValueError(f"mode: expected 'tangent' or 'substitution', got {mode!r}")
+    points = model.points
+    last = points - 1
+    h = model.h
+    num_col = 2 * points
+    rest_start = boundary.start_at_rest
+    rest_goal = boundary.goal_at_rest
+    # kinematics a_{i+1} - a_i - h_i (b_i + b_{i+1}) = 0, with the rest-end models
+    i = np.arange(last)
+    eq_rows = np.repeat(i, 4)
+    eq_cols = np.column_stack([i + 1, i, points + i, points + i + 1]).ravel()
+    eq_vals = np.column_stack([np.ones(last), -np.ones(last), -h, -h])
+    if rest_start:  # a_1 - 1.5 h_0 b_1 = 0
+        eq_vals[0] = (1.0, 0.0, 0.0, -1.5 * h[0])
+    if rest_goal:  # a_{N-1} + 1.5 h_{N-1} b_{N-1} = 0  (rows scaled by -1 kept as is)
+        eq_vals[last - 1] = (0.0, 1.0, 1.5 * h[last - 1], 0.0)
+    eq_vals = eq_vals.ravel()
+
+    second = _second_order_block(model, np.arange(points), a_col=np.arange(points),
+                                 b_col=points + np.arange(points), start_row=last)
+    rows2, cols2, vals2, upper2, label2, node2 = second
+
+    lam = _linearisation_point(linearisation, boundary, last)
+    # third-order rows at both ends of every interval: c is constant on an interval but
+    # a and b are not, and with large q'' (tight curves) the jerk changes a lot across it.
+    nodes = np.concatenate([np.arange(last), np.arange(1, points)])
+    ivals = np.concatenate([np.arange(last), np.arange(last)])
+    skip = np.zeros(nodes.size, dtype=bool)
+    # where a is fixed at zero the physical jerk s-dot (...) is zero or handled by the bound
+    skip |= (nodes == 0) & (boundary.a_start == 0.0)
+    skip |= (nodes == last) & (boundary.a_goal == 0.0)
+    nodes, ivals = nodes[~skip], ivals[~skip]
+    rows3, cols3, vals3, upper3, label3, node3 = _third_order_block(
+        model, nodes, ivals, lam, mode, rest_start, rest_goal,
+        start_row=last + upper2.size, points=points)
+
+    matrix = sp.csc_matrix(
+        (np.concatenate([eq_vals, vals2, vals3]),
+         (np.concatenate([eq_rows, rows2, rows3]), np.concatenate([eq_cols, cols2, cols3]))),
+        shape=(last + upper2.size + upper3.size, num_col))
+    col_lower = np.concatenate([np.zeros(points), np.full(points, -INF)])
+    col_upper = np.concatenate([_finite_or_inf(model.a_max), np.full(points, INF)])
+    col_lower[0] = col_upper[0] = boundary.a_start
+    col_lower[points] = col_upper[points] = boundary.b_start
+    col_lower[last] = col_upper[last] = boundary.a_goal
+    col_lower[num_col - 1] = col_upper[num_col - 1] = boundary.b_goal
+    if rest_start:
+        col_upper[points + 1] = min(col_upper[points + 1], _rest_jerk_bound(model, 0, h[0]))
+        col_lower[points + 1] = max(col_lower[points + 1], 0.0)
+    if rest_goal:
+        col_lower[points + last - 1] = max(col_lower[points + last - 1],
+                                           -_rest_jerk_bound(model, last, h[last - 1]))
+        col_upper[points + last - 1] = min(col_upper[points + last - 1], 0.0)
+    cost = np.zeros(num_col)
+    cost[:points] = _trapezoid_weights(h)
+    n_ineq = upper2.size + upper3.size
+    row_lower = np.concatenate([np.zeros(last), np.full(n_ineq, -INF)])
+    row_upper = np.concatenate([np.zeros(last), upper2, upper3])
+    offset = len(model.second_labels)
+    return LinearProgram(
+        cost=cost, matrix=_scale_rows(matrix, row_lower, row_upper, last), row_lower=row_lower,
+        row_upper=row_upper, col_lower=col_lower, col_upper=col_upper,
+        row_label=np.concatenate([np.full(last, -1), label2, label3 + offset]),
+        row_node=np.concatenate([i, node2, node3]),
+        labels=list(model.second_labels) + list(model.third_labels), order=3,
+        structure=('third', points, upper2.size, upper3.size, rest_start, rest_goal,
+                   int(skip.sum())))
+
+
+def _linearisation_point(linearisation: np.ndarray, boundary: ParameterBoundary,
+                         last: int) -> np.ndarray:
+    """Linearisation points with the fixed boundary values and a floor away from the ends."""
+    lam = np.array(linearisation, dtype=float, copy=True)
+    lam[0] = boundary.a_start if boundary.a_start > 0.0 else lam[0]
+    lam[last] = boundary.a_goal if boundary.a_goal > 0.0 else lam[last]
+    floor = _LINEARISATION_FLOOR * max(float(np.max(lam)), 1e-300)
+    return np.maximum(lam, floor)
+
+
+def _second_order_block(model: GridModel, nodes: np.ndarray, a_col: np.ndarray,
+                        b_col: np.ndarray, start_row: int):
+    """COO entries of the kept second-order rows at the given nodes."""
+    active = model.second_active[nodes]
+    pair, k = np.nonzero(active)
+    node = nodes[pair]
+    count = pair.size
+    row = start_row + np.arange(count)
+    rows = np.concatenate([row, row])
+    cols = np.concatenate([a_col[pair], b_col[pair]])
+    vals = np.concatenate([model.n[node, k], model.m[node, k]])
+    return rows, cols, vals, model.g[node, k], k, node
+
+
+def _third_order_block(model: GridModel, nodes: np.ndarray, ivals: np.ndarray,
+                       lam: np.ndarray, mode: str, rest_start: bool, rest_goal: bool,
+                       start_row: int, points: int):
+    """COO entries of the third-order rows r a_i + s b_i + t c_j <= f l(a_i) at (i, j) pairs."""
+    active = model.third_active[nodes]
+    pair, k = np.nonzero(active)
+    node = nodes[pair]
+    ival = ivals[pair]
+    r = model.r[node, k]
+    s = model.s3[node, k]
+    t = model.t[node, k]
+    f = model.f[node, k]
+    lam_i = lam[node]
+    if mode == 'tangent':
+        coef_a = r + 0.5 * f * lam_i ** -1.5
+        upper = 1.5 * f * lam_i ** -0.5
+    else:
+        coef_a = r
+        upper = f * lam_i ** -0.5
+    h = model.h[ival]
+    # c_j = (b_{j+1} - b_j) / h_j on regular intervals
+    coef_left = -t / h
+    coef_right = t / h
+    last = points - 1
+    # rest start interval 0: c_eff = b_1 / (3 h_0) (pairs with j = 0, b_0 fixed at 0)
+    if rest_start:
+        special = ival == 0
+        coef_left = np.where(special, 0.0, coef_left)
+        coef_right = np.where(special, t / (3.0 * h), coef_right)
+    # rest goal interval N-1: c_eff = -b_{N-1} / (3 h) (b_N fixed at 0)
+    if rest_goal:
+        special = ival == last - 1
+        coef_left = np.where(special, -t / (3.0 * h), coef_left)
+        coef_right = np.where(special, 0.0, coef_right)
+    count = pair.size
+    row = start_row + np.arange(count)
+    rows = np.concatenate([row, row, row, row])
+    cols = np.concatenate([node, points + node, points + ival, points + ival + 1])
+    vals = np.concatenate([coef_a, s, coef_left, coef_right])
+    return rows, cols, vals, upper, k, node
+
+
+def _scale_rows(matrix: sp.csc_matrix, row_lower: np.ndarray, row_upper: np.ndarray,
+                first: int) -> sp.csc_matrix:
+    """Divide inequality rows (from ``first`` on) by their largest coefficient, in place of
+    the bounds too, so rows linearised near zero velocity are as well scaled as the others."""
+    csr = matrix.tocsr()
+    csr.sum_duplicates()
+    csr.eliminate_zeros()
+    scale = np.ones(csr.shape[0])
+    row_max = np.zeros(csr.shape[0])
+    counts = np.diff(csr.indptr)
+    nonempty = counts > 0
+    row_max[nonempty] = np.maximum.reduceat(np.abs(csr.data), csr.indptr[:-1][nonempty])
+    mask = np.zeros(csr.shape[0], dtype=bool)
+    mask[first:] = row_max[first:] > 0.0
+    scale[mask] = 1.0 / row_max[mask]
+    csr = sp.diags(scale) @ csr
+    finite_up = np.isfinite(row_upper) & (row_upper < INF)
+    row_upper[finite_up] *= scale[finite_up]
+    finite_lo = np.isfinite(row_lower) & (row_lower > -INF)
+    row_lower[finite_lo] *= scale[finite_lo]
+    return csr.tocsc()
+
+
+def _finite_or_inf(values: np.ndarray) -> np.ndarray:
+    """Replace numpy infinities by HiGHS's infinity."""
+    return np.where(np.isfinite(values), values, INF)
+
+
+def _trapezoid_weights(h: np.ndarray) -> np.ndarray:
+    """Weights w with sum(w * a) = trapezoidal integral of a over the grid."""
+    w = np.zeros(h.size + 1)
+    w[:-1] += 0.5 * h
+    w[1:] += 0.5 * h
+    return w
+
+
+_thread_state = threading.local()
+
+
+@contextlib.contextmanager
+def _quiet_stdout():
+    """Silence file descriptor 1 while HiGHS prints its start-up banner."""
+    try:
+        fd = os.dup(1)
+    except OSError:
+        yield
+        return
+    try:
+        with open(os.devnull, 'wb') as null:
+            os.dup2(null.fileno(), 1)
+            try:
+                yield
+            finally:
+                os.dup2(fd, 1)
+    finally:
+        os.close(fd)
+
+
+def _highs() -> highspy.Highs:
+    """One silent HiGHS instance per thread (it is not thread safe, and its construction
+    prints a banner to stdout that a ROS node must not emit)."""
+    solver = getattr(_thread_state, 'highs', None)
+    if solver is None:
+        with _quiet_stdout():
+            solver = highspy.Highs()
+        solver.setOptionValue('output_flag', False)
+        _thread_state.highs = solver
+    return solver
+
+
+@dataclass
+class SolverOptions:
+    """HiGHS settings: algorithm ('simplex', 'ipm' or 'choose'), presolve, time limit [s]."""
+
+    algorithm: str = 'simplex'
+    presolve: bool = True
+    time_limit: float = 60.0
+    threads: int = 1
+
+
+def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
+          warm_start: Optional[LpSolution] = None, structure: Optional[tuple] = None
+          ) -> LpSolution:
+    """Solve ``lp`` (maximisation) with HiGHS; warm start from a basis of the same structure.
+
+    A warm start is used only when ``warm_start`` came from a program with identical rows
+    and columns (``structure``), such as the successive programs of TLP and ILM.
+    """
+    highs = _highs()
+    highs.clearModel()
+    highs.setOptionValue('solver', options.algorithm)
+    highs.setOptionValue('time_limit', float(options.time_limit))
+    highs.setOptionValue('threads', int(options.threads))
+    use_basis = (warm_start is not None and warm_start.basis is not None
+                 and structure == lp.structure)
+    highs.setOptionValue('presolve', 'off' if use_basis or not options.presolve else 'on')
+    matrix = lp.matrix
+    model = highspy.HighsLp()
+    model.num_col_ = int(matrix.shape[1])
+    model.num_row_ = int(matrix.shape[0])
+    model.sense_ = highspy.ObjSense.kMaximize
+    model.col_cost_ = lp.cost
+    model.col_lower_ = lp.col_lower
+    model.col_upper_ = lp.col_upper
+    model.row_lower_ = lp.row_lower
+    model.row_upper_ = lp.row_upper
+    model.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    model.a_matrix_.num_col_ = model.num_col_
+    model.a_matrix_.num_row_ = model.num_row_
+    model.a_matrix_.start_ = matrix.indptr.astype(np.int32)
+    model.a_matrix_.index_ = matrix.indices.astype(np.int32)
+    model.a_matrix_.value_ = matrix.data.astype(float)
+    highs.passModel(model)
+    started = time.perf_counter()
+    if use_basis:
+        highs.setBasis(warm_start.basis)
+    highs.run()
+    elapsed = time.perf_counter() - started
+    status = highs.getModelStatus()
+    name = highs.modelStatusToString(status)
+    optimal = status == highspy.HighsModelStatus.kOptimal
+    info = highs.getInfo()
+    x = np.array(highs.getSolution().col_value) if optimal else None
+    return LpSolution(status=name, optimal=optimal, x=x,
+                      objective=float(info.objective_function_value) if optimal else np.nan,
+                      iterations=int(info.simplex_iteration_count),
+                      basis=highs.getBasis() if optimal else None,
+                      solve_time=elapsed)
+
+
+@dataclass(frozen=True)
+class Violation:
+    """One limit that has to be relaxed for a program to become feasible."""
+
+    label: str
+    node: int
+    s: float
+    amount: float
+
+
+def diagnose_infeasibility(lp: LinearProgram, model: GridModel, worst: int = 3
+                           ) -> list[Violation]:
+    """Find which rows must be relaxed, and by how much, for ``lp`` to become feasible.
+
+    Solves the elastic program min sum(slack) with every inequality row relaxed by its own
+    non-negative slack (the kinematic equalities, bounds on a and the boundary stay hard),
+    and returns the rows with the largest slack, in the row's scaled units.
+    """
+    matrix = lp.matrix.tocsr()
+    ineq = np.flatnonzero(lp.row_label >= 0)
+    num_col = matrix.shape[1]
+    slack = sp.csr_matrix((-np.ones(ineq.size), (ineq, np.arange(ineq.size))),
+                          shape=(matrix.shape[0], ineq.size))
+    elastic = LinearProgram(
+        cost=np.concatenate([np.zeros(num_col), -np.ones(ineq.size)]),
+        matrix=sp.hstack([matrix, slack]).tocsc(), row_lower=lp.row_lower,
+        row_upper=lp.row_upper,
+        col_lower=np.concatenate([lp.col_lower, np.zeros(ineq.size)]),
+        col_upper=np.concatenate([lp.col_upper, np.full(ineq.size, INF)]),
+        row_label=lp.row_label, row_node=lp.row_node, labels=lp.labels, order=lp.order,
+        structure=('elastic',))
+    result = solve(elastic)
+    if not result.optimal:
+        return []
+    amounts = result.x[num_col:]
+    order = np.argsort(-amounts)[:worst]
+    found = []
+    for index in order:
+        if amounts[index] <= 1e-9:
+            break
+        row = ineq[index]
+        node = int(lp.row_node[row])
+        found.append(Violation(label=lp.labels[int(lp.row_label[row])], node=node,
+                               s=float(model.s[node]), amount=float(amounts[index])))
+    return found

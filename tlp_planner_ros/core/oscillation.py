@@ -1,0 +1,236 @@
+"""Removal of feedrate oscillations on maximal-feedrate plateaus, section III-D of the paper.
+
+The programs meet the feedrate limit V only at grid points; between them the interpolated
+feedrate oscillates around V. A stretch [s_i1, s_i2] where the grid feedrate
+F_i = |q'(s_i)| sqrt(a_i) stays at or above V - epsilon (15a) and whose length is at least
+L_min (15b) is replaced by: a two-phase jerk profile (jerk +-J, then -+J) from the state
+(F_i1, A_i1) at its start to (V, 0) as fast as possible (16), a cruise at exactly V, and the
+mirror image into (F_i2, A_i2) at its end. The replacement is driven in arc length sigma
+and mapped back to the path parameter through the path's own derivatives.
+
+About L_min (17). As printed, (17) is not a length (A^2 / J^2 and V / J are in s^2); the
+construction it describes (Fig. 3: the two transitions when arriving at V with acceleration
+A_max) gives (9 sqrt 2 + 4) A^3 / (6 J^2) + (2 sqrt 2 + 2) V A / J, which is what
+:func:`minimum_plateau_length` computes from the transitions themselves.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+from scipy.interpolate import CubicHermiteSpline
+
+from .geometry import Path
+from .profile import Profile
+from .timeline import Piece, ProfilePiece, State, Timeline
+
+_SUBDIVISIONS = 8
+_GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(3)
+
+
+@dataclass(frozen=True)
+class JerkSegments:
+    """Piecewise-constant jerk motion in arc length from an initial (sigma, F, A)."""
+
+    durations: np.ndarray
+    jerks: np.ndarray
+    position: float
+    feedrate: float
+    acceleration: float
+
+    @property
+    def duration(self) -> float:
+        """Total time [s]."""
+        return float(np.sum(self.durations))
+
+    def _knots(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Start times and states of every segment."""
+        count = self.durations.size
+        starts = np.concatenate([[0.0], np.cumsum(self.durations)])
+        pos, vel, acc = (np.empty(count + 1) for _ in range(3))
+        pos[0], vel[0], acc[0] = self.position, self.feedrate, self.acceleration
+        for k in range(count):
+            d, j = self.durations[k], self.jerks[k]
+            pos[k + 1] = pos[k] + vel[k] * d + acc[k] * d * d / 2.0 + j * d ** 3 / 6.0
+            vel[k + 1] = vel[k] + acc[k] * d + j * d * d / 2.0
+            acc[k + 1] = acc[k] + j * d
+        return starts, pos, vel, acc
+
+    def end(self) -> tuple[float, float, float]:
+        """(sigma, F, A) at the end."""
+        _, pos, vel, acc = self._knots()
+        return float(pos[-1]), float(vel[-1]), float(acc[-1])
+
+    def state(self, t: np.ndarray) -> State:
+        """(sigma, F, A, jerk) at times ``t`` from the start."""
+        starts, pos, vel, acc = self._knots()
+        k = np.clip(np.searchsorted(starts, t, side='right') - 1, 0, self.durations.size - 1)
+        d = t - starts[k]
+        j = self.jerks[k]
+        return (pos[k] + vel[k] * d + acc[k] * d * d / 2.0 + j * d ** 3 / 6.0,
+                vel[k] + acc[k] * d + j * d * d / 2.0, acc[k] + j * d, j + 0.0 * d)
+
+
+def reach_cruise(feedrate: float, acceleration: float, target: float, jerk: float
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Fastest two-phase jerk profile from (feedrate, acceleration) to (target, 0), (16).
+
+    Returns the phase durations (t1, t2) and jerks (sigma J, -sigma J). The sign sigma is
+    +1 when stopping the acceleration at once would stay below the target, -1 otherwise.
+    """
+    coast = feedrate + acceleration * abs(acceleration) / (2.0 * jerk)
+    sign = 1.0 if coast <= target else -1.0
+    peak2 = (2.0 * sign * jerk * (target - feedrate) + acceleration ** 2) / 2.0
+    peak = sign * np.sqrt(max(peak2, 0.0))
+    t1 = max((peak - acceleration) / (sign * jerk), 0.0)
+    t2 = max(peak / (sign * jerk), 0.0)
+    return np.array([t1, t2]), np.array([sign * jerk, -sign * jerk])
+
+
+def _transition_length(feedrate: float, acceleration: float, target: float, jerk: float
+                       ) -> float:
+    """Arc length covered by :func:`reach_cruise`."""
+    durations, jerks = reach_cruise(feedrate, acceleration, target, jerk)
+    return JerkSegments(durations, jerks, 0.0, feedrate, acceleration).end()[0]
+
+
+def minimum_plateau_length(feedrate: float, acceleration: float, jerk: float) -> float:
+    """L_min: the length of both transitions when arriving at V with acceleration A_max."""
+    return (_transition_length(feedrate, acceleration, feedrate, jerk)
+            + _transition_length(feedrate, -acceleration, feedrate, jerk))
+
+
+class ArcLength:
+    """Arc length sigma(s) = integral of |q'| on [s_start, s_end], and its inverse."""
+
+    def __init__(self, path: Path, grid: np.ndarray) -> None:
+        """Tabulate on ``grid`` subdivided, with 3-point Gauss-Legendre per subinterval."""
+        fine = _subdivide(grid)
+        half = np.diff(fine) / 2.0
+        mid = (fine[:-1] + fine[1:]) / 2.0
+        points = (mid[:, None] + half[:, None] * _GAUSS_NODES[None, :]).ravel()
+        speed = np.linalg.norm(path.evaluate(points).dq, axis=1).reshape(-1, 3)
+        pieces = half * (speed @ _GAUSS_WEIGHTS)
+        sigma = np.concatenate([[0.0], np.cumsum(pieces)])
+        rho = np.linalg.norm(path.evaluate(fine).dq, axis=1)
+        self.length = float(sigma[-1])
+        self._inverse = CubicHermiteSpline(sigma, fine, 1.0 / rho)
+
+    def parameter(self, sigma: np.ndarray) -> np.ndarray:
+        """s at arc length ``sigma`` from the start of the table."""
+        return self._inverse(np.clip(sigma, 0.0, self.length))
+
+
+def _subdivide(grid: np.ndarray) -> np.ndarray:
+    """Grid with every interval split into equal parts."""
+    fractions = np.arange(_SUBDIVISIONS) / _SUBDIVISIONS
+    inner = (grid[:-1, None] + np.diff(grid)[:, None] * fractions[None, :]).ravel()
+    return np.concatenate([inner, grid[-1:]])
+
+
+class PlateauPiece(Piece):
+    """Transition into V, cruise at V, transition out, as a path-parameter motion."""
+
+    def __init__(self, path: Path, arc: ArcLength, motion: JerkSegments) -> None:
+        """``motion`` runs in arc length over the table ``arc``."""
+        self.path = path
+        self.arc = arc
+        self.motion = motion
+        self.duration = motion.duration
+
+    def state(self, local_time: np.ndarray) -> State:
+        """Map (sigma, F, A, J) to (s, s-dot, s-ddot, s-dddot) with the path's derivatives."""
+        sigma, vel, acc, jerk = self.motion.state(local_time)
+        s = self.arc.parameter(sigma)
+        geometry = self.path.evaluate(s)
+        dq, ddq, dddq = geometry.dq, geometry.ddq, geometry.dddq
+        rho = np.linalg.norm(dq, axis=1)
+        dot12 = np.einsum('ij,ij->i', dq, ddq)
+        rho1 = dot12 / rho
+        rho2 = (np.einsum('ij,ij->i', ddq, ddq) + np.einsum('ij,ij->i', dq, dddq)) / rho \
+            - dot12 ** 2 / rho ** 3
+        sd = vel / rho
+        sdd = (acc - rho1 * sd ** 2) / rho
+        sddd = (jerk - rho2 * sd ** 3 - 3.0 * rho1 * sd * sdd) / rho
+        return s, sd, sdd, sddd
+
+
+@dataclass(frozen=True)
+class Plateau:
+    """A stretch of the path run at exactly the feedrate limit (for diagnostics and plots)."""
+
+    first: int
+    last: int
+    s_start: float
+    s_end: float
+    length: float
+    replaced: bool
+    reason: str = ''
+
+
+def remove_oscillations(profile: Profile, path: Path, feedrate: float, acceleration: float,
+                        jerk: float, tolerance: float = 0.01,
+                        min_length: Optional[float] = None) -> tuple[Timeline, list[Plateau]]:
+    """Replace every maximal-feedrate plateau of ``profile`` by a constant-feedrate cruise.
+
+    ``acceleration`` and ``jerk`` are the tangential limits used for the transitions (the
+    smallest axis limits, for machine axes); ``tolerance`` is epsilon in (15a) relative to
+    ``feedrate``. Returns the timeline and the plateaus found, replaced or not.
+    """
+    grid = profile.s
+    geometry = path.evaluate(grid)
+    rho = np.linalg.norm(geometry.dq, axis=1)
+    rho1 = np.einsum('ij,ij->i', geometry.dq, geometry.ddq) / rho
+    grid_feedrate = rho * np.sqrt(profile.a)
+    b_nodes = np.concatenate([profile.b, [profile.b_end()[-1]]])
+    on_limit = grid_feedrate >= feedrate * (1.0 - tolerance)
+    chord = np.linalg.norm(np.diff(geometry.q, axis=0), axis=1)
+    if min_length is None:
+        min_length = minimum_plateau_length(feedrate, acceleration, jerk)
+    times = profile.node_times()
+    pieces: list[Piece] = []
+    plateaus: list[Plateau] = []
+    cursor = 0
+    for first, last in _runs(on_limit):
+        length = float(chord[first:last].sum())
+        if last - first < 2 or length < min_length:
+            plateaus.append(Plateau(first, last, grid[first], grid[last], length, False,
+                                    'shorter than L_min'))
+            continue
+        arc = ArcLength(path, grid[first:last + 1])
+        f1 = grid_feedrate[first]
+        a1 = rho1[first] * profile.a[first] + rho[first] * b_nodes[first]
+        f2 = grid_feedrate[last]
+        a2 = rho1[last] * profile.a[last] + rho[last] * b_nodes[last]
+        d_in, j_in = reach_cruise(f1, a1, feedrate, jerk)
+        d_out_rev, j_out_rev = reach_cruise(f2, -a2, feedrate, jerk)
+        enter = JerkSegments(d_in, j_in, 0.0, f1, a1)
+        leave = JerkSegments(d_out_rev, j_out_rev, 0.0, f2, -a2)
+        cruise = arc.length - enter.end()[0] - leave.end()[0]
+        if cruise < 0.0:
+            plateaus.append(Plateau(first, last, grid[first], grid[last], length, False,
+                                    'transitions longer than the plateau'))
+            continue
+        motion = JerkSegments(
+            durations=np.concatenate([d_in, [cruise / feedrate], d_out_rev[::-1]]),
+            jerks=np.concatenate([j_in, [0.0], j_out_rev[::-1]]),
+            position=0.0, feedrate=f1, acceleration=a1)
+        if first > cursor:
+            pieces.append(ProfilePiece(profile, times, cursor, first))
+        pieces.append(PlateauPiece(path, arc, motion))
+        plateaus.append(Plateau(first, last, grid[first], grid[last], length, True))
+        cursor = last
+    if cursor < grid.size - 1 or not pieces:
+        pieces.append(ProfilePiece(profile, times, cursor, grid.size - 1))
+    return Timeline(pieces), plateaus
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """Inclusive index ranges [first, last] of the maximal runs of True in ``mask``."""
+    padded = np.concatenate([[False], mask, [False]]).astype(np.int8)
+    edges = np.diff(padded)
+    starts = np.flatnonzero(edges == 1)
+    stops = np.flatnonzero(edges == -1) - 1
+    return list(zip(starts.tolist(), stops.tolist()))

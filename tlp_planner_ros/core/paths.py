@@ -1,0 +1,443 @@
+"""Concrete paths: joint-space splines, the butterfly benchmark curve, pre-sampled arrays.
+
+Every path here implements :class:`~.geometry.Path`: q(s) and its first three derivatives
+with respect to the path parameter s, evaluated on any grid inside the domain.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional, Sequence, Union
+import warnings
+
+import numpy as np
+from scipy.interpolate import make_interp_spline
+
+from .geometry import Path, PathSamples
+
+ArrayLike = Union[Sequence[float], Sequence[Sequence[float]], np.ndarray]
+
+#: Consecutive waypoints closer than this times the path scale are treated as repeated.
+REPEAT_TOLERANCE = 1e-12
+
+#: Relative slack accepted on the domain ends when evaluating (rounding of grids).
+DOMAIN_SLACK = 1e-12
+
+
+def _finite_matrix(name: str, value: ArrayLike, rows: str = 'row') -> np.ndarray:
+    """Return ``value`` as a finite 2-D float array; ValueError naming the bad entry."""
+    try:
+        array = np.array(value, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f'{name}: expected a numeric array, got {error}') from None
+    if array.ndim != 2:
+        raise ValueError(f'{name}: expected a 2-D array ({rows}s x axes), got shape '
+                         f'{array.shape}')
+    if array.shape[1] < 1:
+        raise ValueError(f'{name}: expected at least one axis, got shape {array.shape}')
+    bad = np.argwhere(~np.isfinite(array))
+    if bad.size:
+        row, axis = (int(i) for i in bad[0])
+        raise ValueError(f'{name}: {rows} {row}, axis {axis} is {array[row, axis]}, '
+                         'expected a finite number')
+    return array
+
+
+def _finite_vector(name: str, value: Optional[ArrayLike], dof: int) -> Optional[np.ndarray]:
+    """Return ``value`` as a finite float array of shape (dof,), or None."""
+    if value is None:
+        return None
+    try:
+        array = np.array(value, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f'{name}: expected {dof} numbers, got {error}') from None
+    if array.shape != (dof,):
+        raise ValueError(f'{name}: expected {dof} values (one per axis), got shape '
+                         f'{array.shape}')
+    bad = np.flatnonzero(~np.isfinite(array))
+    if bad.size:
+        raise ValueError(f'{name}: axis {int(bad[0])} is {array[bad[0]]}, '
+                         'expected a finite number')
+    return array
+
+
+def _check_parameter(s: np.ndarray, domain: tuple[float, float]) -> np.ndarray:
+    """Validate evaluation points: 1-D, finite, inside the domain (tiny overshoot clipped)."""
+    s = np.asarray(s, dtype=float)
+    if s.ndim != 1:
+        raise ValueError(f's: expected a 1-D array of path parameters, got shape {s.shape}')
+    bad = np.flatnonzero(~np.isfinite(s))
+    if bad.size:
+        raise ValueError(f's: point {int(bad[0])} is {s[bad[0]]}, expected a finite number')
+    start, end = domain
+    slack = DOMAIN_SLACK * max(1.0, abs(start), abs(end))
+    outside = np.flatnonzero((s < start - slack) | (s > end + slack))
+    if outside.size:
+        raise ValueError(f's: point {int(outside[0])} is {s[outside[0]]}, outside the path '
+                         f'domain [{start}, {end}]')
+    return np.clip(s, start, end)
+
+
+def _remove_repeats(waypoints: np.ndarray) -> np.ndarray:
+    """Drop consecutive repeated waypoints with a warning; ValueError if the path has no length."""
+    steps = np.linalg.norm(np.diff(waypoints, axis=0), axis=1)
+    scale = float(steps.sum())
+    if not scale > 0.0:
+        raise ValueError('waypoints: zero-length path (all waypoints are the same point)')
+    repeated = np.flatnonzero(steps <= REPEAT_TOLERANCE * scale) + 1
+    if repeated.size:
+        warnings.warn(f'waypoints: removed {repeated.size} repeated waypoint(s) (indices '
+                      f'{repeated.tolist()[:10]}{"..." if repeated.size > 10 else ""}), each '
+                      'equal to the one before it', stacklevel=3)
+        waypoints = np.delete(waypoints, repeated, axis=0)
+    if waypoints.shape[0] < 2:
+        raise ValueError('waypoints: zero-length path (fewer than 2 distinct waypoints)')
+    return waypoints
+
+
+class SplinePath(Path):
+    """Quintic (C4) B-spline q(s) through joint-space waypoints, s in [0, 1].
+
+    Knots are placed at the normalised cumulative chord length of the waypoints, so
+    |q'(s)| is close to the total chord length L everywhere (s spans [0, 1]).
+
+    End conditions: each end takes two conditions. By default they are q'' = 0 and q''' = 0
+    ("natural"); a prescribed q' (``start_dq`` / ``goal_dq``, derivative with respect to s)
+    replaces q''' = 0 and a prescribed q'' (``start_ddq`` / ``goal_ddq``) replaces q'' = 0.
+
+    Consecutive repeated waypoints (distance at most 1e-12 times the total chord length) are
+    removed with a :class:`UserWarning` rather than rejected: they carry no geometry and would
+    make the chord-length knots coincide. If fewer than 2 distinct waypoints remain, or the
+    path has zero length, a ValueError is raised.
+    """
+
+    def __init__(self, waypoints: ArrayLike, start_dq: Optional[ArrayLike] = None,
+                 start_ddq: Optional[ArrayLike] = None, goal_dq: Optional[ArrayLike] = None,
+                 goal_ddq: Optional[ArrayLike] = None) -> None:
+        """Fit the spline; ``waypoints`` is (m, n) with m >= 2, end derivatives (n,)."""
+        points = _checked_waypoints(waypoints)
+        dof = points.shape[1]
+        conditions = {}
+        for name, value in (('start_dq', start_dq), ('start_ddq', start_ddq),
+                            ('goal_dq', goal_dq), ('goal_ddq', goal_ddq)):
+            conditions[name] = _finite_vector(name, value, dof)
+        points = _remove_repeats(points)
+        steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
+        knots = np.concatenate([[0.0], np.cumsum(steps)])
+        self._length = float(knots[-1])
+        knots /= knots[-1]
+        knots[-1] = 1.0
+        zero = np.zeros(dof)
+
+        def side(dq: Optional[np.ndarray], ddq: Optional[np.ndarray]) -> list:
+            first = (3, zero) if dq is None else (1, dq)
+            return [first, (2, zero if ddq is None else ddq)]
+
+        self._spline = make_interp_spline(
+            knots, points, k=5,
+            bc_type=(side(conditions['start_dq'], conditions['start_ddq']),
+                     side(conditions['goal_dq'], conditions['goal_ddq'])))
+        self._derivatives = [self._spline.derivative(order) for order in (1, 2, 3)]
+        self._waypoints = points
+        self._knots = knots
+
+    @classmethod
+    def through_states(cls, waypoints: ArrayLike, start_velocity: Optional[ArrayLike] = None,
+                       start_acceleration: Optional[ArrayLike] = None,
+                       goal_velocity: Optional[ArrayLike] = None,
+                       goal_acceleration: Optional[ArrayLike] = None
+                       ) -> tuple['SplinePath', 'BoundaryParameters']:
+        """Build a spline that leaves (reaches) the ends tangent to moving joint states.
+
+        ``waypoints[0]`` must be the current joint position (and ``waypoints[-1]`` the goal):
+        the path always starts at its first waypoint. For an end with joint velocity qd != 0
+        the path speed is sd = |qd| / L (L the total chord length, the natural |q'| of a
+        chord-length spline on [0, 1]) and q' = qd / sd, so |q'| = L; the joint
+        acceleration qdd is split into sdd = (qdd . q') / |q'|^2 along the path and
+        q'' = (qdd - q' sdd) / sd^2 orthogonal to it. When qd = 0 but qdd != 0 the path
+        starts along qdd (q'(0) = L qdd / |qdd|, sdd0 = |qdd| / L) or, at the goal, arrives
+        against it (q'(1) = -L qdd / |qdd|, sddf = -|qdd| / L, since a motion that comes to
+        rest decelerates), with q'' = 0 there. An end at rest keeps the natural conditions.
+
+        Returns the path and the parameter states (sd0, sdd0, sdf, sddf) that reproduce the
+        joint states exactly: qd = q' sd and qdd = q'' sd^2 + q' sdd.
+        """
+        points = _remove_repeats(_checked_waypoints(waypoints))
+        dof = points.shape[1]
+        scale = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+        ends = {}
+        for end, velocity, acceleration in (('start', start_velocity, start_acceleration),
+                                            ('goal', goal_velocity, goal_acceleration)):
+            qd = _finite_vector(f'{end}_velocity', velocity, dof)
+            qdd = _finite_vector(f'{end}_acceleration', acceleration, dof)
+            ends[end] = _tangent_state(qd, qdd, scale, arriving=(end == 'goal'))
+        (dq0, ddq0, sd0, sdd0), (dqf, ddqf, sdf, sddf) = ends['start'], ends['goal']
+        path = cls(points, start_dq=dq0, start_ddq=ddq0, goal_dq=dqf, goal_ddq=ddqf)
+        return path, BoundaryParameters(sd0=sd0, sdd0=sdd0, sdf=sdf, sddf=sddf)
+
+    @property
+    def dof(self) -> int:
+        """Number of axes n."""
+        return int(self._waypoints.shape[1])
+
+    @property
+    def domain(self) -> tuple[float, float]:
+        """The parameter interval (0, 1)."""
+        return (0.0, 1.0)
+
+    @property
+    def waypoints(self) -> np.ndarray:
+        """The waypoints the spline passes through (after removal of repeats), (m, n)."""
+        return self._waypoints.copy()
+
+    @property
+    def knots(self) -> np.ndarray:
+        """Parameter values of the waypoints (normalised cumulative chord length), (m,)."""
+        return self._knots.copy()
+
+    @property
+    def length(self) -> float:
+        """Total chord length L of the waypoint polygon (the natural scale of |q'|)."""
+        return self._length
+
+    def evaluate(self, s: np.ndarray) -> PathSamples:
+        """Return q, q', q'', q''' at ``s`` (1-D, inside [0, 1])."""
+        s = _check_parameter(s, self.domain)
+        return PathSamples(s=s, q=self._spline(s), dq=self._derivatives[0](s),
+                           ddq=self._derivatives[1](s), dddq=self._derivatives[2](s))
+
+
+@dataclass(frozen=True)
+class BoundaryParameters:
+    """Path-parameter states at both ends: s-dot and s-ddot at the start and at the goal."""
+
+    sd0: float
+    sdd0: float
+    sdf: float
+    sddf: float
+
+    @property
+    def squared(self) -> tuple[float, float, float, float]:
+        """The paper's boundary vector (sd0^2, sdd0, sdf^2, sddf), i.e. (a0, b0, af, bf)."""
+        return (self.sd0 ** 2, self.sdd0, self.sdf ** 2, self.sddf)
+
+
+def _checked_waypoints(waypoints: ArrayLike) -> np.ndarray:
+    """Validate a waypoint array (m, n), m >= 2, finite."""
+    points = _finite_matrix('waypoints', waypoints, rows='waypoint')
+    if points.shape[0] < 2:
+        raise ValueError(f'waypoints: expected at least 2 waypoints, got {points.shape[0]}')
+    return points
+
+
+def _tangent_state(qd: Optional[np.ndarray], qdd: Optional[np.ndarray], scale: float,
+                   arriving: bool) -> tuple[Optional[np.ndarray], Optional[np.ndarray],
+                                            float, float]:
+    """Return (q', q'', sd, sdd) at one end for the joint state (qd, qdd); see through_states."""
+    speed = 0.0 if qd is None else float(np.linalg.norm(qd))
+    accel = 0.0 if qdd is None else float(np.linalg.norm(qdd))
+    if speed > 0.0:
+        sd = speed / scale
+        dq = qd / sd
+        if qdd is None:
+            return dq, np.zeros_like(dq), sd, 0.0
+        sdd = float(qdd @ dq) / float(dq @ dq)
+        ddq = (qdd - dq * sdd) / sd ** 2
+        return dq, ddq, sd, sdd
+    if accel > 0.0:
+        direction = -1.0 if arriving else 1.0
+        dq = direction * scale * qdd / accel
+        return dq, np.zeros_like(dq), 0.0, direction * accel / scale
+    return None, None, 0.0, 0.0
+
+
+class ButterflyPath(Path):
+    """The Fay butterfly curve, the paper's 2-axis benchmark, in mm.
+
+    x = k sin t F(t), y = k cos t F(t), F(t) = e^{cos t} - 2 cos 4t - sin^5(t / 12),
+    t = 12 pi u, u in [0, 1], k = ``scale`` (5 mm by default). The derivatives with respect to
+    u are the analytic ones: d/du = 12 pi d/dt.
+    """
+
+    def __init__(self, scale: float = 5.0) -> None:
+        """Scale factor k of the curve (mm)."""
+        scale = float(scale)
+        if not np.isfinite(scale) or scale <= 0.0:
+            raise ValueError(f'scale: expected a positive finite number, got {scale}')
+        self.scale = scale
+
+    @property
+    def dof(self) -> int:
+        """Two axes (x, y)."""
+        return 2
+
+    @property
+    def domain(self) -> tuple[float, float]:
+        """The parameter interval (0, 1)."""
+        return (0.0, 1.0)
+
+    def evaluate(self, s: np.ndarray) -> PathSamples:
+        """Return q, q', q'', q''' at ``s`` (1-D, inside [0, 1]), exact expressions."""
+        u = _check_parameter(s, self.domain)
+        w = 12.0 * np.pi
+        t = w * u
+        sin, cos = np.sin(t), np.cos(t)
+        sg, cg = np.sin(t / 12.0), np.cos(t / 12.0)
+        e = np.exp(cos)
+        s4, c4 = np.sin(4.0 * t), np.cos(4.0 * t)
+        # F and its t-derivatives.
+        f0 = e - 2.0 * c4 - sg ** 5
+        f1 = -sin * e + 8.0 * s4 - (5.0 / 12.0) * sg ** 4 * cg
+        f2 = ((sin ** 2 - cos) * e + 32.0 * c4
+              - (5.0 / 144.0) * (4.0 * sg ** 3 * cg ** 2 - sg ** 5))
+        f3 = (sin * (1.0 + 3.0 * cos - sin ** 2) * e - 128.0 * s4
+              - (5.0 / 1728.0) * (12.0 * sg ** 2 * cg ** 3 - 13.0 * sg ** 4 * cg))
+        x = (sin * f0,
+             cos * f0 + sin * f1,
+             -sin * f0 + 2.0 * cos * f1 + sin * f2,
+             -cos * f0 - 3.0 * sin * f1 + 3.0 * cos * f2 + sin * f3)
+        y = (cos * f0,
+             -sin * f0 + cos * f1,
+             -cos * f0 - 2.0 * sin * f1 + cos * f2,
+             sin * f0 - 3.0 * cos * f1 - 3.0 * sin * f2 + cos * f3)
+        out = [self.scale * w ** order * np.column_stack([x[order], y[order]])
+               for order in range(4)]
+        return PathSamples(s=u, q=out[0], dq=out[1], ddq=out[2], dddq=out[3])
+
+
+def _hermite_matrix(degree: int) -> np.ndarray:
+    """Inverse of the map from monomial coefficients on [0, 1] to end derivatives.
+
+    For degree 2 m + 1, the rows of the forward matrix are p^(k)(0), then p^(k)(1),
+    k = 0..m, for p(t) = sum_j c_j t^j.
+    """
+    orders = (degree + 1) // 2
+    forward = np.zeros((degree + 1, degree + 1))
+    powers = np.arange(degree + 1)
+    for k in range(orders):
+        falling = np.array([np.prod(np.arange(j - k + 1, j + 1)) if j >= k else 0.0
+                            for j in powers])
+        forward[k, k] = falling[k]
+        forward[orders + k] = falling
+    return np.linalg.inv(forward)
+
+
+class SampledPath(Path):
+    """A path given by arrays on a grid: s (N,) increasing, q, dq, ddq, dddq (N, n).
+
+    Evaluated on exactly its own grid, it returns (copies of) the stored arrays. Elsewhere
+    each interval is a Hermite polynomial in s: by default of degree 7, matching q, q', q''
+    and q''' at both ends of the interval, so the path is C3 and reproduces all four stored
+    arrays at the grid points; q', q'' and q''' between them are the exact derivatives of
+    that polynomial, hence consistent with q. ``degree=5`` gives the quintic Hermite
+    (matching q, q', q'' only; q''' is then the derivative of the quintic and may jump at
+    the grid points, the stored dddq being used only on the grid itself).
+    """
+
+    FIELDS = ('q', 'dq', 'ddq', 'dddq')
+
+    def __init__(self, s: ArrayLike, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike,
+                 dddq: ArrayLike, degree: int = 7) -> None:
+        """Store validated copies; ValueError naming the field for bad input."""
+        if degree not in (5, 7):
+            raise ValueError(f'degree: expected 5 or 7, got {degree}')
+        try:
+            grid = np.array(s, dtype=float)
+        except (TypeError, ValueError) as error:
+            raise ValueError(f's: expected a numeric array, got {error}') from None
+        if grid.ndim != 1:
+            raise ValueError(f's: expected a 1-D grid, got shape {grid.shape}')
+        if grid.size < 2:
+            raise ValueError(f's: expected at least 2 grid points, got {grid.size}')
+        bad = np.flatnonzero(~np.isfinite(grid))
+        if bad.size:
+            raise ValueError(f's: point {int(bad[0])} is {grid[bad[0]]}, '
+                             'expected a finite number')
+        steps = np.diff(grid)
+        bad = np.flatnonzero(steps <= 0.0)
+        if bad.size:
+            i = int(bad[0])
+            raise ValueError(f's: grid is not strictly increasing at point {i + 1} '
+                             f'({grid[i + 1]} after {grid[i]})')
+        arrays = {}
+        for name, value in zip(self.FIELDS, (q, dq, ddq, dddq)):
+            array = np.array(value, dtype=float) if np.ndim(value) != 1 else (
+                np.array(value, dtype=float)[:, None])
+            array = _finite_matrix(name, array, rows='grid point')
+            if array.shape[0] != grid.size:
+                raise ValueError(f'{name}: expected {grid.size} rows (one per grid point in '
+                                 f's), got {array.shape[0]}')
+            arrays[name] = array
+        dof = arrays['q'].shape[1]
+        for name in self.FIELDS[1:]:
+            if arrays[name].shape[1] != dof:
+                raise ValueError(f'{name}: expected {dof} axes (as q), got '
+                                 f'{arrays[name].shape[1]}')
+        self._grid = grid
+        self._arrays = arrays
+        self._degree = degree
+        self._coefficients = self._fit(grid, arrays, degree)
+
+    @staticmethod
+    def _fit(grid: np.ndarray, arrays: dict, degree: int) -> np.ndarray:
+        """Monomial coefficients per interval in the local variable, (degree + 1, N - 1, n)."""
+        orders = (degree + 1) // 2
+        h = np.diff(grid)[:, None]
+        rhs = []
+        for side in (slice(None, -1), slice(1, None)):
+            for k, name in enumerate(SampledPath.FIELDS[:orders]):
+                rhs.append(arrays[name][side] * h ** k)
+        return np.einsum('ij,jkl->ikl', _hermite_matrix(degree), np.stack(rhs))
+
+    @property
+    def dof(self) -> int:
+        """Number of axes n."""
+        return int(self._arrays['q'].shape[1])
+
+    @property
+    def domain(self) -> tuple[float, float]:
+        """The stored grid's first and last points."""
+        return (float(self._grid[0]), float(self._grid[-1]))
+
+    @property
+    def grid(self) -> np.ndarray:
+        """The stored grid s (a copy)."""
+        return self._grid.copy()
+
+    def default_grid(self, points: int) -> np.ndarray:
+        """Return the stored grid when ``points`` equals its size, else a uniform grid."""
+        if int(points) == self._grid.size:
+            return self._grid.copy()
+        return super().default_grid(points)
+
+    def evaluate(self, s: np.ndarray) -> PathSamples:
+        """Return the stored arrays on the stored grid, the Hermite interpolant elsewhere."""
+        s = np.asarray(s, dtype=float)
+        if s.shape == self._grid.shape and np.array_equal(s, self._grid):
+            return PathSamples(s=self._grid.copy(),
+                               **{name: self._arrays[name].copy() for name in self.FIELDS})
+        s = _check_parameter(s, self.domain)
+        index = np.clip(np.searchsorted(self._grid, s, side='right') - 1, 0,
+                        self._grid.size - 2)
+        h = (self._grid[index + 1] - self._grid[index])[:, None]
+        x = ((s - self._grid[index]) / h[:, 0])[:, None]
+        coefficients = self._coefficients[:, index, :]
+        values = []
+        for order in range(4):
+            total = np.zeros((s.size, self.dof))
+            for j in range(self._degree, order - 1, -1):
+                factor = float(np.prod(np.arange(j - order + 1, j + 1)))
+                total = total * x + factor * coefficients[j]
+            values.append(total / h ** order)
+        return PathSamples(s=s, q=values[0], dq=values[1], ddq=values[2], dddq=values[3])
+
+
+def random_spline_path(seed: Union[int, np.random.Generator], waypoints: int = 50,
+                       dof: int = 7, low: float = -0.5, high: float = 0.5) -> SplinePath:
+    """Return a natural quintic spline through ``waypoints`` points uniform in [low, high]^dof.
+
+    ``seed`` is an integer seed or a :class:`numpy.random.Generator`; a generator is advanced
+    by exactly one ``uniform(low, high, (waypoints, dof))`` draw.
+    """
+    rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+    return SplinePath(rng.uniform(low, high, size=(int(waypoints), int(dof))))

@@ -1,0 +1,248 @@
+"""The planning pipeline: path -> constraints -> linear programs -> profile -> samples -> check.
+
+:func:`plan` is the one entry point used by the CLI, the ROS node and the benchmarks. Bad
+input raises ValueError naming the field before anything is solved; an infeasible problem
+is not an exception but a :class:`PlanResult` with ``feasible = False`` and a report.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Optional
+
+import numpy as np
+
+from .boundary import check_within_limits, parameter_boundary
+from .constraints import Constraint, kinematic_constraints
+from .lp import GridModel, ParameterBoundary, SolverOptions
+from .oscillation import Plateau, remove_oscillations
+from .problem import PlanningProblem
+from .timeline import sample, Timeline
+from .tlp import ALGORITHMS, InfeasibilityReport, SolveRecord
+from .trajectory import SampledTrajectory
+from .verify import Verification, verify
+
+METHODS = tuple(ALGORITHMS)
+
+# Grid points above this would need more than about a gigabyte for the programs and
+# are refused before anything is allocated.
+MAX_GRID_POINTS = 200_000
+MIN_GRID_POINTS = 4
+
+
+@dataclass(frozen=True)
+class PlannerOptions:
+    """How to plan.
+
+    ``method``: 'tlp' (TLP-ILM, default), 'lp' (baseline [2]) or 'second-order' (no jerk
+    limit, a lower bound on motion time). ``grid_points`` overrides the problem's grid size.
+    ``ilm_steps`` is M of Algorithm 1. ``oscillation_tolerance`` is epsilon of (15a)
+    relative to the feedrate limit; plateaus are replaced only when a feedrate limit is set
+    and ``remove_oscillations`` is true (TLP only by default, so baselines show their raw
+    profile). ``sample_rate`` is the interpolation rate in Hz.
+    """
+
+    method: str = 'tlp'
+    grid_points: Optional[int] = None
+    ilm_steps: int = 10
+    sample_rate: float = 1000.0
+    remove_oscillations: Optional[bool] = None
+    oscillation_tolerance: float = 0.01
+    plateau_min_length: Optional[float] = None
+    boundary_tolerance: float = 1e-6
+    solver: SolverOptions = field(default_factory=SolverOptions)
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first invalid option."""
+        if self.method not in METHODS:
+            raise ValueError(f'method: expected one of {", ".join(METHODS)}, got '
+                             f'{self.method!r}')
+        if self.grid_points is not None:
+            _check_grid_points(self.grid_points)
+        if int(self.ilm_steps) != self.ilm_steps or self.ilm_steps < 1:
+            raise ValueError(f'ilm_steps: expected a whole number >= 1, got {self.ilm_steps}')
+        if not (np.isfinite(self.sample_rate) and self.sample_rate > 0.0):
+            raise ValueError(f'sample_rate: expected a positive rate in Hz, got '
+                             f'{self.sample_rate}')
+        if not (0.0 < self.oscillation_tolerance < 1.0):
+            raise ValueError('oscillation_tolerance: expected a fraction of the feedrate in '
+                             f'(0, 1), got {self.oscillation_tolerance}')
+
+
+def _check_grid_points(points: Any) -> int:
+    """Validate a grid size."""
+    if isinstance(points, bool) or int(points) != points:
+        raise ValueError(f'grid_points: expected a whole number, got {points!r}')
+    points = int(points)
+    if points < MIN_GRID_POINTS:
+        raise ValueError(f'grid_points: expected at least {MIN_GRID_POINTS}, got {points}')
+    if points > MAX_GRID_POINTS:
+        raise ValueError(f'grid_points: {points} is too large (at most {MAX_GRID_POINTS}; '
+                         f'the programs would need about {points * 6e-6:.1f} GB)')
+    return points
+
+
+@dataclass
+class PlanResult:
+    """Everything a caller may want from one planning request.
+
+    ``motion_time`` is the duration of ``trajectory`` (the single definition used
+    everywhere); ``planning_time`` is the wall time of the whole pipeline, from the path to
+    the sampled trajectory (verification is timed separately in ``stage_times``).
+    """
+
+    feasible: bool
+    message: str
+    method: str
+    grid_points: int
+    ilm_steps: int = 0
+    planning_time: float = 0.0
+    trajectory: Optional[SampledTrajectory] = None
+    verification: Optional[Verification] = None
+    boundary: Optional[ParameterBoundary] = None
+    objectives: dict[str, float] = field(default_factory=dict)
+    stage_times: dict[str, float] = field(default_factory=dict)
+    report: Optional[InfeasibilityReport] = None
+    plateaus: list[Plateau] = field(default_factory=list)
+    solves: list[SolveRecord] = field(default_factory=list)
+    timeline: Optional[Timeline] = None
+
+    @property
+    def motion_time(self) -> float:
+        """Duration of the sampled trajectory [s], NaN when infeasible."""
+        return self.trajectory.duration if self.trajectory is not None else float('nan')
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready summary (the keys of the ``tlp_plan`` output)."""
+        return {
+            'feasible': self.feasible,
+            'message': self.message,
+            'method': self.method,
+            'motion_time': self.motion_time if self.feasible else None,
+            'planning_time': self.planning_time,
+            'grid_points': self.grid_points,
+            'ilm_steps': self.ilm_steps,
+            'samples': len(self.trajectory) if self.trajectory is not None else 0,
+            'utilisation': self.verification.as_dict() if self.verification else {},
+            'objectives': dict(self.objectives),
+            'stage_times': dict(self.stage_times),
+            'plateaus': sum(1 for p in self.plateaus if p.replaced),
+            'lp_solves': [{'name': s.name, 'status': s.status, 'iterations': s.iterations,
+                           'time': s.solve_time, 'rows': s.rows, 'warm_start': s.warm}
+                          for s in self.solves],
+        }
+
+
+def build_constraints(problem: PlanningProblem) -> list[Constraint]:
+    """Every constraint implied by the problem's limits (and robot model, for torque)."""
+    constraints = kinematic_constraints(problem.limits)
+    if problem.limits.bounds('torque') is not None:
+        if problem.robot is None:
+            raise ValueError('torque limits: a robot model is needed to plan with torque limits')
+        from .dynamics import TorqueConstraint
+        constraints.append(TorqueConstraint.from_limits(problem.robot, problem.limits))
+    return constraints
+
+
+def problem_grid(problem: PlanningProblem, options: PlannerOptions) -> np.ndarray:
+    """The grid to plan on: the problem's own, or ``grid_points`` of the path's default."""
+    if problem.grid is not None and options.grid_points is None:
+        grid = np.asarray(problem.grid, dtype=float)
+        _check_grid_points(grid.size)
+        if grid.ndim != 1 or not np.all(np.isfinite(grid)):
+            raise ValueError('grid: expected a 1-D array of finite parameter values')
+        if np.any(np.diff(grid) <= 0.0):
+            bad = int(np.flatnonzero(np.diff(grid) <= 0.0)[0])
+            raise ValueError(f'grid: must be strictly increasing; point {bad + 1} '
+                             f'({grid[bad + 1]}) does not exceed point {bad} ({grid[bad]})')
+        start, end = problem.path.domain
+        if not (np.isclose(grid[0], start) and np.isclose(grid[-1], end)):
+            raise ValueError(f'grid: must span the path domain [{start}, {end}], got '
+                             f'[{grid[0]}, {grid[-1]}]')
+        return grid
+    points = _check_grid_points(options.grid_points or problem.grid_points)
+    return problem.path.default_grid(points)
+
+
+def plan(problem: PlanningProblem, options: PlannerOptions = PlannerOptions()) -> PlanResult:
+    """Plan a time-optimal, jerk-limited motion along ``problem.path``.
+
+    Raises ValueError for invalid input (naming the field); returns an infeasible
+    PlanResult with a report when the limits cannot be met.
+    """
+    started = time.perf_counter()
+    stages: dict[str, float] = {}
+    options.validate()
+    if problem.limits.dof != problem.path.dof:
+        raise ValueError(f'limits: given for {problem.limits.dof} axes, the path has '
+                         f'{problem.path.dof}')
+    grid = problem_grid(problem, options)
+    geometry = problem.path.evaluate(grid)
+    for name in ('q', 'dq', 'ddq', 'dddq'):
+        values = getattr(geometry, name)
+        if not np.all(np.isfinite(values)):
+            node = int(np.flatnonzero(~np.all(np.isfinite(values), axis=1))[0])
+            raise ValueError(f'path: {name} is not finite at grid point {node} '
+                             f'(s = {grid[node]:.6g})')
+    boundary = parameter_boundary(geometry, problem.start, problem.goal,
+                                  options.boundary_tolerance)
+    model = GridModel.build(geometry, build_constraints(problem))
+    check_within_limits(model, boundary)
+    stages['constraints'] = time.perf_counter() - started
+
+    mark = time.perf_counter()
+    if options.method == 'tlp':
+        outcome = ALGORITHMS['tlp'](model, boundary, ilm_steps=options.ilm_steps,
+                                    options=options.solver)
+    else:
+        outcome = ALGORITHMS[options.method](model, boundary, options=options.solver)
+    stages['programs'] = time.perf_counter() - mark
+    result = PlanResult(feasible=outcome.feasible, message='', method=options.method,
+                        grid_points=int(grid.size), ilm_steps=outcome.ilm_steps,
+                        boundary=boundary, objectives=outcome.objectives,
+                        stage_times=stages, report=outcome.report, solves=outcome.solves)
+    if not outcome.feasible:
+        result.message = outcome.report.message()
+        result.planning_time = time.perf_counter() - started
+        return result
+
+    mark = time.perf_counter()
+    limits = problem.limits
+    remove = options.remove_oscillations
+    if remove is None:
+        remove = options.method == 'tlp'
+    tangential_acceleration = _tangential_limit(limits, 'acceleration')
+    tangential_jerk = _tangential_limit(limits, 'jerk')
+    if (remove and limits.feedrate is not None and np.isfinite(tangential_jerk)
+            and np.isfinite(tangential_acceleration)):
+        timeline, result.plateaus = remove_oscillations(
+            outcome.profile, problem.path, limits.feedrate, tangential_acceleration,
+            tangential_jerk, options.oscillation_tolerance, options.plateau_min_length)
+    else:
+        timeline = Timeline.from_profile(outcome.profile)
+    result.timeline = timeline
+    result.trajectory = sample(timeline, problem.path, options.sample_rate)
+    stages['sampling'] = time.perf_counter() - mark
+    result.planning_time = time.perf_counter() - started
+
+    mark = time.perf_counter()
+    result.verification = verify(result.trajectory, limits, problem.robot)
+    stages['verification'] = time.perf_counter() - mark
+    plateau_note = ''
+    replaced = sum(1 for p in result.plateaus if p.replaced)
+    if replaced:
+        plateau_note = f', {replaced} feedrate plateau(s) smoothed'
+    ilm_note = f' using {outcome.ilm_steps} ILM steps' if outcome.ilm_steps else ''
+    result.message = (f'planned {result.motion_time:.4f} s of motion on {grid.size} grid '
+                      f'points in {result.planning_time * 1e3:.1f} ms{ilm_note}{plateau_note}')
+    return result
+
+
+def _tangential_limit(limits, kind: str) -> float:
+    """Smallest magnitude of the axis limits of ``kind`` (for tangential transitions)."""
+    bounds = limits.bounds(kind)
+    if bounds is None:
+        return float('inf')
+    upper, lower = bounds
+    return float(min(np.min(upper), np.min(-lower)))

@@ -1,0 +1,224 @@
+"""The planned profile a(s) = s-dot^2 and its exact time mapping s(t).
+
+On each grid interval the programs leave s-ddot = b(s) affine in s, b = b_i + c_i x with
+x = s - s_i. Then x(t) obeys the linear ODE x'' = b_i + c_i x with x(0) = 0 and
+x'(0) = sqrt(a_i), whose solution is closed form:
+
+    x(t) = b_i t^2 C(c_i t^2) + sqrt(a_i) t S(c_i t^2)
+
+with the entire functions S(z) = sinh(sqrt z) / sqrt z and C(z) = (cosh(sqrt z) - 1) / z
+(their trigonometric forms for z < 0, series near 0). Time on each interval is the root of
+x(tau) = h_i (Newton's method, safeguarded by bisection); positions, velocities,
+accelerations and jerks at any time follow in closed form, so sampling at the interpolation
+rate is exact up to floating point and no numerical integration of 1 / sqrt(a) is needed.
+
+An interval that starts (ends) at rest with zero acceleration uses the constant-jerk model
+described in :mod:`.lp`: x = j t^3 / 6 (mirrored at the end).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+REGULAR = 0
+REST_START = 1
+REST_GOAL = 2
+
+
+def _stumpff(z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return S(z), C(z) and cosh(sqrt z) (cos for z < 0), accurate near z = 0."""
+    z = np.asarray(z, dtype=float)
+    small = np.abs(z) < 1e-3
+    root = np.sqrt(np.abs(np.where(small, 1.0, z)))
+    positive = z > 0.0
+    with np.errstate(over='ignore', invalid='ignore'):
+        sinh = np.where(positive, np.sinh(root), np.sin(root))
+        cosh = np.where(positive, np.cosh(root), np.cos(root))
+        big_s = sinh / root
+        big_c = np.where(positive, (cosh - 1.0), (1.0 - cosh)) / np.where(small, 1.0,
+                                                                            np.abs(z))
+    series_s = 1.0 + z / 6.0 * (1.0 + z / 20.0 * (1.0 + z / 42.0))
+    series_c = 0.5 + z / 24.0 * (1.0 + z / 30.0 * (1.0 + z / 56.0))
+    series_ch = 1.0 + z / 2.0 * (1.0 + z / 12.0 * (1.0 + z / 30.0))
+    return (np.where(small, series_s, big_s), np.where(small, series_c, big_c),
+            np.where(small, series_ch, cosh))
+
+
+def _regular_state(t: np.ndarray, v0: np.ndarray, b: np.ndarray, c: np.ndarray):
+    """x, x', x'', x''' at local time t for x'' = b + c x, x(0) = 0, x'(0) = v0."""
+    big_s, big_c, ch = _stumpff(c * t * t)
+    x = b * t * t * big_c + v0 * t * big_s
+    xd = b * t * big_s + v0 * ch
+    xdd = b * ch + v0 * c * t * big_s
+    return x, xd, xdd, c * xd
+
+
+@dataclass
+class Profile:
+    """Piecewise profile on a grid, with kind REGULAR, REST_START or REST_GOAL per interval.
+
+    ``a`` (N+1,) is s-dot^2 at the grid points; on interval i, ``b`` (N,) is s-ddot at its
+    start and ``c`` (N,) its constant slope db/ds. ``order`` is 2 (b piecewise constant,
+    c = 0) or 3.
+    """
+
+    s: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+    kind: np.ndarray
+    order: int
+
+    @classmethod
+    def third_order(cls, s: np.ndarray, a: np.ndarray, b: np.ndarray) -> 'Profile':
+        """Profile from node values a_i, b_i of a third-order program."""
+        a = np.maximum(np.asarray(a, dtype=float), 0.0)
+        b = np.asarray(b, dtype=float)
+        h = np.diff(s)
+        kind = np.full(h.size, REGULAR, dtype=np.int8)
+        if a[0] == 0.0 and b[0] == 0.0:
+            kind[0] = REST_START
+        if a[-1] == 0.0 and b[-1] == 0.0:
+            kind[-1] = REST_GOAL
+        return cls(s=np.asarray(s, dtype=float), a=a, b=b[:-1].copy(), c=np.diff(b) / h,
+                   kind=kind, order=3)
+
+    @classmethod
+    def second_order(cls, s: np.ndarray, a: np.ndarray, b: np.ndarray) -> 'Profile':
+        """Profile from node values a_i and interval values b_i of a second-order program."""
+        a = np.maximum(np.asarray(a, dtype=float), 0.0)
+        b = np.asarray(b, dtype=float)
+        # make the interval accelerations consistent with the clipped a
+        b = np.diff(a) / (2.0 * np.diff(s))
+        return cls(s=np.asarray(s, dtype=float), a=a, b=b, c=np.zeros_like(b),
+                   kind=np.full(b.size, REGULAR, dtype=np.int8), order=2)
+
+    @property
+    def h(self) -> np.ndarray:
+        """Interval lengths."""
+        return np.diff(self.s)
+
+    def b_end(self) -> np.ndarray:
+        """s-ddot at the end of each interval."""
+        b_end = self.b + self.c * self.h
+        if self.kind[0] == REST_START:
+            b_end[0] = self.a[1] / (1.5 * self.h[0])
+        return b_end
+
+    def _rest_jerk(self, index: int, b_far: float) -> float:
+        """Constant s-dddot of a rest interval whose far end has acceleration ``b_far``."""
+        return abs(b_far) ** 1.5 / np.sqrt(6.0 * self.h[index])
+
+    def interval_durations(self) -> np.ndarray:
+        """Time to traverse each interval [s].
+
+        Raises ValueError when a(s) reaches zero inside an interval (the profile stops).
+        """
+        h = self.h
+        a0 = self.a[:-1]
+        a1 = self.a[1:]
+        v0 = np.sqrt(a0)
+        tau = np.empty(h.size)
+        regular = self.kind == REGULAR
+        denominator = v0 + np.sqrt(a1)
+        if np.any(regular & (denominator <= 0.0)):
+            bad = int(np.flatnonzero(regular & (denominator <= 0.0))[0])
+            raise ValueError(f'profile stops at rest on interval {bad} '
+                             f'(s = {self.s[bad]:.6g} .. {self.s[bad + 1]:.6g})')
+        guess = np.where(regular, 2.0 * h / np.where(denominator > 0, denominator, 1.0), 0.0)
+        tau[regular] = _solve_interval_time(h[regular], v0[regular], self.b[regular],
+                                            self.c[regular], guess[regular],
+                                            np.flatnonzero(regular), self.s)
+        for index in np.flatnonzero(~regular):
+            far = self.a[index + 1] if self.kind[index] == REST_START else self.a[index]
+            if far <= 0.0:
+                raise ValueError(f'profile stops at rest on interval {index}')
+            tau[index] = 3.0 * h[index] / np.sqrt(far)
+        return tau
+
+    def node_times(self) -> np.ndarray:
+        """Time at each grid point, starting at 0."""
+        return np.concatenate([[0.0], np.cumsum(self.interval_durations())])
+
+    def duration(self) -> float:
+        """Time to traverse the whole profile [s]."""
+        return float(np.sum(self.interval_durations()))
+
+    def state(self, t: np.ndarray, node_times: np.ndarray | None = None
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """s, s-dot, s-ddot, s-dddot at times ``t`` (clipped to [0, duration])."""
+        times = self.node_times() if node_times is None else node_times
+        t = np.clip(np.asarray(t, dtype=float), 0.0, times[-1])
+        index = np.clip(np.searchsorted(times, t, side='right') - 1, 0, self.h.size - 1)
+        local = t - times[index]
+        kind = self.kind[index]
+        x, xd, xdd, xddd = _regular_state(local, np.sqrt(self.a[index]), self.b[index],
+                                          self.c[index])
+        if np.any(kind == REST_START):
+            mask = kind == REST_START
+            jerk = self._rest_jerk(0, self.b_end()[0])
+            tl = local[mask]
+            x[mask], xd[mask] = jerk * tl ** 3 / 6.0, jerk * tl ** 2 / 2.0
+            xdd[mask], xddd[mask] = jerk * tl, jerk
+        if np.any(kind == REST_GOAL):
+            mask = kind == REST_GOAL
+            last = self.h.size - 1
+            jerk = self._rest_jerk(last, self.a[last] / (1.5 * self.h[last]))
+            remaining = np.maximum(times[last + 1] - t[mask], 0.0)
+            x[mask] = self.h[last] - jerk * remaining ** 3 / 6.0
+            xd[mask], xdd[mask], xddd[mask] = (jerk * remaining ** 2 / 2.0, -jerk * remaining,
+                                               jerk)
+        s = np.minimum(self.s[index] + np.clip(x, 0.0, None), self.s[index + 1])
+        return s, np.maximum(xd, 0.0), xdd, xddd
+
+
+def _solve_interval_time(h: np.ndarray, v0: np.ndarray, b: np.ndarray, c: np.ndarray,
+                         guess: np.ndarray, indices: np.ndarray, grid: np.ndarray
+                         ) -> np.ndarray:
+    """Solve x(tau) = h on every interval at once: bracket, then safeguarded Newton."""
+    if h.size == 0:
+        return h.copy()
+    lo = np.zeros_like(h)
+    hi = np.maximum(guess, 1e-300)
+    for _ in range(80):
+        x, _, _, _ = _regular_state(hi, v0, b, c)
+        short = x < h
+        if not np.any(short):
+            break
+        lo = np.where(short, hi, lo)
+        hi = np.where(short, 2.0 * hi, hi)
+    else:
+        bad = int(indices[np.flatnonzero(short)[0]])
+        raise ValueError(f'profile stops inside interval {bad} '
+                         f'(s = {grid[bad]:.6g} .. {grid[bad + 1]:.6g}): s-dot reaches zero')
+    tau = np.clip(guess, lo, hi)
+    for _ in range(100):
+        x, xd, _, _ = _regular_state(tau, v0, b, c)
+        error = x - h
+        converged = np.abs(error) <= 1e-13 * h
+        if np.all(converged):
+            break
+        lo = np.where(error < 0.0, tau, lo)
+        hi = np.where(error > 0.0, tau, hi)
+        with np.errstate(divide='ignore', invalid='ignore'):
+            step = tau - error / xd
+        bisect = ~np.isfinite(step) | (step < lo) | (step > hi)
+        tau = np.where(converged, tau, np.where(bisect, 0.5 * (lo + hi), step))
+    return tau
+
+
+def sample_times(duration: float, rate: float) -> np.ndarray:
+    """Uniform times at ``rate`` [Hz] from 0, plus the exact end time ``duration``.
+
+    The last uniform sample is dropped when it falls within 1e-9 s of the end, so the time
+    stamps always increase strictly.
+    """
+    if not (np.isfinite(rate) and rate > 0.0):
+        raise ValueError(f'sample rate: expected a positive frequency in Hz, got {rate}')
+    period = 1.0 / rate
+    count = int(np.floor(duration / period + 1e-12)) + 1
+    times = np.arange(count) * period
+    times = times[times < duration - 1e-9]
+    return np.concatenate([times, [duration]])

@@ -1,0 +1,218 @@
+"""Algorithm 1 of the paper (TLP with ILM) and the two baselines, on a :class:`GridModel`.
+
+* :func:`solve_tlp`: second-order program (6) for a-bar, then (7) linearised at a-bar for
+  a-tilde, then (10) linearised at a-tilde for a*. When (7) is infeasible under the requested
+  boundary conditions, the incremental linearisation method: (6), (7), (10) with the
+  boundary at rest give a*_0, then for p = 1..M program (11) with the boundary scaled by
+  p / M, linearised at a*_{p-1}. Successive programs of the same shape are warm started
+  from the previous basis.
+* :func:`solve_lp_baseline`: the LP of the paper's reference [2], (12): a-bar from (6), then
+  one third-order program with f a^(-1/2) replaced by the constant f a-bar^(-1/2).
+* :func:`solve_second_order`: (6) alone, the second-order optimum (no jerk limit), a lower
+  bound on motion time.
+
+None of them raises on an infeasible program: they return a result whose ``report`` says
+which limit could not be met, where along the path, and at which step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+
+from .lp import (diagnose_infeasibility, GridModel, LinearProgram, LpSolution,
+                 ParameterBoundary, second_order_lp, solve, SolverOptions, third_order_lp,
+                 Violation)
+from .profile import Profile
+
+
+@dataclass(frozen=True)
+class InfeasibilityReport:
+    """Why planning failed: the program that was infeasible and the limits to blame."""
+
+    stage: str
+    ilm_step: Optional[int]
+    ilm_steps: int
+    status: str
+    violations: tuple[Violation, ...]
+
+    def message(self) -> str:
+        """One readable sentence for users: stage, step, limits and where along the path."""
+        step = ''
+        if self.ilm_step is not None:
+            step = f' at ILM step {self.ilm_step} of {self.ilm_steps}'
+        if self.violations:
+            where = '; '.join(f'{v.label} at s = {v.s:.6g} (grid point {v.node})'
+                              for v in self.violations)
+            blame = f': cannot meet {where}'
+        else:
+            blame = f' (solver status: {self.status})'
+        return f'infeasible: {self.stage}{step}{blame}'
+
+
+@dataclass
+class SolveRecord:
+    """One linear program solved along the way (for diagnostics and benchmarks)."""
+
+    name: str
+    status: str
+    objective: float
+    iterations: int
+    solve_time: float
+    rows: int
+    warm: bool
+
+
+@dataclass
+class ProfileResult:
+    """Outcome of one algorithm: a profile, or a report saying why there is none."""
+
+    method: str
+    profile: Optional[Profile]
+    report: Optional[InfeasibilityReport] = None
+    ilm_steps: int = 0
+    objectives: dict[str, float] = field(default_factory=dict)
+    solves: list[SolveRecord] = field(default_factory=list)
+
+    @property
+    def feasible(self) -> bool:
+        """True when a profile was found."""
+        return self.profile is not None
+
+
+class _Runner:
+    """Solves programs in sequence, keeping the last basis for warm starts."""
+
+    def __init__(self, model: GridModel, options: SolverOptions) -> None:
+        self.model = model
+        self.options = options
+        self.solves: list[SolveRecord] = []
+        self._last_lp: Optional[LinearProgram] = None
+        self._last: Optional[LpSolution] = None
+
+    def run(self, name: str, lp: LinearProgram) -> LpSolution:
+        """Solve ``lp``, warm started when it has the shape of the previous program."""
+        warm = self._last is not None and self._last_lp is not None
+        structure = self._last_lp.structure if warm else None
+        result = solve(lp, self.options, warm_start=self._last if warm else None,
+                       structure=structure)
+        if result.optimal:
+            self._last, self._last_lp = result, lp
+        self.solves.append(SolveRecord(
+            name=name, status=result.status, objective=result.objective,
+            iterations=result.iterations, solve_time=result.solve_time,
+            rows=int(lp.matrix.shape[0]), warm=bool(warm and structure == lp.structure)))
+        return result
+
+    def fail(self, method: str, stage: str, lp: LinearProgram, result: LpSolution,
+             ilm_step: Optional[int] = None, ilm_steps: int = 0) -> ProfileResult:
+        """Build the failed result with a diagnosis of the infeasible program."""
+        violations = tuple(diagnose_infeasibility(lp, self.model))
+        report = InfeasibilityReport(stage=stage, ilm_step=ilm_step, ilm_steps=ilm_steps,
+                                     status=result.status, violations=violations)
+        return ProfileResult(method=method, profile=None, report=report,
+                             ilm_steps=ilm_steps if ilm_step is not None else 0,
+                             solves=self.solves)
+
+
+def _split_third(model: GridModel, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(a, b) node values from a third-order solution vector."""
+    points = model.points
+    return np.maximum(x[:points], 0.0), x[points:2 * points]
+
+
+def _second(runner: _Runner, boundary: ParameterBoundary, name: str):
+    """Solve (6); return (lp, solution)."""
+    lp = second_order_lp(runner.model, boundary)
+    return lp, runner.run(name, lp)
+
+
+def solve_second_order(model: GridModel, boundary: ParameterBoundary,
+                       options: SolverOptions = SolverOptions()) -> ProfileResult:
+    """The second-order optimum (6): no jerk limit, boundary accelerations not imposed."""
+    runner = _Runner(model, options)
+    lp, result = _second(runner, boundary, '(6)')
+    if not result.optimal:
+        return runner.fail('second-order', 'second-order program (6)', lp, result)
+    points = model.points
+    profile = Profile.second_order(model.s, result.x[:points], result.x[points:])
+    return ProfileResult(method='second-order', profile=profile,
+                         objectives={'J_bar': result.objective}, solves=runner.solves)
+
+
+def solve_lp_baseline(model: GridModel, boundary: ParameterBoundary,
+                      options: SolverOptions = SolverOptions()) -> ProfileResult:
+    """The LP of reference [2], program (12): f a^(-1/2) replaced by f a-bar^(-1/2)."""
+    runner = _Runner(model, options)
+    lp, result = _second(runner, boundary, '(6)')
+    if not result.optimal:
+        return runner.fail('lp', 'second-order program (6)', lp, result)
+    a_bar = result.x[:model.points]
+    lp = third_order_lp(model, boundary, a_bar, mode='substitution')
+    result12 = runner.run('(12)', lp)
+    if not result12.optimal:
+        return runner.fail('lp', 'baseline program (12)', lp, result12)
+    a, b = _split_third(model, result12.x)
+    return ProfileResult(method='lp', profile=Profile.third_order(model.s, a, b),
+                         objectives={'J_bar': result.objective, 'J_hat': result12.objective},
+                         solves=runner.solves)
+
+
+def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10,
+              options: SolverOptions = SolverOptions()) -> ProfileResult:
+    """Algorithm 1: TLP, falling back to ILM with ``ilm_steps`` steps when (7) is infeasible."""
+    if int(ilm_steps) < 1:
+        raise ValueError(f'ilm_steps: expected at least 1, got {ilm_steps}')
+    runner = _Runner(model, options)
+    lp6, bar = _second(runner, boundary, '(6)')
+    if not bar.optimal:
+        return runner.fail('tlp', 'second-order program (6)', lp6, bar)
+    objectives = {'J_bar': bar.objective}
+    lp7 = third_order_lp(model, boundary, bar.x[:model.points])
+    tilde = runner.run('(7)', lp7)
+    if tilde.optimal:
+        objectives['J_tilde'] = tilde.objective
+        a_tilde, _ = _split_third(model, tilde.x)
+        lp10 = third_order_lp(model, boundary, a_tilde)
+        star = runner.run('(10)', lp10)
+        if not star.optimal:  # cannot happen in exact arithmetic: a-tilde is feasible in (10)
+            return runner.fail('tlp', 'program (10)', lp10, star)
+        objectives['J_star'] = star.objective
+        a, b = _split_third(model, star.x)
+        return ProfileResult(method='tlp', profile=Profile.third_order(model.s, a, b),
+                             objectives=objectives, solves=runner.solves)
+
+    # ILM: start from the stationary problem and move the boundary out in M steps.
+    rest = ParameterBoundary()
+    lp6, bar0 = _second(runner, rest, '(6) at rest')
+    if not bar0.optimal:
+        return runner.fail('tlp', 'second-order program (6) at rest', lp6, bar0, 0, ilm_steps)
+    lp7 = third_order_lp(model, rest, bar0.x[:model.points])
+    tilde0 = runner.run('(7) at rest', lp7)
+    if not tilde0.optimal:
+        return runner.fail('tlp', 'program (7) at rest', lp7, tilde0, 0, ilm_steps)
+    lp10 = third_order_lp(model, rest, _split_third(model, tilde0.x)[0])
+    star = runner.run('(10) at rest', lp10)
+    if not star.optimal:
+        return runner.fail('tlp', 'program (10) at rest', lp10, star, 0, ilm_steps)
+    previous = _split_third(model, star.x)[0]
+    for step in range(1, int(ilm_steps) + 1):
+        lp11 = third_order_lp(model, boundary.scaled(step / ilm_steps), previous)
+        star = runner.run(f'(11) step {step}', lp11)
+        if not star.optimal:
+            return runner.fail('tlp', 'incremental linearisation (11)', lp11, star, step,
+                               ilm_steps)
+        previous = _split_third(model, star.x)[0]
+    objectives['J_star'] = star.objective
+    a, b = _split_third(model, star.x)
+    return ProfileResult(method='tlp', profile=Profile.third_order(model.s, a, b),
+                         ilm_steps=int(ilm_steps), objectives=objectives, solves=runner.solves)
+
+
+ALGORITHMS = {
+    'tlp': solve_tlp,
+    'lp': solve_lp_baseline,
+    'second-order': solve_second_order,
+}

@@ -1,0 +1,142 @@
+"""Verification of a sampled trajectory against the limits: the one checker used everywhere.
+
+Tests, benchmarks, the ``tlp_plan`` command and the ROS service all call :func:`verify`. It
+looks only at the samples (positions, velocities, accelerations, jerks) and, for torque, at
+inverse dynamics evaluated on them, never at the planner's internal coefficient arrays.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Optional, TYPE_CHECKING, Union
+
+import numpy as np
+
+from .limits import Limits
+from .trajectory import SampledTrajectory
+
+if TYPE_CHECKING:  # pragma: no cover - imported for the annotation only (keeps pin optional)
+    from .dynamics import RobotModel
+
+CHECKED_KINDS = ('velocity', 'acceleration', 'jerk', 'torque')
+
+
+@dataclass(frozen=True)
+class Peak:
+    """Where a kind of limit is most used: ratio value / limit, at sample time and axis."""
+
+    ratio: float
+    time: float
+    axis: int
+    value: float
+    limit: float
+
+
+@dataclass(frozen=True)
+class Verification:
+    """Largest utilisation per kind of limit, and the feedrate overshoot.
+
+    ``velocity``, ``acceleration``, ``jerk``, ``torque`` are the largest sign-aware ratios of
+    value to limit over all samples and axes (a positive value over the upper limit, a
+    negative one over the lower limit, 0.0 for a zero value, inf for a non-finite value),
+    or None when that kind is unlimited (torque also needs a robot model). ``peaks`` tells
+    where each occurs. ``feedrate_max`` is the largest norm of the joint velocity vector;
+    ``feedrate_overshoot`` is max(0, feedrate_max / V - 1) for a feedrate limit V, else None.
+    """
+
+    velocity: Optional[float] = None
+    acceleration: Optional[float] = None
+    jerk: Optional[float] = None
+    torque: Optional[float] = None
+    feedrate_max: float = 0.0
+    feedrate_time: float = 0.0
+    feedrate_overshoot: Optional[float] = None
+    peaks: Mapping[str, Peak] = field(default_factory=dict, hash=False)
+
+    def within(self, tolerance: Union[float, Mapping[str, float]] = 1e-6) -> bool:
+        """Return True if every ratio is <= 1 + tolerance and the overshoot <= tolerance.
+
+        ``tolerance`` is one number for all kinds or a mapping from kind ('velocity',
+        'acceleration', 'jerk', 'torque', 'feedrate') to its tolerance (missing kinds: 0).
+        """
+        def allowed(kind: str) -> float:
+            if isinstance(tolerance, Mapping):
+                return float(tolerance.get(kind, 0.0))
+            return float(tolerance)
+
+        for kind in CHECKED_KINDS:
+            ratio = getattr(self, kind)
+            if ratio is not None and not ratio <= 1.0 + allowed(kind):
+                return False
+        overshoot = self.feedrate_overshoot
+        return overshoot is None or overshoot <= allowed('feedrate')
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready utilisation: the four ratios and the feedrate overshoot (None if unset)."""
+        return {kind: getattr(self, kind) for kind in CHECKED_KINDS + ('feedrate_overshoot',)}
+
+
+def _peak(values: np.ndarray, upper: np.ndarray, lower: np.ndarray,
+          times: np.ndarray) -> Peak:
+    """Largest sign-aware ratio of ``values`` (K, n) to the bounds, and where it is."""
+    with np.errstate(divide='ignore', invalid='ignore'):
+        ratio = np.where(values >= 0.0, values / upper, values / lower)
+    ratio = np.where(np.isfinite(values), ratio, np.inf)
+    flat = int(np.argmax(ratio))
+    k, axis = np.unravel_index(flat, ratio.shape)
+    value = float(values[k, axis])
+    limit = float(upper[axis] if value >= 0.0 else lower[axis])
+    return Peak(ratio=float(ratio[k, axis]), time=float(times[k]), axis=int(axis),
+                value=value, limit=limit)
+
+
+def _samples(trajectory: SampledTrajectory, dof: int) -> dict[str, np.ndarray]:
+    """Return the trajectory arrays as floats, shapes checked against ``dof``."""
+    t = np.asarray(trajectory.t, dtype=float)
+    if t.ndim != 1 or t.size < 1:
+        raise ValueError(f'trajectory.t: expected a non-empty 1-D array, got shape {t.shape}')
+    arrays = {'t': t}
+    for name in ('q', 'qd', 'qdd', 'qddd'):
+        array = np.asarray(getattr(trajectory, name), dtype=float)
+        if array.shape != (t.size, dof):
+            raise ValueError(f'trajectory.{name}: expected shape ({t.size}, {dof}) '
+                             f'(samples x axes of the limits), got {array.shape}')
+        arrays[name] = array
+    return arrays
+
+
+def verify(trajectory: SampledTrajectory, limits: Limits,
+           robot: Optional['RobotModel'] = None) -> Verification:
+    """Measure how much of each limit the sampled ``trajectory`` uses.
+
+    Velocity, acceleration and jerk come from ``qd``, ``qdd``, ``qddd``; torque (when
+    ``limits`` has torque bounds and ``robot``, a :class:`~.dynamics.RobotModel`, is given)
+    from ``robot.inverse_dynamics(q, qd, qdd)`` at every sample.
+    """
+    arrays = _samples(trajectory, limits.dof)
+    if robot is not None and robot.dof != limits.dof:
+        raise ValueError(f'robot: has {robot.dof} joints, the limits {limits.dof} axes')
+    values = {'velocity': arrays['qd'], 'acceleration': arrays['qdd'],
+              'jerk': arrays['qddd']}
+    ratios: dict[str, Optional[float]] = dict.fromkeys(CHECKED_KINDS)
+    peaks = {}
+    for kind in CHECKED_KINDS:
+        bounds = limits.bounds(kind)
+        if bounds is None:
+            continue
+        if kind == 'torque':
+            if robot is None:
+                continue
+            data = robot.inverse_dynamics(arrays['q'], arrays['qd'], arrays['qdd'])
+        else:
+            data = values[kind]
+        peaks[kind] = _peak(data, bounds[0], bounds[1], arrays['t'])
+        ratios[kind] = peaks[kind].ratio
+    speed = np.linalg.norm(arrays['qd'], axis=1)
+    speed = np.where(np.isfinite(speed), speed, np.inf)
+    k = int(np.argmax(speed))
+    overshoot = None
+    if limits.feedrate is not None:
+        overshoot = max(0.0, float(speed[k]) / limits.feedrate - 1.0)
+    return Verification(feedrate_max=float(speed[k]), feedrate_time=float(arrays['t'][k]),
+                        feedrate_overshoot=overshoot, peaks=peaks, **ratios)
