@@ -4,8 +4,8 @@
 #   . scripts/env.sh
 #
 # It activates .venv, puts the PyPI ROS 2 wheels on AMENT_PREFIX_PATH (when no system ROS 2
-# is sourced), sources the colcon workspace in install/, keeps DDS discovery on this machine,
-# and defines `colcon` as the venv's colcon.
+# is sourced), sources the colcon workspace in install/, puts the package's console scripts
+# on PATH, keeps DDS discovery on this machine, and defines `colcon` as the venv's colcon.
 
 _tlp_root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 TLP_VENV="$_tlp_root/.venv"
@@ -31,6 +31,13 @@ fi
 
 [ "$_tlp_nounset" = 1 ] && set -u
 unset _tlp_nounset
+
+# The console scripts live where `ros2 run` looks for them (lib/<package>); put them on PATH
+# too, since the PyPI wheels have no `ros2` command: tlp_demo, tlp_plan, tlp_planner_node.
+case ":$PATH:" in
+  *":$_tlp_root/install/tlp_planner_ros/lib/tlp_planner_ros:"*) ;;
+  *) export PATH="$_tlp_root/install/tlp_planner_ros/lib/tlp_planner_ros:$PATH" ;;
+esac
 
 # Nodes started from this checkout talk to this machine only (Jazzy's discovery range).
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"

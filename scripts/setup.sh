@@ -255,6 +255,21 @@ EOF
     fi
   fi
 
+  if [ "$MODE" = pypi-wheels ]; then
+    # Make the venv a colcon underlay: install/setup.bash then puts the wheels' prefix on
+    # AMENT_PREFIX_PATH by itself (and colcon stops warning that it has no local_setup).
+    cat >"$VENV/local_setup.sh" <<EOF
+# Written by scripts/setup.sh: the ROS 2 wheels in this venv as an ament prefix.
+case ":\${AMENT_PREFIX_PATH:-}:" in
+  *":$VENV:"*) ;;
+  *) export AMENT_PREFIX_PATH="$VENV\${AMENT_PREFIX_PATH:+:\$AMENT_PREFIX_PATH}" ;;
+esac
+EOF
+    for shell in bash zsh; do
+      printf '. "%s/local_setup.sh"\n' "$VENV" >"$VENV/local_setup.$shell"
+    done
+  fi
+
   if [ "$RELOCK" = 1 ]; then
     run_logged pip "${PIP_INSTALL[@]}" -r "$REQ/bench.txt"
     {
@@ -310,8 +325,10 @@ build_hash="$(
     find . \( -path ./.venv -o -path ./build -o -path ./install -o -path ./log -o -path ./.git \
       -o -name __pycache__ -o -name '*.egg-info' -o -name .pytest_cache \) -prune -o -type f -print \
       | LC_ALL=C sort
-    for f in package.xml setup.py setup.cfg; do [ -f "$f" ] && cat "$f"; done
-    find resource config tlp_planner_interfaces -type f 2>/dev/null | LC_ALL=C sort | xargs -r cat
+    for f in package.xml setup.py setup.cfg; do [ ! -f "$f" ] || cat "$f"; done
+    for d in resource config tlp_planner_interfaces; do
+      [ ! -d "$d" ] || find "$d" -type f | LC_ALL=C sort | xargs -r cat
+    done
   } | hash_stdin
 )"
 
@@ -329,6 +346,11 @@ if [ "$MODE" = pypi-wheels ]; then
   export CMAKE_PREFIX_PATH="$VENV"
 fi
 cd "$ROOT"
+# --symlink-install leaves links to deleted files (a removed config/*.yaml, say) in build/
+# and install/, where setup.py's glob would find them and fail; drop the dangling ones.
+for d in build/tlp_planner_ros install/tlp_planner_ros; do
+  [ ! -d "$d" ] || find "$d" -xtype l -delete
+done
 # colcon runs under the venv's interpreter in both modes, so that console scripts and
 # `colcon test`'s pytest see the venv's packages.
 run_logged build "$VPY" -c "$COLCON_MAIN" build \
@@ -337,4 +359,4 @@ run_logged build "$VPY" -c "$COLCON_MAIN" build \
   --event-handlers console_cohesion+ desktop_notification- terminal_title- status- \
   --cmake-args -DPython3_EXECUTABLE="$VPY" -DBUILD_TESTING=OFF
 echo "$build_hash" >"$BUILD_STAMP"
-loud "ready: $(cd "$ROOT" && ls -d install/*/ | tr '\n' ' ')"
+loud "ready: install/tlp_planner_interfaces, install/tlp_planner_ros"

@@ -20,7 +20,12 @@ colcon_args=(--base-paths . tlp_planner_interfaces
 
 colcon test-result --delete-yes >/dev/null 2>&1 || true
 test_rc=0
-colcon test "${colcon_args[@]}" || test_rc=$?
+# A hung test fails the run after TLP_TEST_TIMEOUT seconds (default 1 h) instead of
+# holding CI to its limit.
+timeout --signal=INT --kill-after=60 "${TLP_TEST_TIMEOUT:-3600}" \
+  "$TLP_VENV/bin/python" -c \
+  'import sys; from colcon_core.command import main; sys.argv[0] = "colcon"; sys.exit(main())' \
+  test "${colcon_args[@]}" || test_rc=$?
 
 echo
 colcon test-result --verbose || true

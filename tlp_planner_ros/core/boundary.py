@@ -98,13 +98,13 @@ def parameter_boundary(path: PathSamples, start: BoundaryState, goal: BoundarySt
 
 def check_within_limits(model: GridModel, boundary: ParameterBoundary,
                         relative_tolerance: float = 1e-9) -> None:
-    """Raise ValueError when a boundary state itself exceeds a first- or second-order limit."""
+    """Raise ValueError when a boundary state itself exceeds a first- or second-order limit.
+
+    Second-order rows (acceleration, torque) are checked first so that a speed limited by
+    the path's curvature is reported as the acceleration limit it comes from.
+    """
     for where, node, a, b in (('start', 0, boundary.a_start, boundary.b_start),
                               ('goal', model.points - 1, boundary.a_goal, boundary.b_goal)):
-        a_max = model.a_max[node]
-        if a > a_max * (1.0 + relative_tolerance):
-            raise ValueError(f'{where} velocity exceeds the velocity limits: path speed '
-                             f'{np.sqrt(a):.6g} > {np.sqrt(max(a_max, 0.0)):.6g} allowed there')
         if model.n.shape[1]:
             value = model.n[node] * a + model.m[node] * b
             limit = model.g[node]
@@ -115,3 +115,37 @@ def check_within_limits(model: GridModel, boundary: ParameterBoundary,
                 k = int(bad[np.argmax(excess[bad])])
                 raise ValueError(f'{where} state exceeds the {model.second_labels[k]} '
                                  f'(by {excess[k]:.6g})')
+        a_max = model.a_max[node]
+        if a > a_max * (1.0 + relative_tolerance):
+            raise ValueError(f'{where} velocity exceeds the velocity limits: path speed '
+                             f'{np.sqrt(a):.6g} > {np.sqrt(max(a_max, 0.0)):.6g} allowed there')
+        if a > 0.0 and model.r.shape[1]:
+            _check_jerk_reachable(model, where, node, a, b)
+
+
+def _check_jerk_reachable(model: GridModel, where: str, node: int, a: float, b: float) -> None:
+    """Raise ValueError when no s-dddot meets every third-order row at a moving end.
+
+    The rows r a + s b + t c <= f / sqrt(a) bound c = s-dddot / s-dot from above (t > 0)
+    or below (t < 0); with a and b fixed by the boundary state, the bounds must overlap,
+    whatever the method, or the state itself cannot be followed along the path.
+    """
+    active = model.third_active[node]
+    r, s, t, f = (x[node][active] for x in (model.r, model.s3, model.t, model.f))
+    labels = [label for label, keep in zip(model.third_labels, active) if keep]
+    slack = f / np.sqrt(a) - r * a - s * b
+    scale = np.abs(f / np.sqrt(a)) * 1e-9 + 1e-12
+    fixed = (t == 0.0) & (slack < -scale)
+    if np.any(fixed):
+        k = int(np.flatnonzero(fixed)[0])
+        raise ValueError(f'{where} state exceeds the {labels[k]} (the path allows no '
+                         'compensation there)')
+    with np.errstate(divide='ignore'):
+        bound = slack / np.where(t != 0.0, t, 1.0)
+    upper = np.where(t > 0.0, bound, np.inf)
+    lower = np.where(t < 0.0, bound, -np.inf)
+    hi, lo = int(np.argmin(upper)), int(np.argmax(lower))
+    if lower[lo] > upper[hi] + 1e-9 * max(abs(upper[hi]), abs(lower[lo]), 1.0):
+        raise ValueError(f'{where} state cannot be followed along the path: its velocity and '
+                         f'acceleration there need more than the {labels[lo]} and the '
+                         f'{labels[hi]} allow together')

@@ -41,6 +41,8 @@ from .geometry import PathSamples
 
 INF = highspy.kHighsInf
 
+MIDPOINT_LABEL = 'velocity limit between grid points'
+
 # Relative floor for linearisation points that are zero away from a fixed end (only reached
 # when the second-order profile itself stops inside the path).
 _LINEARISATION_FLOOR = 1e-12
@@ -88,7 +90,8 @@ def _stack_rows(rows: Sequence, fields: Sequence[str]) -> tuple[list[np.ndarray]
 class GridModel:
     """All constraints evaluated on the grid: the only input the linear programs need.
 
-    ``a_max`` (N+1,) is the tightest first-order bound on a (inf where none). The
+    ``a_max`` (N+1,) is the tightest first-order bound on a (inf where none) and
+    ``a_mid_max`` (N,) the same at the interval midpoints (None when not evaluated). The
     second-order rows n a + m b <= g and third-order rows r a + s b + t c <= f a^(-1/2) are
     (N+1, K) arrays; ``*_labels[k]`` names row k. ``second_active`` masks second-order rows
     that can bind somewhere in 0 <= a <= a_max (the others are dropped, see
@@ -98,6 +101,7 @@ class GridModel:
     s: np.ndarray
     h: np.ndarray
     a_max: np.ndarray
+    a_mid_max: np.ndarray
     n: np.ndarray
     m: np.ndarray
     g: np.ndarray
@@ -118,9 +122,24 @@ class GridModel:
         return int(self.s.size)
 
     @classmethod
-    def build(cls, path: PathSamples, constraints: Sequence[Constraint]) -> 'GridModel':
-        """Evaluate every constraint on the grid of ``path`` and stack the coefficients."""
+    def build(cls, path: PathSamples, constraints: Sequence[Constraint],
+              midpoints: Optional[PathSamples] = None) -> 'GridModel':
+        """Evaluate every constraint on the grid of ``path`` and stack the coefficients.
+
+        ``midpoints``, the path at the interval midpoints, adds first-order bounds there:
+        a(s) is quadratic on an interval, and bounding it at the midpoint as well as at the
+        ends keeps the interpolated velocity from bulging over its limit between grid
+        points (the feedrate oscillation of section III-D) at the cost of one row per
+        interval.
+        """
         points = path.size
+        a_mid_max = None
+        if midpoints is not None:
+            a_mid_max = np.full(points - 1, np.inf)
+            for constraint in constraints:
+                bound = constraint.velocity_bound(midpoints)
+                if bound is not None:
+                    a_mid_max = np.minimum(a_mid_max, bound)
         a_max = np.full(points, np.inf)
         second: list[SecondOrderRows] = []
         third: list[ThirdOrderRows] = []
@@ -151,7 +170,7 @@ class GridModel:
             labels3, kinds3 = [], []
         a_max, active2 = second_order_activity(n, m, g, a_max)
         active3 = np.any(np.stack([r, s3, t]) != 0.0, axis=0)
-        return cls(s=path.s, h=np.diff(path.s), a_max=a_max, n=n, m=m, g=g,
+        return cls(s=path.s, h=np.diff(path.s), a_max=a_max, a_mid_max=a_mid_max, n=n, m=m, g=g,
                    second_labels=labels2, second_kinds=kinds2, second_active=active2,
                    r=r, s3=s3, t=t, f=f, third_labels=labels3, third_kinds=kinds3,
                    third_active=active3)
@@ -223,19 +242,6 @@ class LinearProgram:
     structure: tuple
 
 
-@dataclass
-class LpSolution:
-    """Result of one HiGHS solve."""
-
-    status: str
-    optimal: bool
-    x: Optional[np.ndarray]
-    objective: float
-    iterations: int
-    basis: object
-    solve_time: float
-
-
 def _rest_jerk_bound(model: GridModel, node: int, h: float) -> float:
     """Largest |b| next to an end at rest allowed by the jerk rows at that end, t j <= f.
 
@@ -271,6 +277,14 @@ def second_order_lp(model: GridModel, boundary: ParameterBoundary) -> LinearProg
     ivals = np.concatenate([i, i])
     rows, cols, vals, upper, label, node_of = _second_order_block(
         model, nodes, a_col=nodes, b_col=points + ivals, start_row=intervals)
+    rows_m, cols_m, vals_m, upper_m, node_m = _midpoint_block(
+        model, intervals + upper.size, (0.5, 0.0), points, np.zeros(intervals, dtype=bool))
+    rows = np.concatenate([rows, rows_m])
+    cols = np.concatenate([cols, cols_m])
+    vals = np.concatenate([vals, vals_m])
+    label = np.concatenate([label, np.full(upper_m.size, len(model.second_labels))])
+    node_of = np.concatenate([node_of, node_m])
+    upper = np.concatenate([upper, upper_m])
     matrix = sp.csc_matrix((np.concatenate([eq_vals, vals]),
                             (np.concatenate([eq_rows, rows]), np.concatenate([eq_cols, cols]))),
                            shape=(intervals + upper.size, num_col))
@@ -286,7 +300,8 @@ def second_order_lp(model: GridModel, boundary: ParameterBoundary) -> LinearProg
         cost=cost, matrix=_scale_rows(matrix, row_lower, row_upper, intervals), row_lower=row_lower,
         row_upper=row_upper, col_lower=col_lower, col_upper=col_upper,
         row_label=np.concatenate([np.full(intervals, -1), label]),
-        row_node=np.concatenate([i, node_of]), labels=list(model.second_labels), order=2,
+        row_node=np.concatenate([i, node_of]),
+        labels=list(model.second_labels) + [MIDPOINT_LABEL], order=2,
         structure=('second', points, upper.size))
 
 
@@ -320,6 +335,17 @@ def third_order_lp(model: GridModel, boundary: ParameterBoundary, linearisation:
     second = _second_order_block(model, np.arange(points), a_col=np.arange(points),
                                  b_col=points + np.arange(points), start_row=last)
     rows2, cols2, vals2, upper2, label2, node2 = second
+    rest_interval = np.zeros(last, dtype=bool)
+    rest_interval[0] |= rest_start
+    rest_interval[-1] |= rest_goal  # a is monotone on a rest interval: ends suffice
+    rows_m, cols_m, vals_m, upper_m, node_m = _midpoint_block(
+        model, last + upper2.size, (0.75, 0.25), points, rest_interval)
+    rows2 = np.concatenate([rows2, rows_m])
+    cols2 = np.concatenate([cols2, cols_m])
+    vals2 = np.concatenate([vals2, vals_m])
+    upper2 = np.concatenate([upper2, upper_m])
+    label2 = np.concatenate([label2, np.full(upper_m.size, len(model.second_labels))])
+    node2 = np.concatenate([node2, node_m])
 
     lam = _linearisation_point(linearisation, boundary, last)
     # third-order rows at both ends of every interval: c is constant on an interval but
@@ -357,13 +383,14 @@ def third_order_lp(model: GridModel, boundary: ParameterBoundary, linearisation:
     n_ineq = upper2.size + upper3.size
     row_lower = np.concatenate([np.zeros(last), np.full(n_ineq, -INF)])
     row_upper = np.concatenate([np.zeros(last), upper2, upper3])
-    offset = len(model.second_labels)
+    offset = len(model.second_labels) + 1
     return LinearProgram(
         cost=cost, matrix=_scale_rows(matrix, row_lower, row_upper, last), row_lower=row_lower,
         row_upper=row_upper, col_lower=col_lower, col_upper=col_upper,
         row_label=np.concatenate([np.full(last, -1), label2, label3 + offset]),
         row_node=np.concatenate([i, node2, node3]),
-        labels=list(model.second_labels) + list(model.third_labels), order=3,
+        labels=list(model.second_labels) + [MIDPOINT_LABEL] + list(model.third_labels),
+        order=3,
         structure=('third', points, upper2.size, upper3.size, rest_start, rest_goal,
                    int(skip.sum())))
 
@@ -376,6 +403,31 @@ def _linearisation_point(linearisation: np.ndarray, boundary: ParameterBoundary,
     lam[last] = boundary.a_goal if boundary.a_goal > 0.0 else lam[last]
     floor = _LINEARISATION_FLOOR * max(float(np.max(lam)), 1e-300)
     return np.maximum(lam, floor)
+
+
+def _midpoint_block(model: GridModel, start_row: int, b_weights: tuple[float, float],
+                    b_offset: int, skip: np.ndarray):
+    """COO entries of a(midpoint) <= a_mid_max on every interval with a finite bound.
+
+    a at the midpoint of interval i is a_i + w0 h_i b_i + w1 h_i b_{i+1} for the
+    discretisation's weights (w0, w1): (1/2, 0) with interval b (second order), and
+    (3/4, 1/4) with node b (third order).
+    """
+    if model.a_mid_max is None:
+        empty = np.zeros(0)
+        return empty.astype(int), empty.astype(int), empty, empty, empty.astype(int)
+    interval = np.flatnonzero(np.isfinite(model.a_mid_max) & ~skip)
+    row = start_row + np.arange(interval.size)
+    h = model.h[interval]
+    rows = [row, row]
+    cols = [interval, b_offset + interval]
+    vals = [np.ones(interval.size), b_weights[0] * h]
+    if b_weights[1]:
+        rows.append(row)
+        cols.append(b_offset + interval + 1)
+        vals.append(b_weights[1] * h)
+    return (np.concatenate(rows), np.concatenate(cols), np.concatenate(vals),
+            model.a_mid_max[interval], interval)
 
 
 def _second_order_block(model: GridModel, nodes: np.ndarray, a_col: np.ndarray,
@@ -506,31 +558,47 @@ def _highs() -> highspy.Highs:
 
 @dataclass
 class SolverOptions:
-    """HiGHS settings: algorithm ('simplex', 'ipm' or 'choose'), presolve, time limit [s]."""
+    """HiGHS settings and the row strategy.
+
+    ``algorithm``: 'simplex', 'ipm' or 'choose'; ``presolve`` for cold solves;
+    ``time_limit`` [s] per program. ``lazy_rows``: solve with a working set of inequality
+    rows and add the violated ones until none is (see :func:`solve`); ``row_tolerance`` is
+    the violation, in the rows' scaled units, above which a row is added.
+    """
 
     algorithm: str = 'simplex'
     presolve: bool = True
     time_limit: float = 60.0
     threads: int = 1
+    lazy_rows: bool = True
+    row_tolerance: float = 1e-9
+    max_rounds: int = 100
 
 
-def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
-          warm_start: Optional[LpSolution] = None, structure: Optional[tuple] = None
-          ) -> LpSolution:
-    """Solve ``lp`` (maximisation) with HiGHS; warm start from a basis of the same structure.
+@dataclass
+class LpSolution:
+    """Result of one program: status, solution, and what is needed to warm start the next.
 
-    A warm start is used only when ``warm_start`` came from a program with identical rows
-    and columns (``structure``), such as the successive programs of TLP and ILM.
+    ``working`` is the mask of the rows of the program that the solver saw last (all rows
+    when rows are not lazy) and ``basis`` the final basis of that sub-program.
     """
-    highs = _highs()
-    highs.clearModel()
-    highs.setOptionValue('solver', options.algorithm)
-    highs.setOptionValue('time_limit', float(options.time_limit))
-    highs.setOptionValue('threads', int(options.threads))
-    use_basis = (warm_start is not None and warm_start.basis is not None
-                 and structure == lp.structure)
-    highs.setOptionValue('presolve', 'off' if use_basis or not options.presolve else 'on')
-    matrix = lp.matrix
+
+    status: str
+    optimal: bool
+    x: Optional[np.ndarray]
+    objective: float
+    iterations: int
+    basis: object
+    solve_time: float
+    working: Optional[np.ndarray] = None
+    structure: Optional[tuple] = None
+    rounds: int = 1
+
+
+def _pass(highs: highspy.Highs, lp: LinearProgram, rows: np.ndarray) -> None:
+    """Load the columns of ``lp`` and the given subset of its rows into HiGHS."""
+    matrix = lp.matrix if rows.all() else lp.matrix[rows]
+    matrix = sp.csc_matrix(matrix)
     model = highspy.HighsLp()
     model.num_col_ = int(matrix.shape[1])
     model.num_row_ = int(matrix.shape[0])
@@ -538,8 +606,8 @@ def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
     model.col_cost_ = lp.cost
     model.col_lower_ = lp.col_lower
     model.col_upper_ = lp.col_upper
-    model.row_lower_ = lp.row_lower
-    model.row_upper_ = lp.row_upper
+    model.row_lower_ = lp.row_lower[rows]
+    model.row_upper_ = lp.row_upper[rows]
     model.a_matrix_.format_ = highspy.MatrixFormat.kColwise
     model.a_matrix_.num_col_ = model.num_col_
     model.a_matrix_.num_row_ = model.num_row_
@@ -547,21 +615,96 @@ def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
     model.a_matrix_.index_ = matrix.indices.astype(np.int32)
     model.a_matrix_.value_ = matrix.data.astype(float)
     highs.passModel(model)
+
+
+def _add_rows(highs: highspy.Highs, lp: LinearProgram, csr: sp.csr_matrix,
+              rows: np.ndarray) -> None:
+    """Append rows of ``lp`` (indices ``rows``) to the loaded model, keeping its basis."""
+    block = csr[rows]
+    highs.addRows(int(rows.size), lp.row_lower[rows], lp.row_upper[rows], int(block.nnz),
+                  block.indptr[:-1].astype(np.int32), block.indices.astype(np.int32),
+                  block.data.astype(float))
+
+
+def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
+          warm_start: Optional[LpSolution] = None) -> LpSolution:
+    """Solve ``lp`` (a maximisation) with HiGHS.
+
+    With ``options.lazy_rows`` the equality rows are always present, and inequality rows
+    enter a working set: the solver sees the working set, every row the solution violates is
+    added (HiGHS keeps its basis, so each round is a short dual-simplex warm start), and this
+    repeats until the solution meets every row. The sub-program is a relaxation of ``lp``,
+    so its optimum is the optimum of ``lp`` once nothing is violated, and an infeasible
+    sub-program proves ``lp`` infeasible. Only a few percent of the rows ever bind (rows on
+    the far side of a limit, limits of axes that are not the tightest), so the programs the
+    solver works on are several times smaller.
+
+    ``warm_start`` from a program of the same shape (``LinearProgram.structure``) gives the
+    initial working set and basis; otherwise the working set starts empty.
+    """
+    highs = _highs()
+    highs.clearModel()
+    highs.setOptionValue('solver', options.algorithm)
+    highs.setOptionValue('time_limit', float(options.time_limit))
+    highs.setOptionValue('threads', int(options.threads))
+    total_rows = lp.matrix.shape[0]
+    equality = lp.row_label < 0
+    same_shape = (warm_start is not None and warm_start.basis is not None
+                  and warm_start.structure == lp.structure)
+    if not options.lazy_rows:
+        working = np.ones(total_rows, dtype=bool)
+    elif same_shape and warm_start.working is not None:
+        working = warm_start.working.copy()
+    else:
+        working = equality.copy()
+    use_basis = same_shape and (warm_start.working is None
+                                or np.array_equal(warm_start.working, working))
+    highs.setOptionValue('presolve', 'off' if use_basis or options.lazy_rows
+                         or not options.presolve else 'on')
     started = time.perf_counter()
+    order = np.flatnonzero(working)
+    _pass(highs, lp, working)
     if use_basis:
         highs.setBasis(warm_start.basis)
-    highs.run()
+    csr = lp.matrix.tocsr() if options.lazy_rows else None
+    iterations = 0
+    rounds = 0
+    while True:
+        rounds += 1
+        highs.run()
+        status = highs.getModelStatus()
+        info = highs.getInfo()
+        iterations += int(info.simplex_iteration_count)
+        optimal = status == highspy.HighsModelStatus.kOptimal
+        if not optimal or not options.lazy_rows or rounds > options.max_rounds:
+            break
+        x = np.array(highs.getSolution().col_value)
+        activity = csr @ x
+        scale = options.row_tolerance * np.maximum(1.0, np.abs(lp.row_upper))
+        violated = np.flatnonzero(~working & (activity > lp.row_upper + scale))
+        if violated.size == 0:
+            break
+        _add_rows(highs, lp, csr, violated)
+        working[violated] = True
+        order = np.concatenate([order, violated])
     elapsed = time.perf_counter() - started
-    status = highs.getModelStatus()
     name = highs.modelStatusToString(status)
-    optimal = status == highspy.HighsModelStatus.kOptimal
-    info = highs.getInfo()
+    if optimal and rounds > options.max_rounds:
+        optimal, name = False, f'no convergence of the working set in {options.max_rounds} rounds'
     x = np.array(highs.getSolution().col_value) if optimal else None
+    basis = None
+    if optimal:
+        basis = highs.getBasis()
+        if options.lazy_rows and not np.array_equal(order, np.flatnonzero(working)):
+            # rows were appended out of order: reorder the row statuses to match ``working``
+            permutation = np.argsort(order, kind='stable')
+            statuses = list(basis.row_status)
+            basis.row_status = [statuses[i] for i in permutation]
     return LpSolution(status=name, optimal=optimal, x=x,
                       objective=float(info.objective_function_value) if optimal else np.nan,
-                      iterations=int(info.simplex_iteration_count),
-                      basis=highs.getBasis() if optimal else None,
-                      solve_time=elapsed)
+                      iterations=iterations, basis=basis, solve_time=elapsed,
+                      working=working if options.lazy_rows else None,
+                      structure=lp.structure, rounds=rounds)
 
 
 @dataclass(frozen=True)

@@ -23,8 +23,10 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
 from .geometry import Path
+from .limits import Limits
 from .profile import Profile
-from .timeline import Piece, ProfilePiece, State, Timeline
+from .timeline import Piece, ProfilePiece, sample, State, Timeline
+from .verify import verify
 
 _SUBDIVISIONS = 8
 _GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(3)
@@ -170,21 +172,47 @@ class Plateau:
     reason: str = ''
 
 
-def remove_oscillations(profile: Profile, path: Path, feedrate: float, acceleration: float,
-                        jerk: float, tolerance: float = 0.01,
-                        min_length: Optional[float] = None) -> tuple[Timeline, list[Plateau]]:
+def tangential_limits(limits: Limits) -> tuple[float, float]:
+    """Tangential acceleration and jerk for the transitions: the smallest axis limits."""
+    values = []
+    for kind in ('acceleration', 'jerk'):
+        bounds = limits.bounds(kind)
+        values.append(np.inf if bounds is None else float(min(np.min(bounds[0]),
+                                                              np.min(-bounds[1]))))
+    return values[0], values[1]
+
+
+def remove_oscillations(profile: Profile, path: Path, limits: Limits, tolerance: float = 0.01,
+                        min_length: Optional[float] = None, check_rate: float = 4000.0
+                        ) -> tuple[Timeline, list[Plateau]]:
     """Replace every maximal-feedrate plateau of ``profile`` by a constant-feedrate cruise.
 
-    ``acceleration`` and ``jerk`` are the tangential limits used for the transitions (the
-    smallest axis limits, for machine axes); ``tolerance`` is epsilon in (15a) relative to
-    ``feedrate``. Returns the timeline and the plateaus found, replaced or not.
+    ``tolerance`` is epsilon of (15a) relative to the feedrate limit; ``min_length`` is
+    L_min of (15b) (None: :func:`minimum_plateau_length` with the smallest axis
+    acceleration and jerk limits, which also drive the transitions).
+
+    Two refinements over the paper, both needed to keep every limit on the samples:
+
+    * the transition into the cruise starts at the last grid point before the plateau from
+      which V is reached from below (the paper's "as fast as possible" profile from a point
+      already near V with positive acceleration must overshoot V); the exit mirrors this;
+    * every replacement is sampled at ``check_rate`` and checked with :func:`.verify.verify`:
+      when its transitions use more of the axis acceleration or jerk limits than the grid
+      profile it replaces (the tangential jerk adds to the curvature terms), the transitions
+      are retried at 80 % and 60 % of the jerk; failing that the plateau is left as
+      planned, with the reason recorded.
+
+    Returns the timeline and the plateaus found, replaced or not.
     """
+    feedrate = limits.feedrate
+    acceleration, jerk = tangential_limits(limits)
     grid = profile.s
     geometry = path.evaluate(grid)
     rho = np.linalg.norm(geometry.dq, axis=1)
     rho1 = np.einsum('ij,ij->i', geometry.dq, geometry.ddq) / rho
     grid_feedrate = rho * np.sqrt(profile.a)
     b_nodes = np.concatenate([profile.b, [profile.b_end()[-1]]])
+    tangential = rho1 * profile.a + rho * b_nodes
     on_limit = grid_feedrate >= feedrate * (1.0 - tolerance)
     chord = np.linalg.norm(np.diff(geometry.q, axis=0), axis=1)
     if min_length is None:
@@ -193,38 +221,80 @@ def remove_oscillations(profile: Profile, path: Path, feedrate: float, accelerat
     pieces: list[Piece] = []
     plateaus: list[Plateau] = []
     cursor = 0
-    for first, last in _runs(on_limit):
+    runs = _runs(on_limit)
+    for index, (first, last) in enumerate(runs):
         length = float(chord[first:last].sum())
+
+        def skip(reason: str) -> None:
+            plateaus.append(Plateau(first, last, grid[first], grid[last], length, False,
+                                    reason))
+
         if last - first < 2 or length < min_length:
-            plateaus.append(Plateau(first, last, grid[first], grid[last], length, False,
-                                    'shorter than L_min'))
+            skip('shorter than L_min')
             continue
-        arc = ArcLength(path, grid[first:last + 1])
-        f1 = grid_feedrate[first]
-        a1 = rho1[first] * profile.a[first] + rho[first] * b_nodes[first]
-        f2 = grid_feedrate[last]
-        a2 = rho1[last] * profile.a[last] + rho[last] * b_nodes[last]
-        d_in, j_in = reach_cruise(f1, a1, feedrate, jerk)
-        d_out_rev, j_out_rev = reach_cruise(f2, -a2, feedrate, jerk)
-        enter = JerkSegments(d_in, j_in, 0.0, f1, a1)
-        leave = JerkSegments(d_out_rev, j_out_rev, 0.0, f2, -a2)
-        cruise = arc.length - enter.end()[0] - leave.end()[0]
-        if cruise < 0.0:
-            plateaus.append(Plateau(first, last, grid[first], grid[last], length, False,
-                                    'transitions longer than the plateau'))
+        following = runs[index + 1][0] if index + 1 < len(runs) else grid.size - 1
+        replacement = None
+        for factor in (1.0, 0.8, 0.6):
+            replacement = _plateau(path, profile, times, grid_feedrate, tangential, feedrate,
+                                   jerk * factor, first, last, cursor, following, limits,
+                                   check_rate)
+            if isinstance(replacement, tuple):
+                break
+        if not isinstance(replacement, tuple):
+            skip(replacement)
             continue
-        motion = JerkSegments(
-            durations=np.concatenate([d_in, [cruise / feedrate], d_out_rev[::-1]]),
-            jerks=np.concatenate([j_in, [0.0], j_out_rev[::-1]]),
-            position=0.0, feedrate=f1, acceleration=a1)
-        if first > cursor:
-            pieces.append(ProfilePiece(profile, times, cursor, first))
-        pieces.append(PlateauPiece(path, arc, motion))
+        entry, exit_, piece = replacement
+        if entry > cursor:
+            pieces.append(ProfilePiece(profile, times, cursor, entry))
+        pieces.append(piece)
         plateaus.append(Plateau(first, last, grid[first], grid[last], length, True))
-        cursor = last
+        cursor = exit_
     if cursor < grid.size - 1 or not pieces:
         pieces.append(ProfilePiece(profile, times, cursor, grid.size - 1))
     return Timeline(pieces), plateaus
+
+
+def _coasts_below(feedrate: float, acceleration: float, limit: float, jerk: float) -> bool:
+    """True when stopping the acceleration at the jerk limit does not exceed ``limit``."""
+    return feedrate + acceleration * abs(acceleration) / (2.0 * jerk) <= limit
+
+
+def _plateau(path: Path, profile: Profile, times: np.ndarray, grid_feedrate: np.ndarray,
+             tangential: np.ndarray, feedrate: float, jerk: float, first: int, last: int,
+             lowest: int, highest: int, limits: Limits, check_rate: float):
+    """Build and check one replacement; return (entry, exit, piece) or the reason it fails."""
+    entry = first
+    while entry > lowest and not _coasts_below(grid_feedrate[entry], tangential[entry],
+                                               feedrate, jerk):
+        entry -= 1
+    exit_ = last
+    while exit_ < highest and not _coasts_below(grid_feedrate[exit_], -tangential[exit_],
+                                                feedrate, jerk):
+        exit_ += 1
+    if not (_coasts_below(grid_feedrate[entry], tangential[entry], feedrate, jerk)
+            and _coasts_below(grid_feedrate[exit_], -tangential[exit_], feedrate, jerk)):
+        return 'no grid point to start the transitions from below the feedrate limit'
+    arc = ArcLength(path, profile.s[entry:exit_ + 1])
+    f1, a1 = grid_feedrate[entry], tangential[entry]
+    f2, a2 = grid_feedrate[exit_], tangential[exit_]
+    d_in, j_in = reach_cruise(f1, a1, feedrate, jerk)
+    d_out, j_out = reach_cruise(f2, -a2, feedrate, jerk)
+    cruise = (arc.length - JerkSegments(d_in, j_in, 0.0, f1, a1).end()[0]
+              - JerkSegments(d_out, j_out, 0.0, f2, -a2).end()[0])
+    if cruise < 0.0:
+        return 'transitions longer than the plateau'
+    motion = JerkSegments(durations=np.concatenate([d_in, [cruise / feedrate], d_out[::-1]]),
+                          jerks=np.concatenate([j_in, [0.0], j_out[::-1]]),
+                          position=0.0, feedrate=f1, acceleration=a1)
+    piece = PlateauPiece(path, arc, motion)
+    new = verify(sample(Timeline([piece]), path, check_rate), limits)
+    old = verify(sample(Timeline([ProfilePiece(profile, times, entry, exit_)]), path,
+                        check_rate), limits)
+    for kind in ('acceleration', 'jerk'):
+        after, before = getattr(new, kind), getattr(old, kind)
+        if after is not None and after > max(1.0, before) + 1e-3:
+            return f'transitions would use {after:.3f} of the {kind} limit'
+    return entry, exit_, piece
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:

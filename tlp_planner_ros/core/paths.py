@@ -259,12 +259,21 @@ class ButterflyPath(Path):
     u are the analytic ones: d/du = 12 pi d/dt.
     """
 
-    def __init__(self, scale: float = 5.0) -> None:
-        """Scale factor k of the curve (mm)."""
+    def __init__(self, scale: float = 5.0, start: float = 0.0, end: float = 1.0) -> None:
+        """Scale factor k of the curve (mm) and the stretch [start, end] of u to follow.
+
+        A stretch other than [0, 1] starts or ends the motion inside the curve, for
+        example where it is straight enough to be entered at full feedrate.
+        """
         scale = float(scale)
         if not np.isfinite(scale) or scale <= 0.0:
             raise ValueError(f'scale: expected a positive finite number, got {scale}')
+        start, end = float(start), float(end)
+        if not (0.0 <= start < end <= 1.0):
+            raise ValueError(f'start, end: expected 0 <= start < end <= 1, got {start}, {end}')
         self.scale = scale
+        self.start = start
+        self.end = end
 
     @property
     def dof(self) -> int:
@@ -273,11 +282,11 @@ class ButterflyPath(Path):
 
     @property
     def domain(self) -> tuple[float, float]:
-        """The parameter interval (0, 1)."""
-        return (0.0, 1.0)
+        """The parameter interval (start, end), (0, 1) by default."""
+        return (self.start, self.end)
 
     def evaluate(self, s: np.ndarray) -> PathSamples:
-        """Return q, q', q'', q''' at ``s`` (1-D, inside [0, 1]), exact expressions."""
+        """Return q, q', q'', q''' at ``s`` (1-D, inside the domain), exact expressions."""
         u = _check_parameter(s, self.domain)
         w = 12.0 * np.pi
         t = w * u

@@ -16,7 +16,7 @@ import numpy as np
 from .boundary import check_within_limits, parameter_boundary
 from .constraints import Constraint, kinematic_constraints
 from .lp import GridModel, ParameterBoundary, SolverOptions
-from .oscillation import Plateau, remove_oscillations
+from .oscillation import Plateau, remove_oscillations, tangential_limits
 from .problem import PlanningProblem
 from .timeline import sample, Timeline
 from .tlp import ALGORITHMS, InfeasibilityReport, SolveRecord
@@ -40,7 +40,9 @@ class PlannerOptions:
     ``ilm_steps`` is M of Algorithm 1. ``oscillation_tolerance`` is epsilon of (15a)
     relative to the feedrate limit; plateaus are replaced only when a feedrate limit is set
     and ``remove_oscillations`` is true (TLP only by default, so baselines show their raw
-    profile). ``sample_rate`` is the interpolation rate in Hz.
+    profile). ``plateau_min_length`` overrides L_min of (15b). ``velocity_midpoints`` also
+    bounds the velocity at interval midpoints (see :meth:`GridModel.build`).
+    ``sample_rate`` is the interpolation rate in Hz.
     """
 
     method: str = 'tlp'
@@ -50,6 +52,7 @@ class PlannerOptions:
     remove_oscillations: Optional[bool] = None
     oscillation_tolerance: float = 0.01
     plateau_min_length: Optional[float] = None
+    velocity_midpoints: bool = True
     boundary_tolerance: float = 1e-6
     solver: SolverOptions = field(default_factory=SolverOptions)
 
@@ -165,6 +168,27 @@ def problem_grid(problem: PlanningProblem, options: PlannerOptions) -> np.ndarra
     return problem.path.default_grid(points)
 
 
+def check_position_limits(problem: PlanningProblem, geometry) -> None:
+    """Raise ValueError when the path leaves the robot's joint position limits."""
+    robot = problem.robot
+    lower = np.asarray(robot.position_lower, dtype=float)
+    upper = np.asarray(robot.position_upper, dtype=float)
+    below = geometry.q < lower
+    above = geometry.q > upper
+    if np.any(below | above):
+        node, joint = np.argwhere(below | above)[0]
+        name = robot.joint_names[joint]
+        knots = getattr(problem.path, 'knots', None)
+        where = ''
+        if knots is not None:
+            segment = int(np.clip(np.searchsorted(knots, geometry.s[node]) - 1, 0,
+                                  len(knots) - 2))
+            where = f' (between waypoints {segment} and {segment + 1})'
+        raise ValueError(f'path: joint {name} reaches {geometry.q[node, joint]:.6g} at '
+                         f's = {geometry.s[node]:.6g}{where}, outside its position limits '
+                         f'[{lower[joint]:.6g}, {upper[joint]:.6g}]')
+
+
 def plan(problem: PlanningProblem, options: PlannerOptions = PlannerOptions()) -> PlanResult:
     """Plan a time-optimal, jerk-limited motion along ``problem.path``.
 
@@ -185,9 +209,14 @@ def plan(problem: PlanningProblem, options: PlannerOptions = PlannerOptions()) -
             node = int(np.flatnonzero(~np.all(np.isfinite(values), axis=1))[0])
             raise ValueError(f'path: {name} is not finite at grid point {node} '
                              f'(s = {grid[node]:.6g})')
+    if problem.robot is not None:
+        check_position_limits(problem, geometry)
     boundary = parameter_boundary(geometry, problem.start, problem.goal,
                                   options.boundary_tolerance)
-    model = GridModel.build(geometry, build_constraints(problem))
+    midpoints = None
+    if options.velocity_midpoints:
+        midpoints = problem.path.evaluate(0.5 * (grid[:-1] + grid[1:]))
+    model = GridModel.build(geometry, build_constraints(problem), midpoints)
     check_within_limits(model, boundary)
     stages['constraints'] = time.perf_counter() - started
 
@@ -212,13 +241,12 @@ def plan(problem: PlanningProblem, options: PlannerOptions = PlannerOptions()) -
     remove = options.remove_oscillations
     if remove is None:
         remove = options.method == 'tlp'
-    tangential_acceleration = _tangential_limit(limits, 'acceleration')
-    tangential_jerk = _tangential_limit(limits, 'jerk')
-    if (remove and limits.feedrate is not None and np.isfinite(tangential_jerk)
-            and np.isfinite(tangential_acceleration)):
+    acceleration, jerk = tangential_limits(limits)
+    if (remove and limits.feedrate is not None and np.isfinite(jerk)
+            and np.isfinite(acceleration)):
         timeline, result.plateaus = remove_oscillations(
-            outcome.profile, problem.path, limits.feedrate, tangential_acceleration,
-            tangential_jerk, options.oscillation_tolerance, options.plateau_min_length)
+            outcome.profile, problem.path, limits, options.oscillation_tolerance,
+            options.plateau_min_length)
     else:
         timeline = Timeline.from_profile(outcome.profile)
     result.timeline = timeline
@@ -237,12 +265,3 @@ def plan(problem: PlanningProblem, options: PlannerOptions = PlannerOptions()) -
     result.message = (f'planned {result.motion_time:.4f} s of motion on {grid.size} grid '
                       f'points in {result.planning_time * 1e3:.1f} ms{ilm_note}{plateau_note}')
     return result
-
-
-def _tangential_limit(limits, kind: str) -> float:
-    """Smallest magnitude of the axis limits of ``kind`` (for tangential transitions)."""
-    bounds = limits.bounds(kind)
-    if bounds is None:
-        return float('inf')
-    upper, lower = bounds
-    return float(min(np.min(upper), np.min(-lower)))

@@ -127,6 +127,16 @@ class Profile:
             bad = int(np.flatnonzero(regular & (denominator <= 0.0))[0])
             raise ValueError(f'profile stops at rest on interval {bad} '
                              f'(s = {self.s[bad]:.6g} .. {self.s[bad + 1]:.6g})')
+        # a(x) = a_i + 2 b_i x + c_i x^2 must stay positive inside the interval
+        with np.errstate(divide='ignore', invalid='ignore'):
+            vertex = np.where(self.c > 0.0, -self.b / self.c, -1.0)
+            lowest = a0 - self.b ** 2 / np.where(self.c > 0.0, self.c, 1.0)
+        dips = regular & (vertex > 0.0) & (vertex < h) & (lowest <= 0.0)
+        if np.any(dips):
+            bad = int(np.flatnonzero(dips)[0])
+            raise ValueError(f'profile stops inside interval {bad} '
+                             f'(s = {self.s[bad]:.6g} .. {self.s[bad + 1]:.6g}): s-dot reaches '
+                             'zero between grid points')
         guess = np.where(regular, 2.0 * h / np.where(denominator > 0, denominator, 1.0), 0.0)
         tau[regular] = _solve_interval_time(h[regular], v0[regular], self.b[regular],
                                             self.c[regular], guess[regular],
@@ -180,11 +190,28 @@ def _solve_interval_time(h: np.ndarray, v0: np.ndarray, b: np.ndarray, c: np.nda
     """Solve x(tau) = h on every interval at once: bracket, then safeguarded Newton."""
     if h.size == 0:
         return h.copy()
+    tau = np.empty_like(h)
+    flat = c == 0.0  # b constant: x = v0 t + b t^2 / 2, the guess is the exact time
+    tau[flat] = guess[flat]
+    if np.all(flat):
+        return tau
+    curved = ~flat
+    tau[curved] = _newton_interval_time(h[curved], v0[curved], b[curved], c[curved],
+                                        guess[curved], indices[curved], grid)
+    return tau
+
+
+def _newton_interval_time(h: np.ndarray, v0: np.ndarray, b: np.ndarray, c: np.ndarray,
+                          guess: np.ndarray, indices: np.ndarray, grid: np.ndarray
+                          ) -> np.ndarray:
+    """Root of x(tau) = h by bracketing and Newton steps, bisection where Newton leaves."""
     lo = np.zeros_like(h)
     hi = np.maximum(guess, 1e-300)
     for _ in range(80):
-        x, _, _, _ = _regular_state(hi, v0, b, c)
-        short = x < h
+        with np.errstate(over='ignore', invalid='ignore'):
+            x, _, _, _ = _regular_state(hi, v0, b, c)
+        # a profile that stops exactly at the end of an interval only touches x = h
+        short = ~(x >= h * (1.0 - 1e-11))
         if not np.any(short):
             break
         lo = np.where(short, hi, lo)

@@ -63,6 +63,7 @@ class SolveRecord:
     solve_time: float
     rows: int
     warm: bool
+    rounds: int = 1
 
 
 @dataclass
@@ -89,21 +90,20 @@ class _Runner:
         self.model = model
         self.options = options
         self.solves: list[SolveRecord] = []
-        self._last_lp: Optional[LinearProgram] = None
         self._last: Optional[LpSolution] = None
 
     def run(self, name: str, lp: LinearProgram) -> LpSolution:
         """Solve ``lp``, warm started when it has the shape of the previous program."""
-        warm = self._last is not None and self._last_lp is not None
-        structure = self._last_lp.structure if warm else None
-        result = solve(lp, self.options, warm_start=self._last if warm else None,
-                       structure=structure)
+        warm = self._last is not None and self._last.structure == lp.structure
+        result = solve(lp, self.options, warm_start=self._last if warm else None)
         if result.optimal:
-            self._last, self._last_lp = result, lp
+            self._last = result
         self.solves.append(SolveRecord(
             name=name, status=result.status, objective=result.objective,
             iterations=result.iterations, solve_time=result.solve_time,
-            rows=int(lp.matrix.shape[0]), warm=bool(warm and structure == lp.structure)))
+            rows=int(result.working.sum() if result.working is not None
+                     else lp.matrix.shape[0]),
+            warm=bool(warm), rounds=result.rounds))
         return result
 
     def fail(self, method: str, stage: str, lp: LinearProgram, result: LpSolution,

@@ -1,0 +1,175 @@
+"""Acceptance of the TLP-ILM planner on the paper's reference cases (issue 3)."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from tlp_planner_ros.core.boundary import tangential_state
+from tlp_planner_ros.core.cases import butterfly_case, franka_case
+from tlp_planner_ros.core.limits import Limits
+from tlp_planner_ros.core.lp import GridModel, third_order_lp
+from tlp_planner_ros.core.paths import ButterflyPath
+from tlp_planner_ros.core.planner import build_constraints, plan, PlannerOptions
+from tlp_planner_ros.core.problem import PlanningProblem
+
+# A stretch of the butterfly that can be entered moving: u = 0.22 .. 0.74 (the curve near
+# u = 0 is so tight that its 800 mm/s^2 limit caps the speed at 8.5 mm/s there).
+WINDOW = (0.22, 0.74)
+
+
+@pytest.fixture(scope='module')
+def butterfly_results():
+    """The three methods on the butterfly at rest, 1000 grid points."""
+    problem = butterfly_case(1000)
+    return {method: plan(problem, PlannerOptions(method=method))
+            for method in ('tlp', 'lp', 'second-order')}
+
+
+def test_butterfly_at_rest_orders_the_methods(butterfly_results):
+    """T(second-order) <= T(TLP) < T(LP), and J* >= J-tilde."""
+    tlp, lp, second = (butterfly_results[m] for m in ('tlp', 'lp', 'second-order'))
+    assert tlp.feasible and lp.feasible and second.feasible
+    assert second.motion_time <= tlp.motion_time < lp.motion_time
+    assert tlp.objectives['J_star'] >= tlp.objectives['J_tilde']
+    assert tlp.ilm_steps == 0
+    # the paper reports more than 10 % shorter motions than the LP baseline
+    assert tlp.motion_time < 0.9 * lp.motion_time, (tlp.motion_time, lp.motion_time)
+
+
+def test_butterfly_at_rest_respects_the_limits_on_1khz_samples(butterfly_results):
+    """Feedrate never above V by more than 0.1 %, acceleration and jerk within 5 %."""
+    result = butterfly_results['tlp']
+    trajectory = result.trajectory
+    assert np.allclose(np.diff(trajectory.t[:-1]), 1e-3)
+    check = result.verification
+    assert check.feedrate_overshoot <= 1e-3, check
+    assert check.acceleration <= 1.05, check
+    assert check.jerk <= 1.05, check
+    assert result.motion_time == trajectory.t[-1]
+    # starts and ends at rest at the ends of the path
+    np.testing.assert_allclose(trajectory.q[[0, -1]],
+                               ButterflyPath().evaluate(np.array([0.0, 1.0])).q, atol=1e-9)
+    assert np.abs(trajectory.qd[[0, -1]]).max() < 1e-12
+
+
+def _window_problem(feedrate: float, start: tuple, goal: tuple,
+                    grid_points: int = 1000) -> PlanningProblem:
+    """Butterfly window with feedrate limit ``feedrate`` and (F, A) boundary states."""
+    path = ButterflyPath(start=WINDOW[0], end=WINDOW[1])
+    ends = path.evaluate(np.array(WINDOW))
+    limits = Limits.symmetric(2, acceleration=800.0, jerk=3000.0, feedrate=feedrate)
+    return PlanningProblem(path=path, limits=limits, grid_points=grid_points,
+                           start=tangential_state(ends.dq[0], ends.ddq[0], *start),
+                           goal=tangential_state(ends.dq[1], ends.ddq[1], *goal))
+
+
+def _assert_meets_boundary(problem: PlanningProblem, result) -> None:
+    """The sampled trajectory starts and ends in the requested joint states to 1e-6."""
+    trajectory = result.trajectory
+    np.testing.assert_allclose(trajectory.qd[0], problem.start.velocity, atol=1e-6)
+    np.testing.assert_allclose(trajectory.qdd[0], problem.start.acceleration, atol=1e-6)
+    np.testing.assert_allclose(trajectory.qd[-1], problem.goal.velocity, atol=1e-6)
+    np.testing.assert_allclose(trajectory.qdd[-1], problem.goal.acceleration, atol=1e-6)
+
+
+@pytest.mark.parametrize('start', [(5.0, 100.0), (25.0, 100.0), (50.0, -100.0)],
+                         ids=['10%V-accelerating', '50%V-accelerating', '100%V-decelerating'])
+def test_non_stationary_starts_end_moving(start):
+    """Moving starts (10 %, 50 %, 100 % of V) and a moving goal are met to 1e-6."""
+    feedrate = 50.0
+    problem = _window_problem(feedrate, start, goal=(0.3 * feedrate, -100.0))
+    result = plan(problem)
+    assert result.feasible, result.message
+    _assert_meets_boundary(problem, result)
+    check = result.verification
+    assert check.acceleration <= 1.05 and check.jerk <= 1.05, check
+    assert check.feedrate_overshoot <= 1e-3, check
+
+
+def test_ilm_succeeds_where_the_second_program_is_infeasible():
+    """Starting at 10 mm/s accelerating at 300 mm/s^2: (7) is infeasible, ILM finds a plan."""
+    problem = _window_problem(100.0, start=(10.0, 300.0), goal=(30.0, -200.0))
+    result = plan(problem)
+    assert result.feasible, result.message
+    names = {solve.name: solve.status for solve in result.solves}
+    assert names['(7)'] == 'Infeasible'
+    assert result.ilm_steps == 10
+    assert '(11) step 10' in names
+    _assert_meets_boundary(problem, result)
+    check = result.verification
+    assert check.acceleration <= 1.05 and check.jerk <= 1.05, check
+    # the LP baseline has no way out of the same start
+    baseline = plan(problem, PlannerOptions(method='lp'))
+    assert not baseline.feasible
+    assert 'baseline program (12)' in baseline.message and 'jerk' in baseline.message
+
+
+def test_infeasible_start_is_reported_with_limit_place_and_step():
+    """An ILM failure names the program, the ILM step, the limit and where it binds."""
+    problem = _window_problem(50.0, start=(50.0, 300.0), goal=(15.0, -100.0))
+    result = plan(problem)
+    assert not result.feasible
+    assert result.trajectory is None and np.isnan(result.motion_time)
+    report = result.report
+    assert report.ilm_step is not None and 1 <= report.ilm_step <= 10
+    assert report.violations and 'jerk' in report.violations[0].label
+    assert report.violations[0].s >= WINDOW[0]
+    assert 'ILM step' in result.message and 'grid point' in result.message
+
+
+def test_boundary_states_off_the_tangent_or_over_a_limit_are_rejected():
+    """A start velocity across the path, or a start beyond a limit, is a ValueError."""
+    path = ButterflyPath(start=WINDOW[0], end=WINDOW[1])
+    ends = path.evaluate(np.array(WINDOW))
+    limits = Limits.symmetric(2, acceleration=800.0, jerk=3000.0, feedrate=100.0)
+    normal = np.array([-ends.dq[0][1], ends.dq[0][0]])
+    sideways = replace(butterfly_case(), path=path, limits=limits,
+                       start=tangential_state(ends.dq[0], ends.ddq[0], 10.0, 0.0))
+    sideways = replace(sideways, start=replace(sideways.start,
+                                               velocity=sideways.start.velocity + normal * 1e-3))
+    with pytest.raises(ValueError, match='start velocity is not along the path tangent'):
+        plan(sideways)
+    too_fast = replace(sideways, start=tangential_state(ends.dq[0], ends.ddq[0], 150.0, 0.0))
+    with pytest.raises(ValueError, match='start'):
+        plan(too_fast)
+    backwards = replace(sideways, start=replace(too_fast.start,
+                                                velocity=-0.01 * too_fast.start.velocity))
+    with pytest.raises(ValueError, match='backwards'):
+        plan(backwards)
+
+
+def test_third_program_never_loses_to_the_second_and_warm_starts():
+    """On the butterfly, J* >= J-tilde and (10) starts from the basis of (7)."""
+    result = plan(butterfly_case(600))
+    solves = {s.name: s for s in result.solves}
+    assert solves['(10)'].warm and not solves['(7)'].warm
+    assert solves['(10)'].iterations < solves['(7)'].iterations
+    assert solves['(10)'].objective >= solves['(7)'].objective - 1e-12
+
+
+def test_tangent_linearisation_is_tighter_than_the_substitution():
+    """Program (7) contains the feasible set of (12): its objective is at least as large."""
+    problem = butterfly_case(400)
+    grid = problem.path.default_grid(400)
+    model = GridModel.build(problem.path.evaluate(grid), build_constraints(problem))
+    from tlp_planner_ros.core.lp import ParameterBoundary, second_order_lp, solve
+    bar = solve(second_order_lp(model, ParameterBoundary()))
+    a_bar = bar.x[:model.points]
+    tangent = solve(third_order_lp(model, ParameterBoundary(), a_bar, 'tangent'))
+    substitution = solve(third_order_lp(model, ParameterBoundary(), a_bar, 'substitution'))
+    assert tangent.optimal and substitution.optimal
+    assert bar.objective >= tangent.objective >= substitution.objective
+
+
+def test_franka_torque_limits_hold_on_independent_inverse_dynamics():
+    """The Panda case is feasible; torques from RNEA on the 1 kHz samples stay within 2 %."""
+    problem = franka_case(1000)
+    result = plan(problem)
+    assert result.feasible, result.message
+    check = result.verification
+    assert check.torque is not None and check.torque <= 1.02, check
+    assert check.velocity <= 1.02 and check.acceleration <= 1.05 and check.jerk <= 1.05, check
+    second = plan(problem, PlannerOptions(method='second-order'))
+    baseline = plan(problem, PlannerOptions(method='lp'))
+    assert second.motion_time <= result.motion_time <= baseline.motion_time

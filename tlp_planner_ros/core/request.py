@@ -1,0 +1,218 @@
+"""Planning requests from files: a YAML request, or a pre-sampled path in an NPZ file.
+
+YAML request (every key optional except a path: ``waypoints`` or ``case``)::
+
+    case: franka            # a reference case: butterfly or franka (its path and limits)
+    robot: franka_panda     # or {urdf: PATH, joint_names: [...]}; needed for torque limits
+    joint_names: [...]      # names of the axes (default: the robot's, else axis0, axis1, ..)
+    waypoints: [[...], ...] # joint positions; the first is where the motion starts
+    start: {velocity: [...], acceleration: [...]}   # joint space; omitted means at rest
+    goal: {velocity: [...], acceleration: [...]}
+    limits: {...}           # see :mod:`.config`; a MoveIt ``joint_limits`` block works too
+    config: config/franka.yaml   # take limits from a node parameter file (relative to here)
+    grid_points: 1000
+    method: tlp             # tlp, lp, second-order
+    ilm_steps: 10
+    sample_rate: 1000.0
+    oscillation_tolerance: 0.01
+
+NPZ path: ``s`` (grid, increasing), ``q``, ``dq``, ``ddq``, ``dddq`` (grid x axes,
+derivatives with respect to s), per-axis ``vmax``, ``vmin``, ``amax``, ``amin``, ``jmax``,
+``jmin``, optional ``feedrate_max`` and joint-space ``start_velocity``,
+``start_acceleration``, ``goal_velocity``, ``goal_acceleration``. The plan uses exactly the
+given grid.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path as FilePath
+from typing import Any, Mapping, Optional
+
+import numpy as np
+
+from .config import limits_from_mapping
+from .limits import Limits
+from .planner import PlannerOptions
+from .problem import BoundaryState, PlanningProblem
+
+REQUEST_KEYS = {'case', 'robot', 'joint_names', 'waypoints', 'start', 'goal', 'limits',
+                'config', 'grid_points', 'method', 'ilm_steps', 'sample_rate',
+                'oscillation_tolerance', 'name'}
+OPTION_KEYS = ('method', 'grid_points', 'ilm_steps', 'sample_rate', 'oscillation_tolerance')
+NPZ_REQUIRED = ('s', 'q', 'dq', 'ddq', 'dddq', 'vmax', 'vmin', 'amax', 'amin', 'jmax', 'jmin')
+
+
+def load_request(path: str) -> tuple[PlanningProblem, PlannerOptions]:
+    """Read a ``.yaml``/``.yml`` request or a ``.npz`` sampled path."""
+    file = FilePath(path)
+    if not file.is_file():
+        raise ValueError(f'request: no such file {path}')
+    if file.suffix == '.npz':
+        return problem_from_npz(file), PlannerOptions()
+    if file.suffix not in ('.yaml', '.yml'):
+        raise ValueError(f'request: expected a .yaml, .yml or .npz file, got {file.name}')
+    import yaml
+    try:
+        data = yaml.safe_load(file.read_text())
+    except yaml.YAMLError as error:
+        raise ValueError(f'request: {file.name} is not valid YAML: {error}') from error
+    if not isinstance(data, Mapping):
+        raise ValueError(f'request: {file.name} must hold a mapping of request keys')
+    return problem_from_mapping(data, file.parent)
+
+
+def _options(data: Mapping[str, Any]) -> PlannerOptions:
+    """Planner options from the request keys that set them."""
+    values = {}
+    for key in OPTION_KEYS:
+        if data.get(key) is not None:
+            values[key] = data[key]
+    options = PlannerOptions(**values)
+    options.validate()
+    return options
+
+
+def _state(field: str, data: Any) -> BoundaryState:
+    """A boundary state from {velocity, acceleration}; missing means zero."""
+    if data is None:
+        return BoundaryState()
+    if not isinstance(data, Mapping):
+        raise ValueError(f'{field}: expected a mapping with velocity and/or acceleration')
+    unknown = set(data) - {'velocity', 'acceleration'}
+    if unknown:
+        raise ValueError(f'{field}: unknown keys {sorted(unknown)}')
+    values = {}
+    for key in ('velocity', 'acceleration'):
+        if data.get(key) is not None:
+            array = np.asarray(data[key], dtype=float)
+            if array.ndim != 1 or not np.all(np.isfinite(array)):
+                raise ValueError(f'{field}.{key}: expected a list of finite numbers')
+            values[key] = array
+    return BoundaryState(**values)
+
+
+def load_robot(spec: Any, base: FilePath):
+    """A RobotModel from 'franka_panda' or {urdf: PATH, joint_names: [...]}."""
+    from .dynamics import RobotModel
+    if spec in ('franka_panda', 'panda', 'franka'):
+        return RobotModel.franka_panda()
+    if isinstance(spec, Mapping) and 'urdf' in spec:
+        urdf = FilePath(str(spec['urdf']))
+        urdf = urdf if urdf.is_absolute() else base / urdf
+        return RobotModel.from_urdf(str(urdf), spec.get('joint_names'))
+    raise ValueError(f"robot: expected 'franka_panda' or {{urdf: PATH, joint_names: [..]}}, "
+                     f'got {spec!r}')
+
+
+def node_config_limits(path: FilePath) -> Mapping[str, Any]:
+    """The ``limits`` parameters of the first node in a ROS 2 parameter file."""
+    import yaml
+    if not path.is_file():
+        raise ValueError(f'config: no such file {path}')
+    data = yaml.safe_load(path.read_text()) or {}
+    for node in data.values():
+        if isinstance(node, Mapping) and 'ros__parameters' in node:
+            return node['ros__parameters'].get('limits') or {}
+    raise ValueError(f'config: {path.name} holds no ros__parameters')
+
+
+def problem_from_mapping(data: Mapping[str, Any], base: FilePath = FilePath('.')
+                         ) -> tuple[PlanningProblem, PlannerOptions]:
+    """Build the problem and options of a YAML request (already parsed)."""
+    unknown = set(data) - REQUEST_KEYS
+    if unknown:
+        raise ValueError(f'request: unknown keys {sorted(unknown)}; expected any of '
+                         f'{sorted(REQUEST_KEYS)}')
+    options = _options(data)
+    if data.get('case') is not None:
+        problem = _case(str(data['case']), options)
+    else:
+        problem = _joint_request(data, base)
+    if data.get('name'):
+        problem = replace(problem, name=str(data['name']))
+    return problem, options
+
+
+def _case(name: str, options: PlannerOptions) -> PlanningProblem:
+    """A reference case by name."""
+    from . import cases
+    builders = {'butterfly': cases.butterfly_case, 'franka': cases.franka_case}
+    if name not in builders:
+        raise ValueError(f'case: expected one of {sorted(builders)}, got {name!r}')
+    return builders[name](options.grid_points or 1000)
+
+
+def _joint_request(data: Mapping[str, Any], base: FilePath) -> PlanningProblem:
+    """A joint-waypoint request."""
+    from .paths import SplinePath
+    if data.get('waypoints') is None:
+        raise ValueError('request: give waypoints (or a reference case)')
+    robot = load_robot(data['robot'], base) if data.get('robot') is not None else None
+    waypoints = np.asarray(data['waypoints'], dtype=float)
+    if waypoints.ndim != 2:
+        raise ValueError('waypoints: expected a list of joint positions (a list of lists)')
+    dof = waypoints.shape[1]
+    names = data.get('joint_names') or (robot.joint_names if robot is not None
+                                        else [f'axis{i}' for i in range(dof)])
+    names = [str(name) for name in names]
+    if len(names) != dof:
+        raise ValueError(f'joint_names: {len(names)} names for {dof} joints per waypoint')
+    if robot is not None and tuple(names) != tuple(robot.joint_names):
+        raise ValueError(f'joint_names: must be the robot joints in order '
+                         f'{list(robot.joint_names)}')
+    limit_data: dict[str, Any] = {}
+    if data.get('config') is not None:
+        config = FilePath(str(data['config']))
+        limit_data.update(node_config_limits(config if config.is_absolute() else base / config))
+    limit_data.update(data.get('limits') or {})
+    defaults = None
+    if robot is not None:
+        defaults = Limits.symmetric(dof, velocity=robot.velocity_limit, axis_names=names)
+    limits = limits_from_mapping(limit_data, names, defaults)
+    start = _state('start', data.get('start'))
+    goal = _state('goal', data.get('goal'))
+    path, _ = SplinePath.through_states(waypoints, start.velocity, start.acceleration,
+                                        goal.velocity, goal.acceleration)
+    return PlanningProblem(path=path, limits=limits, robot=robot, start=start, goal=goal,
+                           grid_points=int(data.get('grid_points') or 1000),
+                           name=str(data.get('name') or 'request'))
+
+
+def problem_from_npz(path: FilePath) -> PlanningProblem:
+    """A pre-sampled path with its limits, planned on exactly its grid."""
+    from .paths import SampledPath
+    try:
+        archive = np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as error:
+        raise ValueError(f'request: cannot read {path.name} as an NPZ archive: {error}') from error
+    with archive:
+        missing = [key for key in NPZ_REQUIRED if key not in archive]
+        if missing:
+            raise ValueError(f'{path.name}: missing arrays {missing} (expected '
+                             f'{", ".join(NPZ_REQUIRED)})')
+        arrays = {key: np.asarray(archive[key], dtype=float) for key in archive.files}
+    sampled = SampledPath(arrays['s'], arrays['q'], arrays['dq'], arrays['ddq'], arrays['dddq'])
+    feedrate = arrays.get('feedrate_max')
+    limits = Limits(dof=sampled.dof, velocity_upper=arrays['vmax'],
+                    velocity_lower=arrays['vmin'], acceleration_upper=arrays['amax'],
+                    acceleration_lower=arrays['amin'], jerk_upper=arrays['jmax'],
+                    jerk_lower=arrays['jmin'],
+                    feedrate=None if feedrate is None else float(feedrate))
+    start = BoundaryState(arrays.get('start_velocity'), arrays.get('start_acceleration'))
+    goal = BoundaryState(arrays.get('goal_velocity'), arrays.get('goal_acceleration'))
+    return PlanningProblem(path=sampled, limits=limits, start=start, goal=goal,
+                           grid=sampled.grid, grid_points=sampled.grid.size, name=path.stem)
+
+
+def write_trajectory(path: str, trajectory, joint_names: Optional[list] = None) -> None:
+    """Save a sampled trajectory as NPZ (t, q, qd, qdd, qddd, s) or CSV (t, q..., qd..., qdd...)."""
+    names = list(joint_names or [f'axis{i}' for i in range(trajectory.dof)])
+    if str(path).endswith('.csv'):
+        header = ','.join(['t'] + [f'{kind}_{name}' for kind in ('q', 'qd', 'qdd')
+                                   for name in names])
+        table = np.column_stack([trajectory.t, trajectory.q, trajectory.qd, trajectory.qdd])
+        np.savetxt(path, table, delimiter=',', header=header, comments='', fmt='%.10g')
+        return
+    np.savez(path, t=trajectory.t, q=trajectory.q, qd=trajectory.qd, qdd=trajectory.qdd,
+             qddd=trajectory.qddd, s=trajectory.s, joint_names=np.array(names))
