@@ -224,6 +224,8 @@ def second_order_activity(n: np.ndarray, m: np.ndarray, g: np.ndarray,
 class LinearProgram:
     """A maximisation LP in the form HiGHS takes, with row provenance for reports.
 
+    ``row_group[i]`` gathers inequality rows that bound the same quantity from the same side
+    at the same place (only one of them binds at a time); -1 for equalities.
     ``row_label[i]`` indexes the owning list of labels (second-order rows first, then
     third-order rows, offset by the number of second-order labels; -1 for the kinematic
     equalities) and ``row_node[i]`` is the grid point of row i.
@@ -237,6 +239,7 @@ class LinearProgram:
     col_upper: np.ndarray
     row_label: np.ndarray
     row_node: np.ndarray
+    row_group: np.ndarray
     labels: list[str]
     order: int
     structure: tuple
@@ -275,7 +278,7 @@ def second_order_lp(model: GridModel, boundary: ParameterBoundary) -> LinearProg
     # second-order rows at (node, interval) pairs: left ends and right ends of intervals
     nodes = np.concatenate([i, i + 1])
     ivals = np.concatenate([i, i])
-    rows, cols, vals, upper, label, node_of = _second_order_block(
+    rows, cols, vals, upper, label, node_of, group = _second_order_block(
         model, nodes, a_col=nodes, b_col=points + ivals, start_row=intervals)
     rows_m, cols_m, vals_m, upper_m, node_m = _midpoint_block(
         model, intervals + upper.size, (0.5, 0.0), points, np.zeros(intervals, dtype=bool))
@@ -284,6 +287,7 @@ def second_order_lp(model: GridModel, boundary: ParameterBoundary) -> LinearProg
     vals = np.concatenate([vals, vals_m])
     label = np.concatenate([label, np.full(upper_m.size, len(model.second_labels))])
     node_of = np.concatenate([node_of, node_m])
+    group = np.concatenate([group, 3 * nodes.size + np.arange(upper_m.size)])
     upper = np.concatenate([upper, upper_m])
     matrix = sp.csc_matrix((np.concatenate([eq_vals, vals]),
                             (np.concatenate([eq_rows, rows]), np.concatenate([eq_cols, cols]))),
@@ -301,6 +305,7 @@ def second_order_lp(model: GridModel, boundary: ParameterBoundary) -> LinearProg
         row_upper=row_upper, col_lower=col_lower, col_upper=col_upper,
         row_label=np.concatenate([np.full(intervals, -1), label]),
         row_node=np.concatenate([i, node_of]),
+        row_group=np.concatenate([np.full(intervals, -1), group]),
         labels=list(model.second_labels) + [MIDPOINT_LABEL], order=2,
         structure=('second', points, upper.size))
 
@@ -334,7 +339,7 @@ def third_order_lp(model: GridModel, boundary: ParameterBoundary, linearisation:
 
     second = _second_order_block(model, np.arange(points), a_col=np.arange(points),
                                  b_col=points + np.arange(points), start_row=last)
-    rows2, cols2, vals2, upper2, label2, node2 = second
+    rows2, cols2, vals2, upper2, label2, node2, group2 = second
     rest_interval = np.zeros(last, dtype=bool)
     rest_interval[0] |= rest_start
     rest_interval[-1] |= rest_goal  # a is monotone on a rest interval: ends suffice
@@ -346,6 +351,7 @@ def third_order_lp(model: GridModel, boundary: ParameterBoundary, linearisation:
     upper2 = np.concatenate([upper2, upper_m])
     label2 = np.concatenate([label2, np.full(upper_m.size, len(model.second_labels))])
     node2 = np.concatenate([node2, node_m])
+    group2 = np.concatenate([group2, 3 * points + np.arange(upper_m.size)])
 
     lam = _linearisation_point(linearisation, boundary, last)
     # third-order rows at both ends of every interval: c is constant on an interval but
@@ -357,7 +363,7 @@ def third_order_lp(model: GridModel, boundary: ParameterBoundary, linearisation:
     skip |= (nodes == 0) & (boundary.a_start == 0.0)
     skip |= (nodes == last) & (boundary.a_goal == 0.0)
     nodes, ivals = nodes[~skip], ivals[~skip]
-    rows3, cols3, vals3, upper3, label3, node3 = _third_order_block(
+    rows3, cols3, vals3, upper3, label3, node3, group3 = _third_order_block(
         model, nodes, ivals, lam, mode, rest_start, rest_goal,
         start_row=last + upper2.size, points=points)
 
@@ -389,6 +395,8 @@ def third_order_lp(model: GridModel, boundary: ParameterBoundary, linearisation:
         row_upper=row_upper, col_lower=col_lower, col_upper=col_upper,
         row_label=np.concatenate([np.full(last, -1), label2, label3 + offset]),
         row_node=np.concatenate([i, node2, node3]),
+        row_group=np.concatenate([np.full(last, -1), group2,
+                                  group3 + 3 * points + upper_m.size]),
         labels=list(model.second_labels) + [MIDPOINT_LABEL] + list(model.third_labels),
         order=3,
         structure=('third', points, upper2.size, upper3.size, rest_start, rest_goal,
@@ -441,7 +449,9 @@ def _second_order_block(model: GridModel, nodes: np.ndarray, a_col: np.ndarray,
     rows = np.concatenate([row, row])
     cols = np.concatenate([a_col[pair], b_col[pair]])
     vals = np.concatenate([model.n[node, k], model.m[node, k]])
-    return rows, cols, vals, model.g[node, k], k, node
+    # rows bounding b from the same side at the same (node, interval) pair form a group
+    group = pair * 3 + (np.sign(model.m[node, k]).astype(int) + 1)
+    return rows, cols, vals, model.g[node, k], k, node, group
 
 
 def _third_order_block(model: GridModel, nodes: np.ndarray, ivals: np.ndarray,
@@ -483,7 +493,9 @@ def _third_order_block(model: GridModel, nodes: np.ndarray, ivals: np.ndarray,
     rows = np.concatenate([row, row, row, row])
     cols = np.concatenate([node, points + node, points + ival, points + ival + 1])
     vals = np.concatenate([coef_a, s, coef_left, coef_right])
-    return rows, cols, vals, upper, k, node
+    # rows bounding c from the same side at the same (node, interval) pair form a group
+    group = pair * 3 + (np.sign(t).astype(int) + 1)
+    return rows, cols, vals, upper, k, node, group
 
 
 def _scale_rows(matrix: sp.csc_matrix, row_lower: np.ndarray, row_upper: np.ndarray,
@@ -552,6 +564,10 @@ def _highs() -> highspy.Highs:
         with _quiet_stdout():
             solver = highspy.Highs()
         solver.setOptionValue('output_flag', False)
+        # Devex pricing: exact steepest-edge weights cost a solve per row to initialise from
+        # a given basis, which dominated the warm-started programs (0.3 s of 0.34 s on the
+        # Franka case), for no fewer iterations.
+        solver.setOptionValue('simplex_dual_edge_weight_strategy', 1)
         _thread_state.highs = solver
     return solver
 
@@ -626,8 +642,20 @@ def _add_rows(highs: highspy.Highs, lp: LinearProgram, csr: sp.csr_matrix,
                   block.data.astype(float))
 
 
+def _most_violated(lp: LinearProgram, candidates: np.ndarray, excess: np.ndarray
+                   ) -> np.ndarray:
+    """Among ``candidates`` (row indices), the one with the largest ``excess`` per group."""
+    if candidates.size == 0:
+        return candidates
+    groups = lp.row_group[candidates]
+    order = np.lexsort((-excess[candidates], groups))
+    _, first = np.unique(groups[order], return_index=True)
+    return np.sort(candidates[order[first]])
+
+
 def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
-          warm_start: Optional[LpSolution] = None) -> LpSolution:
+          warm_start: Optional[LpSolution] = None,
+          initial_point: Optional[np.ndarray] = None) -> LpSolution:
     """Solve ``lp`` (a maximisation) with HiGHS.
 
     With ``options.lazy_rows`` the equality rows are always present, and inequality rows
@@ -639,8 +667,12 @@ def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
     the far side of a limit, limits of axes that are not the tightest), so the programs the
     solver works on are several times smaller.
 
+    Each round adds, per group of rows bounding the same quantity from the same side at the
+    same place (``LinearProgram.row_group``), only the most violated row.
     ``warm_start`` from a program of the same shape (``LinearProgram.structure``) gives the
-    initial working set and basis; otherwise the working set starts empty.
+    initial working set and basis; otherwise the working set starts with the tightest row of
+    every group at ``initial_point`` (a guess of the solution, such as the previous
+    program's), or empty.
     """
     highs = _highs()
     highs.clearModel()
@@ -657,6 +689,9 @@ def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
         working = warm_start.working.copy()
     else:
         working = equality.copy()
+        if initial_point is not None:
+            excess = lp.matrix @ initial_point - lp.row_upper
+            working[_most_violated(lp, np.flatnonzero(~equality), excess)] = True
     use_basis = same_shape and (warm_start.working is None
                                 or np.array_equal(warm_start.working, working))
     highs.setOptionValue('presolve', 'off' if use_basis or options.lazy_rows
@@ -681,7 +716,8 @@ def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
         x = np.array(highs.getSolution().col_value)
         activity = csr @ x
         scale = options.row_tolerance * np.maximum(1.0, np.abs(lp.row_upper))
-        violated = np.flatnonzero(~working & (activity > lp.row_upper + scale))
+        excess = activity - lp.row_upper
+        violated = _most_violated(lp, np.flatnonzero(~working & (excess > scale)), excess)
         if violated.size == 0:
             break
         _add_rows(highs, lp, csr, violated)
@@ -736,7 +772,8 @@ def diagnose_infeasibility(lp: LinearProgram, model: GridModel, worst: int = 3
         row_upper=lp.row_upper,
         col_lower=np.concatenate([lp.col_lower, np.zeros(ineq.size)]),
         col_upper=np.concatenate([lp.col_upper, np.full(ineq.size, INF)]),
-        row_label=lp.row_label, row_node=lp.row_node, labels=lp.labels, order=lp.order,
+        row_label=lp.row_label, row_node=lp.row_node, row_group=lp.row_group,
+        labels=lp.labels, order=lp.order,
         structure=('elastic',))
     result = solve(elastic)
     if not result.optimal:

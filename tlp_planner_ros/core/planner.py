@@ -110,11 +110,30 @@ class PlanResult:
     plateaus: list[Plateau] = field(default_factory=list)
     solves: list[SolveRecord] = field(default_factory=list)
     timeline: Optional[Timeline] = None
+    path: Optional[Any] = None
 
     @property
     def motion_time(self) -> float:
         """Duration of the sampled trajectory [s], NaN when infeasible."""
         return self.trajectory.duration if self.trajectory is not None else float('nan')
+
+    def state_at(self, t: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Exact joint positions, velocities, accelerations at times ``t`` [s] of the plan.
+
+        Evaluated from the time mapping and the path, not interpolated between samples, so
+        a replan can start from the state at any instant. Times are clipped to the motion.
+        """
+        if self.timeline is None or self.path is None:
+            raise ValueError('state_at: the plan is infeasible, it has no motion')
+        times = np.atleast_1d(np.asarray(t, dtype=float))
+        s, sd, sdd, _ = self.timeline.state(times)
+        start, end = self.path.domain
+        geometry = self.path.evaluate(np.clip(s, start, end))
+        qd = geometry.dq * sd[:, None]
+        qdd = geometry.ddq * (sd ** 2)[:, None] + geometry.dq * sdd[:, None]
+        if np.ndim(t) == 0:
+            return geometry.q[0], qd[0], qdd[0]
+        return geometry.q, qd, qdd
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready summary (the keys of the ``tlp_plan`` output)."""
@@ -250,6 +269,7 @@ def plan(problem: PlanningProblem, options: PlannerOptions = PlannerOptions()) -
     else:
         timeline = Timeline.from_profile(outcome.profile)
     result.timeline = timeline
+    result.path = problem.path
     result.trajectory = sample(timeline, problem.path, options.sample_rate)
     stages['sampling'] = time.perf_counter() - mark
     result.planning_time = time.perf_counter() - started

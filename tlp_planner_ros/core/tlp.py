@@ -92,10 +92,15 @@ class _Runner:
         self.solves: list[SolveRecord] = []
         self._last: Optional[LpSolution] = None
 
-    def run(self, name: str, lp: LinearProgram) -> LpSolution:
-        """Solve ``lp``, warm started when it has the shape of the previous program."""
+    def run(self, name: str, lp: LinearProgram,
+            guess: Optional[np.ndarray] = None) -> LpSolution:
+        """Solve ``lp``, warm started when it has the shape of the previous program.
+
+        ``guess`` (a point in the program's variables) seeds the working set otherwise.
+        """
         warm = self._last is not None and self._last.structure == lp.structure
-        result = solve(lp, self.options, warm_start=self._last if warm else None)
+        result = solve(lp, self.options, warm_start=self._last if warm else None,
+                       initial_point=None if warm else guess)
         if result.optimal:
             self._last = result
         self.solves.append(SolveRecord(
@@ -125,8 +130,21 @@ def _split_third(model: GridModel, x: np.ndarray) -> tuple[np.ndarray, np.ndarra
 
 def _second(runner: _Runner, boundary: ParameterBoundary, name: str):
     """Solve (6); return (lp, solution)."""
-    lp = second_order_lp(runner.model, boundary)
-    return lp, runner.run(name, lp)
+    model = runner.model
+    lp = second_order_lp(model, boundary)
+    a_guess = np.where(np.isfinite(model.a_max), model.a_max, 0.0)
+    guess = np.concatenate([a_guess, np.zeros(model.points - 1)])
+    return lp, runner.run(name, lp, guess)
+
+
+def _third_guess(model: GridModel, second: LpSolution) -> np.ndarray:
+    """A point (a, b at grid points) from a second-order solution, to seed working sets."""
+    points = model.points
+    a = second.x[:points]
+    b_interval = second.x[points:]
+    b = np.concatenate([b_interval[:1], 0.5 * (b_interval[:-1] + b_interval[1:]),
+                        b_interval[-1:]])
+    return np.concatenate([a, b])
 
 
 def solve_second_order(model: GridModel, boundary: ParameterBoundary,
@@ -151,7 +169,7 @@ def solve_lp_baseline(model: GridModel, boundary: ParameterBoundary,
         return runner.fail('lp', 'second-order program (6)', lp, result)
     a_bar = result.x[:model.points]
     lp = third_order_lp(model, boundary, a_bar, mode='substitution')
-    result12 = runner.run('(12)', lp)
+    result12 = runner.run('(12)', lp, _third_guess(model, result))
     if not result12.optimal:
         return runner.fail('lp', 'baseline program (12)', lp, result12)
     a, b = _split_third(model, result12.x)
@@ -171,7 +189,7 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
         return runner.fail('tlp', 'second-order program (6)', lp6, bar)
     objectives = {'J_bar': bar.objective}
     lp7 = third_order_lp(model, boundary, bar.x[:model.points])
-    tilde = runner.run('(7)', lp7)
+    tilde = runner.run('(7)', lp7, _third_guess(model, bar))
     if tilde.optimal:
         objectives['J_tilde'] = tilde.objective
         a_tilde, _ = _split_third(model, tilde.x)
@@ -190,7 +208,7 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
     if not bar0.optimal:
         return runner.fail('tlp', 'second-order program (6) at rest', lp6, bar0, 0, ilm_steps)
     lp7 = third_order_lp(model, rest, bar0.x[:model.points])
-    tilde0 = runner.run('(7) at rest', lp7)
+    tilde0 = runner.run('(7) at rest', lp7, _third_guess(model, bar0))
     if not tilde0.optimal:
         return runner.fail('tlp', 'program (7) at rest', lp7, tilde0, 0, ilm_steps)
     lp10 = third_order_lp(model, rest, _split_third(model, tilde0.x)[0])
