@@ -24,7 +24,7 @@ def test_stumpff_series_and_closed_form_agree_at_the_switch():
 
 
 def _random_profile(seed: int, points: int = 40) -> Profile:
-    """A third-order profile with positive a and random b (a from exact kinematics)."""
+    """Return a third-order profile with positive a and random b (a from exact kinematics)."""
     rng = np.random.default_rng(seed)
     s = np.cumsum(np.concatenate([[0.0], rng.uniform(0.5, 1.5, points - 1)]))
     s /= s[-1]

@@ -20,7 +20,7 @@ WINDOW = (0.22, 0.74)
 
 @pytest.fixture(scope='module')
 def butterfly_results():
-    """The three methods on the butterfly at rest, 1000 grid points."""
+    """Plan the three methods on the butterfly at rest, 1000 grid points."""
     problem = butterfly_case(1000)
     return {method: plan(problem, PlannerOptions(method=method))
             for method in ('tlp', 'lp', 'second-order')}
@@ -65,7 +65,7 @@ def _window_problem(feedrate: float, start: tuple, goal: tuple,
 
 
 def _assert_meets_boundary(problem: PlanningProblem, result) -> None:
-    """The sampled trajectory starts and ends in the requested joint states to 1e-6."""
+    """Check that the sampled trajectory starts and ends in the requested states to 1e-6."""
     trajectory = result.trajectory
     np.testing.assert_allclose(trajectory.qd[0], problem.start.velocity, atol=1e-6)
     np.testing.assert_allclose(trajectory.qdd[0], problem.start.acceleration, atol=1e-6)

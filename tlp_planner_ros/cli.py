@@ -1,4 +1,5 @@
-"""``tlp_plan``: plan from a request file offline (no ROS needed) and write the results.
+"""
+``tlp_plan``: plan from a request file offline (no ROS needed) and write the results.
 
     tlp_plan REQUEST.yaml|PATH.npz [--json SUMMARY.json] [--trajectory TRAJECTORY.npz|.csv]
              [--method tlp|lp|second-order] [--grid-points N] [--plot PLOT.png]
@@ -12,9 +13,9 @@ for a plan, 1 for an infeasible problem and 2 for invalid input.
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 import json
 import sys
-from dataclasses import replace
 from typing import Optional, Sequence
 
 EXIT_OK = 0
@@ -32,9 +33,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument('--trajectory', metavar='FILE',
                         help='write the sampled trajectory (.npz: t, q, qd, qdd; or .csv)')
     parser.add_argument('--method', choices=('tlp', 'lp', 'second-order'),
-                        help='planning method (default: the request\'s, else tlp)')
+                        help="planning method (default: the request's, else tlp)")
     parser.add_argument('--grid-points', type=int, metavar='N',
-                        help='grid points (default: the request\'s)')
+                        help="grid points (default: the request's)")
     parser.add_argument('--plot', metavar='PLOT.png',
                         help='write a plot of feedrate, accelerations and jerks')
     return parser

@@ -12,7 +12,8 @@ from .core.trajectory import SampledTrajectory
 
 def plot_trajectory(trajectory: SampledTrajectory, limits: Limits, path: str,
                     title: str = '', joint_names: Optional[Sequence[str]] = None) -> None:
-    """Write a PNG with the feedrate, accelerations and jerks against time, with the limits.
+    """
+    Write a PNG with the feedrate, accelerations and jerks against time, with the limits.
 
     Each axis is drawn as its ratio to the limit of its sign, so that every kind of limit is
     the line at 1 whatever the joint.

@@ -1,4 +1,5 @@
-"""Boundary states in physical terms, converted to the path parameter and checked.
+"""
+Boundary states in physical terms, converted to the path parameter and checked.
 
 A joint velocity qd on a path q(s) is only reachable if it lies along the tangent:
 qd = q'(s) s-dot with s-dot >= 0. The joint acceleration must then satisfy
@@ -37,7 +38,8 @@ def _vector(name: str, value: Optional[np.ndarray], dof: int) -> np.ndarray:
 def path_rates(where: str, dq: np.ndarray, ddq: np.ndarray, velocity: Optional[np.ndarray],
                acceleration: Optional[np.ndarray], tolerance: float = 1e-6
                ) -> tuple[float, float]:
-    """Return (s-dot, s-ddot) for a joint state at a path point with tangent dq, curvature ddq.
+    """
+    Return (s-dot, s-ddot) for a joint state at a path point with tangent dq, curvature ddq.
 
     ``where`` ('start' or 'goal') is used in error messages. ``tolerance`` is the largest
     accepted residual relative to the size of the state.
@@ -47,7 +49,7 @@ def path_rates(where: str, dq: np.ndarray, ddq: np.ndarray, velocity: Optional[n
     qdd = _vector(f'{where} acceleration', acceleration, dof)
     tangent2 = float(dq @ dq)
     if tangent2 <= 0.0:
-        raise ValueError(f'{where}: the path has no tangent there (q\' = 0)')
+        raise ValueError(f"{where}: the path has no tangent there (q' = 0)")
     sd = float(qd @ dq) / tangent2
     residual = np.linalg.norm(qd - dq * sd)
     scale = max(np.linalg.norm(qd), 1e-12)
@@ -62,7 +64,7 @@ def path_rates(where: str, dq: np.ndarray, ddq: np.ndarray, velocity: Optional[n
     scale = max(np.linalg.norm(qdd), np.linalg.norm(ddq) * sd * sd, 1e-12)
     if residual > tolerance * scale and residual > 1e-12:
         raise ValueError(f'{where} acceleration is inconsistent with the path: the part '
-                         f'normal to the path differs from q\'\' s-dot^2 by {residual:.3g}')
+                         f"normal to the path differs from q'' s-dot^2 by {residual:.3g}")
     return sd, sdd
 
 
@@ -71,7 +73,7 @@ def tangential_state(dq: np.ndarray, ddq: np.ndarray, feedrate: float,
     """Joint-space state for a feedrate F = |q'| s-dot and tangential acceleration dF/dt."""
     speed = float(np.linalg.norm(dq))
     if speed <= 0.0:
-        raise ValueError('the path has no tangent at this point (q\' = 0)')
+        raise ValueError("the path has no tangent at this point (q' = 0)")
     if feedrate < 0.0 or not np.isfinite(feedrate):
         raise ValueError(f'feedrate: expected a finite value >= 0, got {feedrate}')
     sd = feedrate / speed
@@ -98,7 +100,8 @@ def parameter_boundary(path: PathSamples, start: BoundaryState, goal: BoundarySt
 
 def check_within_limits(model: GridModel, boundary: ParameterBoundary,
                         relative_tolerance: float = 1e-9) -> None:
-    """Raise ValueError when a boundary state itself exceeds a first- or second-order limit.
+    """
+    Raise ValueError when a boundary state itself exceeds a first- or second-order limit.
 
     Second-order rows (acceleration, torque) are checked first so that a speed limited by
     the path's curvature is reported as the acceleration limit it comes from.
@@ -124,7 +127,8 @@ def check_within_limits(model: GridModel, boundary: ParameterBoundary,
 
 
 def _check_jerk_reachable(model: GridModel, where: str, node: int, a: float, b: float) -> None:
-    """Raise ValueError when no s-dddot meets every third-order row at a moving end.
+    """
+    Raise ValueError when no s-dddot meets every third-order row at a moving end.
 
     The rows r a + s b + t c <= f / sqrt(a) bound c = s-dddot / s-dot from above (t > 0)
     or below (t < 0); with a and b fixed by the boundary state, the bounds must overlap,

@@ -1,4 +1,5 @@
-"""Reference planning problems: the paper's butterfly and Franka cases and random splines.
+"""
+Reference planning problems: the paper's butterfly and Franka cases and random splines.
 
 Each function returns a :class:`~.problem.PlanningProblem`, ready for the planner, used by
 the tests and the benchmarks.
@@ -45,7 +46,8 @@ def butterfly_limits() -> Limits:
 
 def butterfly_case(grid_points: int = 1000, start: Optional[BoundaryState] = None,
                    goal: Optional[BoundaryState] = None) -> PlanningProblem:
-    """Return the 2-axis Fay butterfly (5 mm) case with the paper's limits, at rest.
+    """
+    Return the 2-axis Fay butterfly (5 mm) case with the paper's limits, at rest.
 
     ``start`` / ``goal`` are axis velocities (mm/s) and accelerations (mm/s^2) at the ends;
     no axis velocity limit is set beyond the tangential feedrate.
@@ -56,7 +58,8 @@ def butterfly_case(grid_points: int = 1000, start: Optional[BoundaryState] = Non
 
 
 def franka_case(grid_points: int = 1000) -> PlanningProblem:
-    """Return the Panda arm along a quintic spline through :data:`FRANKA_WAYPOINTS`.
+    """
+    Return the Panda arm along a quintic spline through :data:`FRANKA_WAYPOINTS`.
 
     Limits from :func:`~.dynamics.panda_limits`: model velocity limits, |tau| <= min(25 N m,
     effort limit), jerk 40 rad/s^3, Franka's documented acceleration limits.
@@ -70,7 +73,8 @@ def franka_case(grid_points: int = 1000) -> PlanningProblem:
 
 def random_spline_case(seed: Union[int, np.random.Generator],
                        grid_points: int = 1001) -> PlanningProblem:
-    """Return a 7-axis natural quintic spline through 50 random waypoints, at rest.
+    """
+    Return a 7-axis natural quintic spline through 50 random waypoints, at rest.
 
     The limits are the nominal 1 / 5 / 50 (velocity / acceleration / jerk) of every axis,
     each multiplied by its own factor uniform in [0.9, 1.1] per axis and per sign. All of it

@@ -1,4 +1,5 @@
-"""Limits and requests from plain data (YAML files, ROS parameters), validated with clear errors.
+"""
+Limits and requests from plain data (YAML files, ROS parameters), validated with clear errors.
 
 Two formats for limits are accepted:
 
@@ -35,7 +36,7 @@ MOVEIT_KEYS = {
 
 
 def _per_joint(field: str, value: Any, dof: int) -> np.ndarray:
-    """A scalar or a list of ``dof`` numbers, as a float array."""
+    """Convert a scalar or a list of ``dof`` numbers to a float array."""
     try:
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as error:
@@ -66,7 +67,8 @@ def _kind_bounds(field: str, value: Any, dof: int) -> tuple[np.ndarray, np.ndarr
 
 def limits_from_mapping(data: Optional[Mapping[str, Any]], joint_names: Sequence[str],
                         defaults: Optional[Limits] = None, field: str = 'limits') -> Limits:
-    """Build :class:`Limits` from this package's format, MoveIt's, or both.
+    """
+    Build :class:`Limits` from this package's format, MoveIt's, or both.
 
     ``defaults`` (for example the robot model's limits) fills what ``data`` leaves unset.
     """
@@ -83,8 +85,8 @@ def limits_from_mapping(data: Optional[Mapping[str, Any]], joint_names: Sequence
         if kind in data and data[kind] is not None:
             bounds = _kind_bounds(f'{field}.{kind}', data[kind], dof)
         if bounds is not None:
-            values[f'{kind}_upper'], values[f'{kind}_lower'] = (np.array(bounds[0]),
-                                                               np.array(bounds[1]))
+            values[f'{kind}_upper'] = np.array(bounds[0])
+            values[f'{kind}_lower'] = np.array(bounds[1])
     moveit = data.get('joint_limits')
     if moveit is not None:
         _apply_moveit(moveit, joint_names, values, f'{field}.joint_limits')

@@ -1,4 +1,5 @@
-"""Constraints as coefficient arrays on the grid, in the forms (1b)-(1d) of the paper.
+"""
+Constraints as coefficient arrays on the grid, in the forms (1b)-(1d) of the paper.
 
 With a = s-dot^2, b = s-ddot and c = s-dddot / s-dot, every limit handled here is one of
 
@@ -87,7 +88,7 @@ class AxisVelocityConstraint(Constraint):
         self.lower = np.asarray(lower, dtype=float)
 
     def velocity_bound(self, path: PathSamples) -> np.ndarray:
-        """a <= min_k (limit_k / q'_k)^2 with the limit of the sign of q'_k."""
+        """Bound a by min_k (limit_k / q'_k)^2, with the limit of the sign of q'_k."""
         dq = path.dq
         limit = np.where(dq >= 0.0, self.upper, self.lower)
         with np.errstate(divide='ignore'):
@@ -105,7 +106,7 @@ class FeedrateConstraint(Constraint):
         self.feedrate = float(feedrate)
 
     def velocity_bound(self, path: PathSamples) -> np.ndarray:
-        """a <= V^2 / |q'|^2."""
+        """Bound a by V^2 / |q'|^2."""
         speed2 = np.einsum('ij,ij->i', path.dq, path.dq)
         with np.errstate(divide='ignore'):
             return np.where(speed2 > 0.0, self.feedrate ** 2 / np.where(speed2 > 0, speed2, 1),
@@ -156,7 +157,7 @@ class AxisJerkConstraint(Constraint):
 
 
 def kinematic_constraints(limits: Limits) -> list[Constraint]:
-    """The constraints for every kinematic limit set in ``limits`` (torque is separate)."""
+    """Return the constraints for every kinematic limit set in ``limits`` (torque is separate)."""
     names = _axis_names(limits)
     constraints: list[Constraint] = []
     if limits.bounds('velocity') is not None:

@@ -1,4 +1,5 @@
-"""Rigid-body dynamics through Pinocchio: robot model, batched inverse dynamics, torque rows.
+"""
+Rigid-body dynamics through Pinocchio: robot model, batched inverse dynamics, torque rows.
 
 Along a path q(s), with a = s-dot^2 and b = s-ddot, the joint torque is affine in (a, b):
 
@@ -72,7 +73,8 @@ def _candidate_prefixes() -> list[str]:
 
 
 def find_panda_urdf() -> str:
-    """Return the path of example-robot-data's panda.urdf; FileNotFoundError if absent.
+    """
+    Return the path of example-robot-data's panda.urdf; FileNotFoundError if absent.
 
     Looked for under the cmeel prefix of the installed ``example-robot-data`` wheel (next to
     the ``cmeel`` package, or in any site-packages directory), then under the prefixes of
@@ -91,7 +93,8 @@ def find_panda_urdf() -> str:
 
 
 class RobotModel:
-    """A Pinocchio model reduced to the controlled joints, with batched inverse dynamics.
+    """
+    A Pinocchio model reduced to the controlled joints, with batched inverse dynamics.
 
     Joints not listed in ``joint_names`` are locked at the model's neutral configuration
     (for the Panda: the two finger joints). Every controlled joint must be a 1-DoF joint
@@ -153,7 +156,7 @@ class RobotModel:
 
     @property
     def dof(self) -> int:
-        """Number of controlled joints n."""
+        """Return the number of controlled joints n."""
         return int(self.model.nv)
 
     @property
@@ -194,7 +197,8 @@ class RobotModel:
         return array
 
     def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
-        """Joint torques tau = M(q) qdd + C(q, qd) qd + G(q) for K states, (K, n) -> (K, n).
+        """
+        Joint torques tau = M(q) qdd + C(q, qd) qd + G(q) for K states, (K, n) -> (K, n).
 
         A single state of shape (n,) gives (n,). Large batches use Pinocchio's
         ``rneaInParallel`` (a pool of model data, one OpenMP thread per available core, up
@@ -237,7 +241,8 @@ class RobotModel:
 
     def torque_coefficients(self, path: PathSamples
                             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Return (tau_a, tau_b, tau_0), each (N, n): tau = tau_a s-dot^2 + tau_b s-ddot + tau_0.
+        """
+        Return (tau_a, tau_b, tau_0), each (N, n): tau = tau_a s-dot^2 + tau_b s-ddot + tau_0.
 
         tau_a = M q'' + C(q, q') q', tau_b = M q' and tau_0 = G(q), from three RNEA batches
         (done as one batch of 3 N states).
@@ -254,7 +259,8 @@ class RobotModel:
 
 
 class TorqueConstraint(Constraint):
-    """Joint torque lower <= tau_a a + tau_b b + tau_0 <= upper as second-order rows (1c).
+    """
+    Joint torque lower <= tau_a a + tau_b b + tau_0 <= upper as second-order rows (1c).
 
     The coefficients are recomputed for every new grid; only the last grid's arrays are
     kept, and reused only when called again with identical path samples (the three linear
@@ -306,7 +312,8 @@ class TorqueConstraint(Constraint):
 
 
 def panda_limits(robot: Optional[RobotModel] = None) -> Limits:
-    """Limits of the paper's Franka case study, symmetric per joint.
+    """
+    Limits of the paper's Franka case study, symmetric per joint.
 
     Velocity: the model's joint velocity limits. Torque: |tau| <= min(25 N m, the model's
     effort limit) (12 N m on joints 5-7). Jerk: 40 rad/s^3. Acceleration: Franka's

@@ -1,4 +1,5 @@
-"""Path geometry on a grid: the one structure every constraint and algorithm reads.
+"""
+Path geometry on a grid: the one structure every constraint and algorithm reads.
 
 A path is a map q(s) from a scalar path parameter s in [s_start, s_end] to the n axes of the
 machine. Everything downstream (constraints, linear programs, time mapping, verification)
@@ -16,7 +17,8 @@ import numpy as np
 
 @dataclass(frozen=True)
 class PathSamples:
-    """q(s) and its derivatives q', q'', q''' (with respect to s) at the grid points ``s``.
+    """
+    q(s) and its derivatives q', q'', q''' (with respect to s) at the grid points ``s``.
 
     Shapes: ``s`` is (N,), the others (N, n) for n axes. ``s`` is strictly increasing.
     """
@@ -29,12 +31,12 @@ class PathSamples:
 
     @property
     def dof(self) -> int:
-        """Number of axes n."""
+        """Return the number of axes n."""
         return int(self.q.shape[1])
 
     @property
     def size(self) -> int:
-        """Number of grid points N."""
+        """Return the number of grid points N."""
         return int(self.s.shape[0])
 
 
@@ -44,19 +46,20 @@ class Path(ABC):
     @property
     @abstractmethod
     def dof(self) -> int:
-        """Number of axes n."""
+        """Return the number of axes n."""
 
     @property
     @abstractmethod
     def domain(self) -> tuple[float, float]:
-        """The parameter interval (s_start, s_end), s_start < s_end."""
+        """Return the parameter interval (s_start, s_end), s_start < s_end."""
 
     @abstractmethod
     def evaluate(self, s: np.ndarray) -> PathSamples:
         """Return q, q', q'', q''' at the parameter values ``s`` (1-D, inside the domain)."""
 
     def default_grid(self, points: int) -> np.ndarray:
-        """Return ``points`` grid points spread over the domain.
+        """
+        Return ``points`` grid points spread over the domain.
 
         The default is uniform in s; paths whose speed |q'| varies strongly may override it.
         """

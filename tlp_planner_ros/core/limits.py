@@ -1,4 +1,5 @@
-"""Per-axis kinematic and dynamic limits, validated once, in the units of the axes.
+"""
+Per-axis kinematic and dynamic limits, validated once, in the units of the axes.
 
 Limits may be asymmetric: each kind has an upper and a lower bound per axis, and both are
 kept exactly (the lower one is not replaced by minus the upper one).
@@ -35,7 +36,8 @@ def _axis_array(name: str, value: Optional[ArrayLike], dof: int) -> Optional[np.
 
 @dataclass(frozen=True)
 class Limits:
-    """Upper and lower bounds per axis for each kind of limit; ``None`` means unlimited.
+    """
+    Upper and lower bounds per axis for each kind of limit; ``None`` means unlimited.
 
     Upper bounds must be positive and lower bounds negative (the machine must be able to
     move arbitrarily slowly, the paper's f > 0 assumption). ``feedrate`` bounds the norm of
@@ -104,7 +106,7 @@ class Limits:
 
     def scaled(self, velocity: float = 1.0, acceleration: float = 1.0, jerk: float = 1.0,
                torque: float = 1.0) -> 'Limits':
-        """Return a copy with each kind multiplied by a factor in (0, 1]; feedrate follows velocity."""
+        """Return a copy with each kind scaled by a factor in (0, 1]; feedrate follows velocity."""
         changes = {}
         for kind, factor in (('velocity', velocity), ('acceleration', acceleration),
                              ('jerk', jerk), ('torque', torque)):

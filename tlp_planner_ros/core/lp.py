@@ -1,4 +1,5 @@
-"""Discretised linear programs (6), (7), (10), (11) and (12) of the paper, assembled with numpy.
+"""
+Discretised linear programs (6), (7), (10), (11) and (12) of the paper, assembled with numpy.
 
 Discretisation (grid s_0 < ... < s_N, h_i = s_{i+1} - s_i):
 
@@ -26,10 +27,10 @@ j = b_1^(3/2) / sqrt(6 h_0), a simple bound on b_1. All of this stays linear.
 from __future__ import annotations
 
 import contextlib
+from dataclasses import dataclass
 import os
 import threading
 import time
-from dataclasses import dataclass
 from typing import Optional, Sequence
 
 import highspy
@@ -64,12 +65,12 @@ class ParameterBoundary:
 
     @property
     def start_at_rest(self) -> bool:
-        """True when the start has zero velocity and zero acceleration."""
+        """Return True when the start has zero velocity and zero acceleration."""
         return self.a_start == 0.0 and self.b_start == 0.0
 
     @property
     def goal_at_rest(self) -> bool:
-        """True when the goal has zero velocity and zero acceleration."""
+        """Return True when the goal has zero velocity and zero acceleration."""
         return self.a_goal == 0.0 and self.b_goal == 0.0
 
     def as_tuple(self) -> tuple[float, float, float, float]:
@@ -77,8 +78,8 @@ class ParameterBoundary:
         return (self.a_start, self.b_start, self.a_goal, self.b_goal)
 
 
-def _stack_rows(rows: Sequence, fields: Sequence[str]) -> tuple[list[np.ndarray], list[str],
-                                                                 list[str]]:
+def _stack_rows(rows: Sequence, fields: Sequence[str]
+                ) -> tuple[list[np.ndarray], list[str], list[str]]:
     """Concatenate the (N, K) coefficient arrays of several row blocks along K."""
     arrays = [np.hstack([getattr(block, name) for block in rows]) for name in fields]
     labels = [label for block in rows for label in block.labels]
@@ -88,7 +89,8 @@ def _stack_rows(rows: Sequence, fields: Sequence[str]) -> tuple[list[np.ndarray]
 
 @dataclass
 class GridModel:
-    """All constraints evaluated on the grid: the only input the linear programs need.
+    """
+    All constraints evaluated on the grid: the only input the linear programs need.
 
     ``a_max`` (N+1,) is the tightest first-order bound on a (inf where none) and
     ``a_mid_max`` (N,) the same at the interval midpoints (None when not evaluated). The
@@ -118,13 +120,14 @@ class GridModel:
 
     @property
     def points(self) -> int:
-        """Number of grid points N + 1."""
+        """Return the number of grid points N + 1."""
         return int(self.s.size)
 
     @classmethod
     def build(cls, path: PathSamples, constraints: Sequence[Constraint],
               midpoints: Optional[PathSamples] = None) -> 'GridModel':
-        """Evaluate every constraint on the grid of ``path`` and stack the coefficients.
+        """
+        Evaluate every constraint on the grid of ``path`` and stack the coefficients.
 
         ``midpoints``, the path at the interval midpoints, adds first-order bounds there:
         a(s) is quadratic on an interval, and bounding it at the midpoint as well as at the
@@ -178,7 +181,8 @@ class GridModel:
 
 def second_order_activity(n: np.ndarray, m: np.ndarray, g: np.ndarray,
                           a_max: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Fold rows without b into the bound on a and mark the rows that can ever bind.
+    """
+    Fold rows without b into the bound on a and mark the rows that can ever bind.
 
     At each grid point a row n a + m b <= g with m > 0 is an upper line
     b <= (g - n a) / m over 0 <= a <= a_max (m < 0 gives a lower line). A line that lies
@@ -222,7 +226,8 @@ def second_order_activity(n: np.ndarray, m: np.ndarray, g: np.ndarray,
 
 @dataclass
 class LinearProgram:
-    """A maximisation LP in the form HiGHS takes, with row provenance for reports.
+    """
+    A maximisation LP in the form HiGHS takes, with row provenance for reports.
 
     ``row_group[i]`` gathers inequality rows that bound the same quantity from the same side
     at the same place (only one of them binds at a time); -1 for equalities.
@@ -246,7 +251,8 @@ class LinearProgram:
 
 
 def _rest_jerk_bound(model: GridModel, node: int, h: float) -> float:
-    """Largest |b| next to an end at rest allowed by the jerk rows at that end, t j <= f.
+    """
+    Largest |b| next to an end at rest allowed by the jerk rows at that end, t j <= f.
 
     With constant s-dddot = j from rest over an interval h, j = |b|^(3/2) / sqrt(6 h) at the
     interval's far end, so t_k j <= f_k for every row with t_k > 0 gives
@@ -261,7 +267,8 @@ def _rest_jerk_bound(model: GridModel, node: int, h: float) -> float:
 
 
 def second_order_lp(model: GridModel, boundary: ParameterBoundary) -> LinearProgram:
-    """Problem (6): maximise the integral of a with second-order rows only.
+    """
+    Problem (6): maximise the integral of a with second-order rows only.
 
     Only the boundary velocities (6c) are imposed. Rows are imposed at both ends of each
     interval (a_i, b_i) and (a_{i+1}, b_i), which makes it a relaxation of every third-order
@@ -301,8 +308,8 @@ def second_order_lp(model: GridModel, boundary: ParameterBoundary) -> LinearProg
     row_lower = np.concatenate([np.zeros(intervals), np.full(upper.size, -INF)])
     row_upper = np.concatenate([np.zeros(intervals), upper])
     return LinearProgram(
-        cost=cost, matrix=_scale_rows(matrix, row_lower, row_upper, intervals), row_lower=row_lower,
-        row_upper=row_upper, col_lower=col_lower, col_upper=col_upper,
+        cost=cost, matrix=_scale_rows(matrix, row_lower, row_upper, intervals),
+        row_lower=row_lower, row_upper=row_upper, col_lower=col_lower, col_upper=col_upper,
         row_label=np.concatenate([np.full(intervals, -1), label]),
         row_node=np.concatenate([i, node_of]),
         row_group=np.concatenate([np.full(intervals, -1), group]),
@@ -312,7 +319,8 @@ def second_order_lp(model: GridModel, boundary: ParameterBoundary) -> LinearProg
 
 def third_order_lp(model: GridModel, boundary: ParameterBoundary, linearisation: np.ndarray,
                    mode: str = 'tangent') -> LinearProgram:
-    """Problems (7), (10), (11) (``mode='tangent'``) and (12) (``mode='substitution'``).
+    """
+    Problems (7), (10), (11) (``mode='tangent'``) and (12) (``mode='substitution'``).
 
     ``linearisation`` (N+1,) holds the point lambda at which a^(-1/2) is linearised in each
     third-order row: a-bar for (7) and (12), a-tilde for (10), a*_{p-1} for ILM step p.
@@ -415,7 +423,8 @@ def _linearisation_point(linearisation: np.ndarray, boundary: ParameterBoundary,
 
 def _midpoint_block(model: GridModel, start_row: int, b_weights: tuple[float, float],
                     b_offset: int, skip: np.ndarray):
-    """COO entries of a(midpoint) <= a_mid_max on every interval with a finite bound.
+    """
+    COO entries of a(midpoint) <= a_mid_max on every interval with a finite bound.
 
     a at the midpoint of interval i is a_i + w0 h_i b_i + w1 h_i b_{i+1} for the
     discretisation's weights (w0, w1): (1/2, 0) with interval b (second order), and
@@ -500,8 +509,11 @@ def _third_order_block(model: GridModel, nodes: np.ndarray, ivals: np.ndarray,
 
 def _scale_rows(matrix: sp.csc_matrix, row_lower: np.ndarray, row_upper: np.ndarray,
                 first: int) -> sp.csc_matrix:
-    """Divide inequality rows (from ``first`` on) by their largest coefficient, in place of
-    the bounds too, so rows linearised near zero velocity are as well scaled as the others."""
+    """
+    Divide inequality rows (from ``first`` on) and their bounds by their largest coefficient.
+
+    Rows linearised near zero velocity are then as well scaled as the others.
+    """
     csr = matrix.tocsr()
     csr.sum_duplicates()
     csr.eliminate_zeros()
@@ -557,8 +569,12 @@ def _quiet_stdout():
 
 
 def _highs() -> highspy.Highs:
-    """One silent HiGHS instance per thread (it is not thread safe, and its construction
-    prints a banner to stdout that a ROS node must not emit)."""
+    """
+    Return this thread's silent HiGHS instance.
+
+    One per thread: HiGHS is not thread safe, and its construction prints a banner to
+    stdout that a ROS node must not emit.
+    """
     solver = getattr(_thread_state, 'highs', None)
     if solver is None:
         with _quiet_stdout():
@@ -574,7 +590,8 @@ def _highs() -> highspy.Highs:
 
 @dataclass
 class SolverOptions:
-    """HiGHS settings and the row strategy.
+    """
+    HiGHS settings and the row strategy.
 
     ``algorithm``: 'simplex', 'ipm' or 'choose'; ``presolve`` for cold solves;
     ``time_limit`` [s] per program. ``lazy_rows``: solve with a working set of inequality
@@ -593,7 +610,8 @@ class SolverOptions:
 
 @dataclass
 class LpSolution:
-    """Result of one program: status, solution, and what is needed to warm start the next.
+    """
+    Result of one program: status, solution, and what is needed to warm start the next.
 
     ``working`` is the mask of the rows of the program that the solver saw last (all rows
     when rows are not lazy) and ``basis`` the final basis of that sub-program.
@@ -656,7 +674,8 @@ def _most_violated(lp: LinearProgram, candidates: np.ndarray, excess: np.ndarray
 def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
           warm_start: Optional[LpSolution] = None,
           initial_point: Optional[np.ndarray] = None) -> LpSolution:
-    """Solve ``lp`` (a maximisation) with HiGHS.
+    """
+    Solve ``lp`` (a maximisation) with HiGHS.
 
     With ``options.lazy_rows`` the equality rows are always present, and inequality rows
     enter a working set: the solver sees the working set, every row the solution violates is
@@ -755,7 +774,8 @@ class Violation:
 
 def diagnose_infeasibility(lp: LinearProgram, model: GridModel, worst: int = 3
                            ) -> list[Violation]:
-    """Find which rows must be relaxed, and by how much, for ``lp`` to become feasible.
+    """
+    Find which rows must be relaxed, and by how much, for ``lp`` to become feasible.
 
     Solves the elastic program min sum(slack) with every inequality row relaxed by its own
     non-negative slack (the kinematic equalities, bounds on a and the boundary stay hard),

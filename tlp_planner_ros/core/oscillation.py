@@ -1,4 +1,5 @@
-"""Removal of feedrate oscillations on maximal-feedrate plateaus, section III-D of the paper.
+"""
+Removal of feedrate oscillations on maximal-feedrate plateaus, section III-D of the paper.
 
 The programs meet the feedrate limit V only at grid points; between them the interpolated
 feedrate oscillates around V. A stretch [s_i1, s_i2] where the grid feedrate
@@ -77,7 +78,8 @@ class JerkSegments:
 
 def reach_cruise(feedrate: float, acceleration: float, target: float, jerk: float
                  ) -> tuple[np.ndarray, np.ndarray]:
-    """Fastest two-phase jerk profile from (feedrate, acceleration) to (target, 0), (16).
+    """
+    Fastest two-phase jerk profile from (feedrate, acceleration) to (target, 0), (16).
 
     Returns the phase durations (t1, t2) and jerks (sigma J, -sigma J). The sign sigma is
     +1 when stopping the acceleration at once would stay below the target, -1 otherwise.
@@ -121,7 +123,7 @@ class ArcLength:
         self._inverse = CubicHermiteSpline(sigma, fine, 1.0 / rho)
 
     def parameter(self, sigma: np.ndarray) -> np.ndarray:
-        """s at arc length ``sigma`` from the start of the table."""
+        """Return s at arc length ``sigma`` from the start of the table."""
         return self._inverse(np.clip(sigma, 0.0, self.length))
 
 
@@ -185,7 +187,8 @@ def tangential_limits(limits: Limits) -> tuple[float, float]:
 def remove_oscillations(profile: Profile, path: Path, limits: Limits, tolerance: float = 0.01,
                         min_length: Optional[float] = None, check_rate: float = 4000.0
                         ) -> tuple[Timeline, list[Plateau]]:
-    """Replace every maximal-feedrate plateau of ``profile`` by a constant-feedrate cruise.
+    """
+    Replace every maximal-feedrate plateau of ``profile`` by a constant-feedrate cruise.
 
     ``tolerance`` is epsilon of (15a) relative to the feedrate limit; ``min_length`` is
     L_min of (15b) (None: :func:`minimum_plateau_length` with the smallest axis
@@ -255,7 +258,7 @@ def remove_oscillations(profile: Profile, path: Path, limits: Limits, tolerance:
 
 
 def _coasts_below(feedrate: float, acceleration: float, limit: float, jerk: float) -> bool:
-    """True when stopping the acceleration at the jerk limit does not exceed ``limit``."""
+    """Return True when stopping the acceleration at the jerk limit does not exceed ``limit``."""
     return feedrate + acceleration * abs(acceleration) / (2.0 * jerk) <= limit
 
 

@@ -1,4 +1,5 @@
-"""Concrete paths: joint-space splines, the butterfly benchmark curve, pre-sampled arrays.
+"""
+Concrete paths: joint-space splines, the butterfly benchmark curve, pre-sampled arrays.
 
 Every path here implements :class:`~.geometry.Path`: q(s) and its first three derivatives
 with respect to the path parameter s, evaluated on any grid inside the domain.
@@ -96,7 +97,8 @@ def _remove_repeats(waypoints: np.ndarray) -> np.ndarray:
 
 
 class SplinePath(Path):
-    """Quintic (C4) B-spline q(s) through joint-space waypoints, s in [0, 1].
+    """
+    Quintic (C4) B-spline q(s) through joint-space waypoints, s in [0, 1].
 
     Knots are placed at the normalised cumulative chord length of the waypoints, so
     |q'(s)| is close to the total chord length L everywhere (s spans [0, 1]).
@@ -147,7 +149,8 @@ class SplinePath(Path):
                        goal_velocity: Optional[ArrayLike] = None,
                        goal_acceleration: Optional[ArrayLike] = None
                        ) -> tuple['SplinePath', 'BoundaryParameters']:
-        """Build a spline that leaves (reaches) the ends tangent to moving joint states.
+        """
+        Build a spline that leaves (reaches) the ends tangent to moving joint states.
 
         ``waypoints[0]`` must be the current joint position (and ``waypoints[-1]`` the goal):
         the path always starts at its first waypoint. For an end with joint velocity qd != 0
@@ -177,17 +180,17 @@ class SplinePath(Path):
 
     @property
     def dof(self) -> int:
-        """Number of axes n."""
+        """Return the number of axes n."""
         return int(self._waypoints.shape[1])
 
     @property
     def domain(self) -> tuple[float, float]:
-        """The parameter interval (0, 1)."""
+        """Return the parameter interval (0, 1)."""
         return (0.0, 1.0)
 
     @property
     def waypoints(self) -> np.ndarray:
-        """The waypoints the spline passes through (after removal of repeats), (m, n)."""
+        """Return the waypoints the spline passes through (after removal of repeats), (m, n)."""
         return self._waypoints.copy()
 
     @property
@@ -218,7 +221,7 @@ class BoundaryParameters:
 
     @property
     def squared(self) -> tuple[float, float, float, float]:
-        """The paper's boundary vector (sd0^2, sdd0, sdf^2, sddf), i.e. (a0, b0, af, bf)."""
+        """Return the paper's boundary vector (sd0^2, sdd0, sdf^2, sddf), i.e. (a0, b0, af, bf)."""
         return (self.sd0 ** 2, self.sdd0, self.sdf ** 2, self.sddf)
 
 
@@ -252,7 +255,8 @@ def _tangent_state(qd: Optional[np.ndarray], qdd: Optional[np.ndarray], scale: f
 
 
 class ButterflyPath(Path):
-    """The Fay butterfly curve, the paper's 2-axis benchmark, in mm.
+    """
+    The Fay butterfly curve, the paper's 2-axis benchmark, in mm.
 
     x = k sin t F(t), y = k cos t F(t), F(t) = e^{cos t} - 2 cos 4t - sin^5(t / 12),
     t = 12 pi u, u in [0, 1], k = ``scale`` (5 mm by default). The derivatives with respect to
@@ -260,7 +264,8 @@ class ButterflyPath(Path):
     """
 
     def __init__(self, scale: float = 5.0, start: float = 0.0, end: float = 1.0) -> None:
-        """Scale factor k of the curve (mm) and the stretch [start, end] of u to follow.
+        """
+        Scale factor k of the curve (mm) and the stretch [start, end] of u to follow.
 
         A stretch other than [0, 1] starts or ends the motion inside the curve, for
         example where it is straight enough to be entered at full feedrate.
@@ -282,7 +287,7 @@ class ButterflyPath(Path):
 
     @property
     def domain(self) -> tuple[float, float]:
-        """The parameter interval (start, end), (0, 1) by default."""
+        """Return the parameter interval (start, end), (0, 1) by default."""
         return (self.start, self.end)
 
     def evaluate(self, s: np.ndarray) -> PathSamples:
@@ -315,7 +320,8 @@ class ButterflyPath(Path):
 
 
 def _hermite_matrix(degree: int) -> np.ndarray:
-    """Inverse of the map from monomial coefficients on [0, 1] to end derivatives.
+    """
+    Inverse of the map from monomial coefficients on [0, 1] to end derivatives.
 
     For degree 2 m + 1, the rows of the forward matrix are p^(k)(0), then p^(k)(1),
     k = 0..m, for p(t) = sum_j c_j t^j.
@@ -332,7 +338,8 @@ def _hermite_matrix(degree: int) -> np.ndarray:
 
 
 class SampledPath(Path):
-    """A path given by arrays on a grid: s (N,) increasing, q, dq, ddq, dddq (N, n).
+    """
+    A path given by arrays on a grid: s (N,) increasing, q, dq, ddq, dddq (N, n).
 
     Evaluated on exactly its own grid, it returns (copies of) the stored arrays. Elsewhere
     each interval is a Hermite polynomial in s: by default of degree 7, matching q, q', q''
@@ -400,17 +407,17 @@ class SampledPath(Path):
 
     @property
     def dof(self) -> int:
-        """Number of axes n."""
+        """Return the number of axes n."""
         return int(self._arrays['q'].shape[1])
 
     @property
     def domain(self) -> tuple[float, float]:
-        """The stored grid's first and last points."""
+        """Return the stored grid's first and last points."""
         return (float(self._grid[0]), float(self._grid[-1]))
 
     @property
     def grid(self) -> np.ndarray:
-        """The stored grid s (a copy)."""
+        """Return the stored grid s (a copy)."""
         return self._grid.copy()
 
     def default_grid(self, points: int) -> np.ndarray:
@@ -443,7 +450,8 @@ class SampledPath(Path):
 
 def random_spline_path(seed: Union[int, np.random.Generator], waypoints: int = 50,
                        dof: int = 7, low: float = -0.5, high: float = 0.5) -> SplinePath:
-    """Return a natural quintic spline through ``waypoints`` points uniform in [low, high]^dof.
+    """
+    Return a natural quintic spline through ``waypoints`` points uniform in [low, high]^dof.
 
     ``seed`` is an integer seed or a :class:`numpy.random.Generator`; a generator is advanced
     by exactly one ``uniform(low, high, (waypoints, dof))`` draw.

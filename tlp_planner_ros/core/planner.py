@@ -1,4 +1,5 @@
-"""The planning pipeline: path -> constraints -> linear programs -> profile -> samples -> check.
+"""
+The planning pipeline: path -> constraints -> linear programs -> profile -> samples -> check.
 
 :func:`plan` is the one entry point used by the CLI, the ROS node and the benchmarks. Bad
 input raises ValueError naming the field before anything is solved; an infeasible problem
@@ -7,8 +8,8 @@ is not an exception but a :class:`PlanResult` with ``feasible = False`` and a re
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
+import time
 from typing import Any, Optional
 
 import numpy as np
@@ -33,7 +34,8 @@ MIN_GRID_POINTS = 4
 
 @dataclass(frozen=True)
 class PlannerOptions:
-    """How to plan.
+    """
+    How to plan.
 
     ``method``: 'tlp' (TLP-ILM, default), 'lp' (baseline [2]) or 'second-order' (no jerk
     limit, a lower bound on motion time). ``grid_points`` overrides the problem's grid size.
@@ -88,7 +90,8 @@ def _check_grid_points(points: Any) -> int:
 
 @dataclass
 class PlanResult:
-    """Everything a caller may want from one planning request.
+    """
+    Everything a caller may want from one planning request.
 
     ``motion_time`` is the duration of ``trajectory`` (the single definition used
     everywhere); ``planning_time`` is the wall time of the whole pipeline, from the path to
@@ -118,7 +121,8 @@ class PlanResult:
         return self.trajectory.duration if self.trajectory is not None else float('nan')
 
     def state_at(self, t: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Exact joint positions, velocities, accelerations at times ``t`` [s] of the plan.
+        """
+        Exact joint positions, velocities, accelerations at times ``t`` [s] of the plan.
 
         Evaluated from the time mapping and the path, not interpolated between samples, so
         a replan can start from the state at any instant. Times are clipped to the motion.
@@ -136,7 +140,7 @@ class PlanResult:
         return geometry.q, qd, qdd
 
     def summary(self) -> dict[str, Any]:
-        """JSON-ready summary (the keys of the ``tlp_plan`` output)."""
+        """Return the result as JSON-ready data (the keys of the ``tlp_plan`` output)."""
         return {
             'feasible': self.feasible,
             'message': self.message,
@@ -168,7 +172,7 @@ def build_constraints(problem: PlanningProblem) -> list[Constraint]:
 
 
 def problem_grid(problem: PlanningProblem, options: PlannerOptions) -> np.ndarray:
-    """The grid to plan on: the problem's own, or ``grid_points`` of the path's default."""
+    """Return the grid to plan on: the problem's own, or ``grid_points`` of the path's default."""
     if problem.grid is not None and options.grid_points is None:
         grid = np.asarray(problem.grid, dtype=float)
         _check_grid_points(grid.size)
@@ -209,7 +213,8 @@ def check_position_limits(problem: PlanningProblem, geometry) -> None:
 
 
 def plan(problem: PlanningProblem, options: PlannerOptions = PlannerOptions()) -> PlanResult:
-    """Plan a time-optimal, jerk-limited motion along ``problem.path``.
+    """
+    Plan a time-optimal, jerk-limited motion along ``problem.path``.
 
     Raises ValueError for invalid input (naming the field); returns an infeasible
     PlanResult with a report when the limits cannot be met.

@@ -13,7 +13,8 @@ from .limits import Limits
 
 @dataclass(frozen=True)
 class BoundaryState:
-    """Joint-space velocity and acceleration at one end of the path; None means zero.
+    """
+    Joint-space velocity and acceleration at one end of the path; None means zero.
 
     For machine paths the same vectors are axis velocities/accelerations; a feedrate and a
     tangential acceleration are converted by :func:`tlp_planner_ros.core.boundary.tangential`.
@@ -24,14 +25,15 @@ class BoundaryState:
 
     @property
     def at_rest(self) -> bool:
-        """True when both velocity and acceleration are zero (or unset)."""
+        """Return True when both velocity and acceleration are zero (or unset)."""
         return all(v is None or not np.any(np.asarray(v)) for v in (self.velocity,
                                                                     self.acceleration))
 
 
 @dataclass(frozen=True)
 class PlanningProblem:
-    """Path, limits, optional dynamics (a :class:`~.dynamics.RobotModel`) and boundary states.
+    """
+    Path, limits, optional dynamics (a :class:`~.dynamics.RobotModel`) and boundary states.
 
     ``grid`` fixes the discretisation points in the path parameter (strictly increasing,
     spanning the path's domain); when None, ``grid_points`` points of the path's default grid

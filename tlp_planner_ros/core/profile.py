@@ -1,4 +1,5 @@
-"""The planned profile a(s) = s-dot^2 and its exact time mapping s(t).
+"""
+The planned profile a(s) = s-dot^2 and its exact time mapping s(t).
 
 On each grid interval the programs leave s-ddot = b(s) affine in s, b = b_i + c_i x with
 x = s - s_i. Then x(t) obeys the linear ODE x'' = b_i + c_i x with x(0) = 0 and
@@ -37,8 +38,8 @@ def _stumpff(z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         sinh = np.where(positive, np.sinh(root), np.sin(root))
         cosh = np.where(positive, np.cosh(root), np.cos(root))
         big_s = sinh / root
-        big_c = np.where(positive, (cosh - 1.0), (1.0 - cosh)) / np.where(small, 1.0,
-                                                                            np.abs(z))
+        magnitude = np.where(small, 1.0, np.abs(z))
+        big_c = np.where(positive, cosh - 1.0, 1.0 - cosh) / magnitude
     series_s = 1.0 + z / 6.0 * (1.0 + z / 20.0 * (1.0 + z / 42.0))
     series_c = 0.5 + z / 24.0 * (1.0 + z / 30.0 * (1.0 + z / 56.0))
     series_ch = 1.0 + z / 2.0 * (1.0 + z / 12.0 * (1.0 + z / 30.0))
@@ -57,7 +58,8 @@ def _regular_state(t: np.ndarray, v0: np.ndarray, b: np.ndarray, c: np.ndarray):
 
 @dataclass
 class Profile:
-    """Piecewise profile on a grid, with kind REGULAR, REST_START or REST_GOAL per interval.
+    """
+    Piecewise profile on a grid, with kind REGULAR, REST_START or REST_GOAL per interval.
 
     ``a`` (N+1,) is s-dot^2 at the grid points; on interval i, ``b`` (N,) is s-ddot at its
     start and ``c`` (N,) its constant slope db/ds. ``order`` is 2 (b piecewise constant,
@@ -112,7 +114,8 @@ class Profile:
         return abs(b_far) ** 1.5 / np.sqrt(6.0 * self.h[index])
 
     def interval_durations(self) -> np.ndarray:
-        """Time to traverse each interval [s].
+        """
+        Time to traverse each interval [s].
 
         Raises ValueError when a(s) reaches zero inside an interval (the profile stops).
         """
@@ -237,7 +240,8 @@ def _newton_interval_time(h: np.ndarray, v0: np.ndarray, b: np.ndarray, c: np.nd
 
 
 def sample_times(duration: float, rate: float) -> np.ndarray:
-    """Uniform times at ``rate`` [Hz] from 0, plus the exact end time ``duration``.
+    """
+    Uniform times at ``rate`` [Hz] from 0, plus the exact end time ``duration``.
 
     The last uniform sample is dropped when it falls within 1e-9 s of the end, so the time
     stamps always increase strictly.

@@ -1,4 +1,5 @@
-"""Planning requests from files: a YAML request, or a pre-sampled path in an NPZ file.
+"""
+Planning requests from files: a YAML request, or a pre-sampled path in an NPZ file.
 
 YAML request (every key optional except a path: ``waypoints`` or ``case``)::
 
@@ -74,7 +75,7 @@ def _options(data: Mapping[str, Any]) -> PlannerOptions:
 
 
 def _state(field: str, data: Any) -> BoundaryState:
-    """A boundary state from {velocity, acceleration}; missing means zero."""
+    """Return a boundary state from {velocity, acceleration}; missing means zero."""
     if data is None:
         return BoundaryState()
     if not isinstance(data, Mapping):
@@ -93,7 +94,7 @@ def _state(field: str, data: Any) -> BoundaryState:
 
 
 def load_robot(spec: Any, base: FilePath):
-    """A RobotModel from 'franka_panda' or {urdf: PATH, joint_names: [...]}."""
+    """Load a RobotModel from 'franka_panda' or {urdf: PATH, joint_names: [...]}."""
     from .dynamics import RobotModel
     if spec in ('franka_panda', 'panda', 'franka'):
         return RobotModel.franka_panda()
@@ -106,7 +107,7 @@ def load_robot(spec: Any, base: FilePath):
 
 
 def node_config_limits(path: FilePath) -> Mapping[str, Any]:
-    """The ``limits`` parameters of the first node in a ROS 2 parameter file."""
+    """Return the ``limits`` parameters of the first node in a ROS 2 parameter file."""
     import yaml
     if not path.is_file():
         raise ValueError(f'config: no such file {path}')
@@ -135,7 +136,7 @@ def problem_from_mapping(data: Mapping[str, Any], base: FilePath = FilePath('.')
 
 
 def _case(name: str, options: PlannerOptions) -> PlanningProblem:
-    """A reference case by name."""
+    """Build a reference case by name."""
     from . import cases
     builders = {'butterfly': cases.butterfly_case, 'franka': cases.franka_case}
     if name not in builders:
@@ -144,7 +145,7 @@ def _case(name: str, options: PlannerOptions) -> PlanningProblem:
 
 
 def _joint_request(data: Mapping[str, Any], base: FilePath) -> PlanningProblem:
-    """A joint-waypoint request."""
+    """Build the problem of a joint-waypoint request."""
     from .paths import SplinePath
     if data.get('waypoints') is None:
         raise ValueError('request: give waypoints (or a reference case)')
@@ -180,7 +181,7 @@ def _joint_request(data: Mapping[str, Any], base: FilePath) -> PlanningProblem:
 
 
 def problem_from_npz(path: FilePath) -> PlanningProblem:
-    """A pre-sampled path with its limits, planned on exactly its grid."""
+    """Build the problem of a pre-sampled path, planned on exactly its grid."""
     from .paths import SampledPath
     try:
         archive = np.load(path, allow_pickle=False)
@@ -206,7 +207,7 @@ def problem_from_npz(path: FilePath) -> PlanningProblem:
 
 
 def write_trajectory(path: str, trajectory, joint_names: Optional[list] = None) -> None:
-    """Save a sampled trajectory as NPZ (t, q, qd, qdd, qddd, s) or CSV (t, q..., qd..., qdd...)."""
+    """Save a sampled trajectory as NPZ (t, q, qd, qdd, qddd, s) or CSV (t, q, qd, qdd)."""
     names = list(joint_names or [f'axis{i}' for i in range(trajectory.dof)])
     if str(path).endswith('.csv'):
         header = ','.join(['t'] + [f'{kind}_{name}' for kind in ('q', 'qd', 'qdd')

@@ -1,4 +1,5 @@
-"""The motion in time: s(t) made of pieces, and sampling it at the interpolation rate.
+"""
+The motion in time: s(t) made of pieces, and sampling it at the interpolation rate.
 
 A :class:`Timeline` is a sequence of pieces, each mapping its own local time to
 (s, s-dot, s-ddot, s-dddot): stretches of the planned grid profile, and the constant-feedrate
@@ -56,7 +57,7 @@ class Timeline:
 
     @classmethod
     def from_profile(cls, profile: Profile) -> 'Timeline':
-        """The plain grid profile as a single piece."""
+        """Return the plain grid profile as a single piece."""
         times = profile.node_times()
         return cls([ProfilePiece(profile, times, 0, profile.s.size - 1)])
 
@@ -82,7 +83,8 @@ class Timeline:
 
 
 def sample(timeline: Timeline, path: Path, rate: float = 1000.0) -> SampledTrajectory:
-    """Sample the motion at ``rate`` Hz (plus the exact end) in joint space.
+    """
+    Sample the motion at ``rate`` Hz (plus the exact end) in joint space.
 
     qd = q' s-dot, qdd = q'' s-dot^2 + q' s-ddot,
     qddd = q''' s-dot^3 + 3 q'' s-dot s-ddot + q' s-dddot.

@@ -1,4 +1,5 @@
-"""Algorithm 1 of the paper (TLP with ILM) and the two baselines, on a :class:`GridModel`.
+"""
+Algorithm 1 of the paper (TLP with ILM) and the two baselines, on a :class:`GridModel`.
 
 * :func:`solve_tlp`: second-order program (6) for a-bar, then (7) linearised at a-bar for
   a-tilde, then (10) linearised at a-tilde for a*. When (7) is infeasible under the requested
@@ -79,7 +80,7 @@ class ProfileResult:
 
     @property
     def feasible(self) -> bool:
-        """True when a profile was found."""
+        """Return True when a profile was found."""
         return self.profile is not None
 
 
@@ -94,7 +95,8 @@ class _Runner:
 
     def run(self, name: str, lp: LinearProgram,
             guess: Optional[np.ndarray] = None) -> LpSolution:
-        """Solve ``lp``, warm started when it has the shape of the previous program.
+        """
+        Solve ``lp``, warm started when it has the shape of the previous program.
 
         ``guess`` (a point in the program's variables) seeds the working set otherwise.
         """
@@ -123,7 +125,7 @@ class _Runner:
 
 
 def _split_third(model: GridModel, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(a, b) node values from a third-order solution vector."""
+    """Return the (a, b) node values from a third-order solution vector."""
     points = model.points
     return np.maximum(x[:points], 0.0), x[points:2 * points]
 
@@ -138,7 +140,7 @@ def _second(runner: _Runner, boundary: ParameterBoundary, name: str):
 
 
 def _third_guess(model: GridModel, second: LpSolution) -> np.ndarray:
-    """A point (a, b at grid points) from a second-order solution, to seed working sets."""
+    """Return a point (a, b at grid points) from a second-order solution, to seed working sets."""
     points = model.points
     a = second.x[:points]
     b_interval = second.x[points:]
@@ -149,7 +151,7 @@ def _third_guess(model: GridModel, second: LpSolution) -> np.ndarray:
 
 def solve_second_order(model: GridModel, boundary: ParameterBoundary,
                        options: SolverOptions = SolverOptions()) -> ProfileResult:
-    """The second-order optimum (6): no jerk limit, boundary accelerations not imposed."""
+    """Solve for the second-order optimum (6): no jerk limit, no boundary accelerations."""
     runner = _Runner(model, options)
     lp, result = _second(runner, boundary, '(6)')
     if not result.optimal:
@@ -162,7 +164,7 @@ def solve_second_order(model: GridModel, boundary: ParameterBoundary,
 
 def solve_lp_baseline(model: GridModel, boundary: ParameterBoundary,
                       options: SolverOptions = SolverOptions()) -> ProfileResult:
-    """The LP of reference [2], program (12): f a^(-1/2) replaced by f a-bar^(-1/2)."""
+    """Solve the LP of reference [2], program (12): f a^(-1/2) replaced by f a-bar^(-1/2)."""
     runner = _Runner(model, options)
     lp, result = _second(runner, boundary, '(6)')
     if not result.optimal:

@@ -1,4 +1,5 @@
-"""The time-parameterised trajectory the planner hands to a controller.
+"""
+The time-parameterised trajectory the planner hands to a controller.
 
 One definition of motion time is used everywhere: the duration of the sampled trajectory,
 ``SampledTrajectory.duration`` (the time of its last sample).
@@ -13,7 +14,8 @@ import numpy as np
 
 @dataclass(frozen=True)
 class SampledTrajectory:
-    """Joint-space samples of a planned motion.
+    """
+    Joint-space samples of a planned motion.
 
     ``t`` is (K,) and strictly increasing from 0; ``q``, ``qd``, ``qdd``, ``qddd`` are (K, n):
     positions, velocities, accelerations and jerks at those times. ``s``, ``sd``, ``sdd``,
@@ -41,9 +43,9 @@ class SampledTrajectory:
 
     @property
     def dof(self) -> int:
-        """Number of axes n."""
+        """Return the number of axes n."""
         return int(self.q.shape[1])
 
     def __len__(self) -> int:
-        """Number of samples K."""
+        """Return the number of samples K."""
         return int(self.t.shape[0])

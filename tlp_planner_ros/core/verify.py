@@ -1,4 +1,5 @@
-"""Verification of a sampled trajectory against the limits: the one checker used everywhere.
+"""
+Verification of a sampled trajectory against the limits: the one checker used everywhere.
 
 Tests, benchmarks, the ``tlp_plan`` command and the ROS service all call :func:`verify`. It
 looks only at the samples (positions, velocities, accelerations, jerks) and, for torque, at
@@ -34,7 +35,8 @@ class Peak:
 
 @dataclass(frozen=True)
 class Verification:
-    """Largest utilisation per kind of limit, and the feedrate overshoot.
+    """
+    Largest utilisation per kind of limit, and the feedrate overshoot.
 
     ``velocity``, ``acceleration``, ``jerk``, ``torque`` are the largest sign-aware ratios of
     value to limit over all samples and axes (a positive value over the upper limit, a
@@ -54,7 +56,8 @@ class Verification:
     peaks: Mapping[str, Peak] = field(default_factory=dict, hash=False)
 
     def within(self, tolerance: Union[float, Mapping[str, float]] = 1e-6) -> bool:
-        """Return True if every ratio is <= 1 + tolerance and the overshoot <= tolerance.
+        """
+        Return True if every ratio is <= 1 + tolerance and the overshoot <= tolerance.
 
         ``tolerance`` is one number for all kinds or a mapping from kind ('velocity',
         'acceleration', 'jerk', 'torque', 'feedrate') to its tolerance (missing kinds: 0).
@@ -107,7 +110,8 @@ def _samples(trajectory: SampledTrajectory, dof: int) -> dict[str, np.ndarray]:
 
 def verify(trajectory: SampledTrajectory, limits: Limits,
            robot: Optional['RobotModel'] = None) -> Verification:
-    """Measure how much of each limit the sampled ``trajectory`` uses.
+    """
+    Measure how much of each limit the sampled ``trajectory`` uses.
 
     Velocity, acceleration and jerk come from ``qd``, ``qdd``, ``qddd``; torque (when
     ``limits`` has torque bounds and ``robot``, a :class:`~.dynamics.RobotModel`, is given)
