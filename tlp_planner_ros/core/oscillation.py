@@ -9,10 +9,13 @@ L_min (15b) is replaced by: a two-phase jerk profile (jerk +-J, then -+J) from t
 mirror image into (F_i2, A_i2) at its end. The replacement is driven in arc length sigma
 and mapped back to the path parameter through the path's own derivatives.
 
-About L_min (17). As printed, (17) is not a length (A^2 / J^2 and V / J are in s^2); the
-construction it describes (Fig. 3: the two transitions when arriving at V with acceleration
-A_max) gives (9 sqrt 2 + 4) A^3 / (6 J^2) + (2 sqrt 2 + 2) V A / J, which is what
-:func:`minimum_plateau_length` computes from the transitions themselves.
+About L_min (17). As printed, (17) is not a length: A^2 / J^2 and V / J are in s^2. Read
+with the powers of A that make it one, L_min = (9 sqrt 2 + 4) A^3 / (6 J^2) +
+(2 sqrt 2 + 2) V A / J, which is what :func:`minimum_plateau_length` returns. It exceeds the
+length of the two transitions in the worst case of Fig. 3 (entering at V with acceleration
+A_max, leaving mirrored: 2 (1 + sqrt 2) V A / J + 1.37 A^3 / J^2, see the tests), so it is
+a sufficient condition; the actual transitions are computed from the actual states anyway
+and a plateau is kept as planned if they do not fit.
 """
 
 from __future__ import annotations
@@ -101,9 +104,9 @@ def _transition_length(feedrate: float, acceleration: float, target: float, jerk
 
 
 def minimum_plateau_length(feedrate: float, acceleration: float, jerk: float) -> float:
-    """L_min: the length of both transitions when arriving at V with acceleration A_max."""
-    return (_transition_length(feedrate, acceleration, feedrate, jerk)
-            + _transition_length(feedrate, -acceleration, feedrate, jerk))
+    """Return L_min of (15b), (17) read dimensionally (see the module docstring)."""
+    return ((9.0 * np.sqrt(2.0) + 4.0) * acceleration ** 3 / (6.0 * jerk ** 2)
+            + (2.0 * np.sqrt(2.0) + 2.0) * feedrate * acceleration / jerk)
 
 
 class ArcLength:

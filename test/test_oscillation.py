@@ -1,0 +1,83 @@
+"""Feedrate oscillation removal on constant-feedrate plateaus (section III-D of the paper)."""
+
+import numpy as np
+import pytest
+
+from tlp_planner_ros.core.limits import Limits
+from tlp_planner_ros.core.oscillation import (JerkSegments, minimum_plateau_length,
+                                              reach_cruise)
+from tlp_planner_ros.core.paths import SplinePath
+from tlp_planner_ros.core.planner import plan, PlannerOptions
+from tlp_planner_ros.core.problem import PlanningProblem
+
+FEEDRATE, ACCELERATION, JERK = 100.0, 800.0, 3000.0
+
+
+def _straight_problem(grid_points: int = 500) -> PlanningProblem:
+    """Plan a 2-axis path of two long straight stretches joined by a gentle S bend (mm)."""
+    waypoints = np.array([[0, 0], [150, 0], [300, 0], [450, 0], [500, 40], [550, 80],
+                          [700, 80], [850, 80], [1000, 80]], dtype=float)
+    limits = Limits.symmetric(2, acceleration=ACCELERATION, jerk=JERK, feedrate=FEEDRATE)
+    return PlanningProblem(path=SplinePath(waypoints), limits=limits, grid_points=grid_points)
+
+
+@pytest.mark.parametrize('feedrate, acceleration', [
+    (95.0, 400.0), (95.0, -400.0), (99.9, 200.0), (100.0, 0.0), (60.0, 0.0), (120.0, -100.0)])
+def test_reach_cruise_lands_exactly_on_the_target(feedrate, acceleration):
+    """The two-phase jerk profile ends at (V, 0) with |jerk| = J."""
+    durations, jerks = reach_cruise(feedrate, acceleration, FEEDRATE, JERK)
+    assert np.all(durations >= 0.0) and np.allclose(np.abs(jerks), JERK)
+    motion = JerkSegments(durations, jerks, 0.0, feedrate, acceleration)
+    _, end_feedrate, end_acceleration = motion.end()
+    assert end_feedrate == pytest.approx(FEEDRATE, abs=1e-9)
+    assert end_acceleration == pytest.approx(0.0, abs=1e-9)
+    coast = feedrate + acceleration * abs(acceleration) / (2 * JERK)
+    if coast <= FEEDRATE:
+        # approached from below: the feedrate never passes the target on the way
+        t = np.linspace(0.0, motion.duration, 2001)
+        assert motion.state(t)[1].max() <= FEEDRATE + 1e-9
+
+
+def test_minimum_plateau_length_covers_the_worst_transitions_of_fig_3():
+    """L_min is a length that holds both transitions when entering at V with A_max."""
+    length = minimum_plateau_length(FEEDRATE, ACCELERATION, JERK)
+    expected = ((9 * np.sqrt(2) + 4) * ACCELERATION ** 3 / (6 * JERK ** 2)
+                + (2 * np.sqrt(2) + 2) * FEEDRATE * ACCELERATION / JERK)
+    assert length == pytest.approx(expected, rel=1e-12)
+    durations, jerks = reach_cruise(FEEDRATE, ACCELERATION, FEEDRATE, JERK)
+    entering = JerkSegments(durations, jerks, 0.0, FEEDRATE, ACCELERATION).end()[0]
+    # leaving mirrors entering; together they need less than L_min
+    assert 2 * entering == pytest.approx(
+        2 * (1 + np.sqrt(2)) * FEEDRATE * ACCELERATION / JERK
+        + 1.3738 * ACCELERATION ** 3 / JERK ** 2, rel=1e-3)
+    assert 2 * entering < length
+    # doubling the jerk limit divides the V A / J term by 2 and the A^3 / J^2 term by 4
+    assert minimum_plateau_length(FEEDRATE, ACCELERATION, 2 * JERK) < length / 2
+
+
+def test_plateau_is_run_at_exactly_the_feedrate_limit():
+    """The long straight plateau is replaced: no overshoot at all, same motion time."""
+    problem = _straight_problem()
+    raw = plan(problem, PlannerOptions(remove_oscillations=False))
+    smooth = plan(problem)
+    assert raw.verification.feedrate_overshoot > 1e-6, raw.verification
+    assert smooth.verification.feedrate_overshoot <= 1e-9, smooth.verification
+    assert any(p.replaced for p in smooth.plateaus)
+    assert smooth.motion_time == pytest.approx(raw.motion_time, rel=1e-3)
+    assert smooth.verification.jerk <= max(1.0, raw.verification.jerk) + 1e-3
+    assert smooth.verification.acceleration <= max(1.0, raw.verification.acceleration) + 1e-3
+    # continuity at the joins: acceleration never jumps between 1 kHz samples
+    trajectory = smooth.trajectory
+    steps = np.abs(np.diff(trajectory.qdd, axis=0)) / np.diff(trajectory.t)[:, None]
+    assert steps.max() <= JERK * 1.05
+    speed = np.linalg.norm(trajectory.qd, axis=1)
+    cruise = speed > FEEDRATE * (1 - 1e-6)
+    assert cruise.mean() > 0.5  # most of the motion at exactly V
+
+
+def test_short_plateaus_are_kept_under_the_papers_minimum_length():
+    """With the paper's L_min, a plateau shorter than the transitions is left as planned."""
+    problem = _straight_problem()
+    smooth = plan(problem, PlannerOptions(plateau_min_length=1e6))
+    assert smooth.plateaus and not any(p.replaced for p in smooth.plateaus)
+    assert all(p.reason == 'shorter than L_min' for p in smooth.plateaus)
