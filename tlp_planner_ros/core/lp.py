@@ -127,6 +127,28 @@ class GridModel:
         """Return the number of grid points N + 1."""
         return int(self.s.size)
 
+    def coarsened(self, factor: int) -> 'GridModel':
+        """
+        Return the model on every ``factor``-th grid point (and the last one).
+
+        The coefficients at the kept points are the fine ones, so no path is evaluated
+        again; the velocity bound at the middle fine point of each coarse interval serves
+        as its midpoint bound. Used to guess which rows bind before the fine solve.
+        """
+        keep = np.arange(0, self.points, int(factor))
+        if keep[-1] != self.points - 1:
+            keep = np.append(keep, self.points - 1)
+        middle = (keep[:-1] + keep[1:]) // 2
+        a_mid = None if self.a_mid_max is None else self.a_max[middle]
+        return GridModel(
+            s=self.s[keep], h=np.diff(self.s[keep]), a_max=self.a_max[keep], a_mid_max=a_mid,
+            b_lower=self.b_lower[keep], b_upper=self.b_upper[keep], n=self.n[keep],
+            m=self.m[keep], g=self.g[keep], second_labels=self.second_labels,
+            second_kinds=self.second_kinds, second_active=self.second_active[keep],
+            r=self.r[keep], s3=self.s3[keep], t=self.t[keep], f=self.f[keep],
+            third_labels=self.third_labels, third_kinds=self.third_kinds,
+            third_active=self.third_active[keep])
+
     @classmethod
     def build(cls, path: PathSamples, constraints: Sequence[Constraint],
               midpoints: Optional[PathSamples] = None) -> 'GridModel':
@@ -633,6 +655,10 @@ class SolverOptions:
     ``time_limit`` [s] per program. ``lazy_rows``: solve with a working set of inequality
     rows and add the violated ones until none is (see :func:`solve`); ``row_tolerance`` is
     the violation, in the rows' scaled units, above which a row is added.
+    ``coarse_factor``: the first third-order program of a plan is seeded with the rows that
+    bind on every ``coarse_factor``-th grid point (0 or 1: seed from the second-order
+    solution instead); ``coarse_margin`` is the relative margin of that seed. The seed
+    changes how fast the fine program is solved, never its optimum.
     """
 
     algorithm: str = 'simplex'
@@ -642,6 +668,8 @@ class SolverOptions:
     lazy_rows: bool = True
     row_tolerance: float = 1e-9
     max_rounds: int = 100
+    coarse_factor: int = 8
+    coarse_margin: float = 1e-2
 
 
 @dataclass
@@ -709,7 +737,8 @@ def _most_violated(lp: LinearProgram, candidates: np.ndarray, excess: np.ndarray
 
 def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
           warm_start: Optional[LpSolution] = None,
-          initial_point: Optional[np.ndarray] = None) -> LpSolution:
+          initial_point: Optional[np.ndarray] = None,
+          seed_margin: Optional[float] = None) -> LpSolution:
     """
     Solve ``lp`` (a maximisation) with HiGHS.
 
@@ -727,7 +756,9 @@ def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
     ``warm_start`` from a program of the same shape (``LinearProgram.structure``) gives the
     initial working set and basis; otherwise the working set starts with the tightest row of
     every group at ``initial_point`` (a guess of the solution, such as the previous
-    program's), or empty.
+    program's), or empty. With ``seed_margin``, only groups whose tightest row is violated
+    or within that relative margin of binding at ``initial_point`` are seeded (for guesses
+    close to the solution).
     """
     highs = _highs()
     highs.clearModel()
@@ -746,7 +777,10 @@ def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
         working = equality.copy()
         if initial_point is not None:
             excess = lp.matrix @ initial_point - lp.row_upper
-            working[_most_violated(lp, np.flatnonzero(~equality), excess)] = True
+            seed = ~equality
+            if seed_margin is not None:
+                seed &= excess > -seed_margin * np.maximum(1.0, np.abs(lp.row_upper))
+            working[_most_violated(lp, np.flatnonzero(seed), excess)] = True
     use_basis = same_shape and (warm_start.working is None
                                 or np.array_equal(warm_start.working, working))
     highs.setOptionValue('presolve', 'off' if use_basis or options.lazy_rows

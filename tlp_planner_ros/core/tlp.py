@@ -93,16 +93,18 @@ class _Runner:
         self.solves: list[SolveRecord] = []
         self._last: Optional[LpSolution] = None
 
-    def run(self, name: str, lp: LinearProgram,
-            guess: Optional[np.ndarray] = None) -> LpSolution:
+    def run(self, name: str, lp: LinearProgram, guess: Optional[np.ndarray] = None,
+            margin: Optional[float] = None) -> LpSolution:
         """
         Solve ``lp``, warm started when it has the shape of the previous program.
 
-        ``guess`` (a point in the program's variables) seeds the working set otherwise.
+        ``guess`` (a point in the program's variables) seeds the working set otherwise,
+        with ``margin`` as in :func:`.lp.solve`.
         """
         warm = self._last is not None and self._last.structure == lp.structure
         result = solve(lp, self.options, warm_start=self._last if warm else None,
-                       initial_point=None if warm else guess)
+                       initial_point=None if warm else guess,
+                       seed_margin=None if warm else margin)
         if result.optimal:
             self._last = result
         self.solves.append(SolveRecord(
@@ -139,6 +141,41 @@ def _second(runner: _Runner, boundary: ParameterBoundary, name: str):
     return lp, runner.run(name, lp, guess)
 
 
+def _coarse_guess(model: GridModel, boundary: ParameterBoundary, options: SolverOptions,
+                  mode: str = 'tangent') -> Optional[np.ndarray]:
+    """
+    Guess (a, b) at the fine grid points from programs (6) then (7) or (12) on a coarse grid.
+
+    Only used to seed the working set of the fine third-order program (its rows that bind
+    on the coarse grid bind nearby on the fine one); None when the grid is too small to
+    coarsen or a coarse program is infeasible.
+    """
+    factor = int(options.coarse_factor)
+    if factor < 2 or model.points < 40 * factor:
+        return None
+    coarse = model.coarsened(factor)
+    runner = _Runner(coarse, options)
+    _, bar = _second(runner, boundary, 'coarse (6)')
+    if not bar.optimal:
+        return None
+    lp = third_order_lp(coarse, boundary, bar.x[:coarse.points], mode=mode)
+    tilde = runner.run('coarse third-order', lp, _third_guess(coarse, bar))
+    if not tilde.optimal:
+        return None
+    points = coarse.points
+    return np.concatenate([np.interp(model.s, coarse.s, tilde.x[:points]),
+                           np.interp(model.s, coarse.s, tilde.x[points:])])
+
+
+def _seed(model: GridModel, boundary: ParameterBoundary, options: SolverOptions,
+          second: LpSolution, mode: str = 'tangent') -> tuple[np.ndarray, Optional[float]]:
+    """Return the seed point and margin for the first third-order program of a plan."""
+    guess = _coarse_guess(model, boundary, options, mode)
+    if guess is not None:
+        return guess, options.coarse_margin
+    return _third_guess(model, second), None
+
+
 def _third_guess(model: GridModel, second: LpSolution) -> np.ndarray:
     """Return a point (a, b at grid points) from a second-order solution, to seed working sets."""
     points = model.points
@@ -171,7 +208,7 @@ def solve_lp_baseline(model: GridModel, boundary: ParameterBoundary,
         return runner.fail('lp', 'second-order program (6)', lp, result)
     a_bar = result.x[:model.points]
     lp = third_order_lp(model, boundary, a_bar, mode='substitution')
-    result12 = runner.run('(12)', lp, _third_guess(model, result))
+    result12 = runner.run('(12)', lp, *_seed(model, boundary, options, result, 'substitution'))
     if not result12.optimal:
         return runner.fail('lp', 'baseline program (12)', lp, result12)
     a, b = _split_third(model, result12.x)
@@ -191,7 +228,7 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
         return runner.fail('tlp', 'second-order program (6)', lp6, bar)
     objectives = {'J_bar': bar.objective}
     lp7 = third_order_lp(model, boundary, bar.x[:model.points])
-    tilde = runner.run('(7)', lp7, _third_guess(model, bar))
+    tilde = runner.run('(7)', lp7, *_seed(model, boundary, options, bar))
     if tilde.optimal:
         objectives['J_tilde'] = tilde.objective
         a_tilde, _ = _split_third(model, tilde.x)
@@ -210,7 +247,7 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
     if not bar0.optimal:
         return runner.fail('tlp', 'second-order program (6) at rest', lp6, bar0, 0, ilm_steps)
     lp7 = third_order_lp(model, rest, bar0.x[:model.points])
-    tilde0 = runner.run('(7) at rest', lp7, _third_guess(model, bar0))
+    tilde0 = runner.run('(7) at rest', lp7, *_seed(model, rest, options, bar0))
     if not tilde0.optimal:
         return runner.fail('tlp', 'program (7) at rest', lp7, tilde0, 0, ilm_steps)
     lp10 = third_order_lp(model, rest, _split_third(model, tilde0.x)[0])
