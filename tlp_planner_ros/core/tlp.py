@@ -132,48 +132,70 @@ def _split_third(model: GridModel, x: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return np.maximum(x[:points], 0.0), x[points:2 * points]
 
 
-def _second(runner: _Runner, boundary: ParameterBoundary, name: str):
-    """Solve (6); return (lp, solution)."""
-    model = runner.model
-    lp = second_order_lp(model, boundary)
+class _Seeds:
+    """
+    Guesses of the solutions, to seed the working sets of the fine programs.
+
+    The same programs are first solved on every ``coarse_factor``-th grid point (cheap:
+    an eighth of the rows), and their solutions, interpolated to the fine grid, say which
+    fine rows are likely to bind. Without a coarse grid (small grids, or a coarse program
+    infeasible) the second-order program is seeded from the velocity bounds and the first
+    third-order program from the second-order solution. Seeds change how fast a program is
+    solved, never its optimum.
+    """
+
+    def __init__(self, model: GridModel, boundary: ParameterBoundary,
+                 options: SolverOptions, mode: Optional[str]) -> None:
+        """Solve the coarse (6) and, unless ``mode`` is None, (7) or (12) (``mode``)."""
+        self.model = model
+        self.margin = options.coarse_margin
+        self.second: Optional[np.ndarray] = None
+        self.third: Optional[np.ndarray] = None
+        factor = int(options.coarse_factor)
+        if factor < 2 or model.points < 40 * factor:
+            return
+        coarse = model.coarsened(factor)
+        runner = _Runner(coarse, options)
+        lp = second_order_lp(coarse, boundary)
+        bar = runner.run('coarse (6)', lp, _velocity_guess(coarse))
+        if not bar.optimal:
+            return
+        points = coarse.points
+        middle = 0.5 * (model.s[:-1] + model.s[1:])
+        coarse_middle = 0.5 * (coarse.s[:-1] + coarse.s[1:])
+        self.second = np.concatenate([np.interp(model.s, coarse.s, bar.x[:points]),
+                                      np.interp(middle, coarse_middle, bar.x[points:])])
+        if mode is None:
+            return
+        lp = third_order_lp(coarse, boundary, bar.x[:points], mode=mode)
+        tilde = runner.run('coarse third-order', lp, _third_guess(coarse, bar))
+        if tilde.optimal:
+            self.third = np.concatenate([np.interp(model.s, coarse.s, tilde.x[:points]),
+                                         np.interp(model.s, coarse.s, tilde.x[points:])])
+
+    def for_second(self) -> tuple[np.ndarray, Optional[float]]:
+        """Return the seed point and margin for program (6)."""
+        if self.second is not None:
+            return self.second, self.margin
+        return _velocity_guess(self.model), None
+
+    def for_third(self, second: LpSolution) -> tuple[np.ndarray, Optional[float]]:
+        """Return the seed point and margin for the first third-order program."""
+        if self.third is not None:
+            return self.third, self.margin
+        return _third_guess(self.model, second), None
+
+
+def _velocity_guess(model: GridModel) -> np.ndarray:
+    """Return a on its upper bound and b = 0, the guess for (6) without a coarse grid."""
     a_guess = np.where(np.isfinite(model.a_max), model.a_max, 0.0)
-    guess = np.concatenate([a_guess, np.zeros(model.points - 1)])
-    return lp, runner.run(name, lp, guess)
+    return np.concatenate([a_guess, np.zeros(model.points - 1)])
 
 
-def _coarse_guess(model: GridModel, boundary: ParameterBoundary, options: SolverOptions,
-                  mode: str = 'tangent') -> Optional[np.ndarray]:
-    """
-    Guess (a, b) at the fine grid points from programs (6) then (7) or (12) on a coarse grid.
-
-    Only used to seed the working set of the fine third-order program (its rows that bind
-    on the coarse grid bind nearby on the fine one); None when the grid is too small to
-    coarsen or a coarse program is infeasible.
-    """
-    factor = int(options.coarse_factor)
-    if factor < 2 or model.points < 40 * factor:
-        return None
-    coarse = model.coarsened(factor)
-    runner = _Runner(coarse, options)
-    _, bar = _second(runner, boundary, 'coarse (6)')
-    if not bar.optimal:
-        return None
-    lp = third_order_lp(coarse, boundary, bar.x[:coarse.points], mode=mode)
-    tilde = runner.run('coarse third-order', lp, _third_guess(coarse, bar))
-    if not tilde.optimal:
-        return None
-    points = coarse.points
-    return np.concatenate([np.interp(model.s, coarse.s, tilde.x[:points]),
-                           np.interp(model.s, coarse.s, tilde.x[points:])])
-
-
-def _seed(model: GridModel, boundary: ParameterBoundary, options: SolverOptions,
-          second: LpSolution, mode: str = 'tangent') -> tuple[np.ndarray, Optional[float]]:
-    """Return the seed point and margin for the first third-order program of a plan."""
-    guess = _coarse_guess(model, boundary, options, mode)
-    if guess is not None:
-        return guess, options.coarse_margin
-    return _third_guess(model, second), None
+def _second(runner: _Runner, seeds: _Seeds, boundary: ParameterBoundary, name: str):
+    """Solve (6); return (lp, solution)."""
+    lp = second_order_lp(runner.model, boundary)
+    return lp, runner.run(name, lp, *seeds.for_second())
 
 
 def _third_guess(model: GridModel, second: LpSolution) -> np.ndarray:
@@ -190,7 +212,7 @@ def solve_second_order(model: GridModel, boundary: ParameterBoundary,
                        options: SolverOptions = SolverOptions()) -> ProfileResult:
     """Solve for the second-order optimum (6): no jerk limit, no boundary accelerations."""
     runner = _Runner(model, options)
-    lp, result = _second(runner, boundary, '(6)')
+    lp, result = _second(runner, _Seeds(model, boundary, options, None), boundary, '(6)')
     if not result.optimal:
         return runner.fail('second-order', 'second-order program (6)', lp, result)
     points = model.points
@@ -203,12 +225,13 @@ def solve_lp_baseline(model: GridModel, boundary: ParameterBoundary,
                       options: SolverOptions = SolverOptions()) -> ProfileResult:
     """Solve the LP of reference [2], program (12): f a^(-1/2) replaced by f a-bar^(-1/2)."""
     runner = _Runner(model, options)
-    lp, result = _second(runner, boundary, '(6)')
+    seeds = _Seeds(model, boundary, options, 'substitution')
+    lp, result = _second(runner, seeds, boundary, '(6)')
     if not result.optimal:
         return runner.fail('lp', 'second-order program (6)', lp, result)
     a_bar = result.x[:model.points]
     lp = third_order_lp(model, boundary, a_bar, mode='substitution')
-    result12 = runner.run('(12)', lp, *_seed(model, boundary, options, result, 'substitution'))
+    result12 = runner.run('(12)', lp, *seeds.for_third(result))
     if not result12.optimal:
         return runner.fail('lp', 'baseline program (12)', lp, result12)
     a, b = _split_third(model, result12.x)
@@ -223,12 +246,13 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
     if int(ilm_steps) < 1:
         raise ValueError(f'ilm_steps: expected at least 1, got {ilm_steps}')
     runner = _Runner(model, options)
-    lp6, bar = _second(runner, boundary, '(6)')
+    seeds = _Seeds(model, boundary, options, 'tangent')
+    lp6, bar = _second(runner, seeds, boundary, '(6)')
     if not bar.optimal:
         return runner.fail('tlp', 'second-order program (6)', lp6, bar)
     objectives = {'J_bar': bar.objective}
     lp7 = third_order_lp(model, boundary, bar.x[:model.points])
-    tilde = runner.run('(7)', lp7, *_seed(model, boundary, options, bar))
+    tilde = runner.run('(7)', lp7, *seeds.for_third(bar))
     if tilde.optimal:
         objectives['J_tilde'] = tilde.objective
         a_tilde, _ = _split_third(model, tilde.x)
@@ -243,11 +267,12 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
 
     # ILM: start from the stationary problem and move the boundary out in M steps.
     rest = ParameterBoundary()
-    lp6, bar0 = _second(runner, rest, '(6) at rest')
+    seeds = _Seeds(model, rest, options, 'tangent')
+    lp6, bar0 = _second(runner, seeds, rest, '(6) at rest')
     if not bar0.optimal:
         return runner.fail('tlp', 'second-order program (6) at rest', lp6, bar0, 0, ilm_steps)
     lp7 = third_order_lp(model, rest, bar0.x[:model.points])
-    tilde0 = runner.run('(7) at rest', lp7, *_seed(model, rest, options, bar0))
+    tilde0 = runner.run('(7) at rest', lp7, *seeds.for_third(bar0))
     if not tilde0.optimal:
         return runner.fail('tlp', 'program (7) at rest', lp7, tilde0, 0, ilm_steps)
     lp10 = third_order_lp(model, rest, _split_third(model, tilde0.x)[0])
