@@ -15,6 +15,7 @@ from typing import Optional
 import numpy as np
 
 from .geometry import PathSamples
+from .limits import Limits
 from .lp import GridModel, ParameterBoundary
 from .problem import BoundaryState
 
@@ -153,3 +154,34 @@ def _check_jerk_reachable(model: GridModel, where: str, node: int, a: float, b: 
         raise ValueError(f'{where} state cannot be followed along the path: its velocity and '
                          f'acceleration there need more than the {labels[lo]} and the '
                          f'{labels[hi]} allow together')
+
+
+def check_joint_states(limits: Limits, start: BoundaryState, goal: BoundaryState,
+                       relative_tolerance: float = 1e-9) -> None:
+    """
+    Raise ValueError when a boundary joint velocity or acceleration exceeds a joint limit.
+
+    Checked joint by joint before the path is involved, so that the message names the joint
+    and its limit in the user's units (the path-parameter checks of
+    :func:`check_within_limits` then cover the rest, such as torque).
+    """
+    for where, state in (('start', start), ('goal', goal)):
+        for kind, value in (('velocity', state.velocity), ('acceleration', state.acceleration)):
+            bounds = limits.bounds(kind)
+            if bounds is None or value is None:
+                continue
+            vector = _vector(f'{where} {kind}', value, limits.dof)
+            upper, lower = bounds
+            over = vector > upper * (1.0 + relative_tolerance)
+            under = vector < lower * (1.0 + relative_tolerance)
+            if np.any(over | under):
+                axis = int(np.flatnonzero(over | under)[0])
+                limit = upper[axis] if over[axis] else lower[axis]
+                raise ValueError(f'{where} {kind} of joint {limits.axis_label(axis)} is '
+                                 f'{vector[axis]:.6g}, beyond its limit {limit:.6g}')
+        if limits.feedrate is not None and state.velocity is not None:
+            speed = float(np.linalg.norm(_vector(f'{where} velocity', state.velocity,
+                                                 limits.dof)))
+            if speed > limits.feedrate * (1.0 + relative_tolerance):
+                raise ValueError(f'{where} feedrate {speed:.6g} exceeds the feedrate limit '
+                                 f'{limits.feedrate:.6g}')

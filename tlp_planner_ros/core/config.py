@@ -46,6 +46,10 @@ def _per_joint(field: str, value: Any, dof: int) -> np.ndarray:
         array = np.full(dof, float(array))
     if array.shape != (dof,):
         raise ValueError(f'{field}: expected {dof} values (one per joint), got {array.size}')
+    bad = np.flatnonzero(~np.isfinite(array))
+    if bad.size:
+        raise ValueError(f'{field}: value for joint {int(bad[0])} is {array[bad[0]]}, '
+                         'expected a finite number')
     return array
 
 
@@ -72,6 +76,8 @@ def limits_from_mapping(data: Optional[Mapping[str, Any]], joint_names: Sequence
 
     ``defaults`` (for example the robot model's limits) fills what ``data`` leaves unset.
     """
+    if data is not None and not isinstance(data, Mapping):
+        raise ValueError(f'{field}: expected a mapping of limit kinds, got {data!r}')
     data = dict(data or {})
     dof = len(joint_names)
     known = set(KINDS) | {'feedrate', 'joint_limits'}
@@ -116,7 +122,13 @@ def _apply_moveit(moveit: Any, joint_names: Sequence[str], values: dict,
                 if max_key not in entry:
                     raise ValueError(f'{field}.{name}: {has_key} is true but {max_key} is '
                                      'missing')
-                value = float(entry[max_key])
+                try:
+                    value = float(entry[max_key])
+                except (TypeError, ValueError):
+                    value = np.nan
+                if not np.isfinite(value):
+                    raise ValueError(f'{field}.{name}.{max_key}: expected a finite number, got '
+                                     f'{entry[max_key]!r}')
                 upper[index], lower[index] = value, -value
         if np.all(np.isnan(upper)):
             continue

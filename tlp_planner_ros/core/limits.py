@@ -21,7 +21,10 @@ def _axis_array(name: str, value: Optional[ArrayLike], dof: int) -> Optional[np.
     """Broadcast a scalar or per-axis sequence to a float array of shape (dof,)."""
     if value is None:
         return None
-    array = np.asarray(value, dtype=float)
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f'{name}: expected a scalar or {dof} numbers, got {value!r}') from None
     if array.ndim == 0:
         array = np.full(dof, float(array))
     if array.shape != (dof,):
@@ -77,9 +80,13 @@ class Limits:
             object.__setattr__(self, f'{kind}_upper', upper)
             object.__setattr__(self, f'{kind}_lower', lower)
         if self.feedrate is not None:
-            feedrate = float(self.feedrate)
+            try:
+                feedrate = float(self.feedrate)
+            except (TypeError, ValueError):
+                feedrate = np.nan
             if not np.isfinite(feedrate) or feedrate <= 0.0:
-                raise ValueError(f'feedrate: expected a positive finite limit, got {feedrate}')
+                raise ValueError('feedrate: expected a positive finite limit, got '
+                                 f'{self.feedrate!r}')
             object.__setattr__(self, 'feedrate', feedrate)
         if self.axis_names and len(self.axis_names) != self.dof:
             raise ValueError(f'axis_names: expected {self.dof} names, got {len(self.axis_names)}')

@@ -848,20 +848,27 @@ def diagnose_infeasibility(lp: LinearProgram, model: GridModel, worst: int = 3
     Find which rows must be relaxed, and by how much, for ``lp`` to become feasible.
 
     Solves the elastic program min sum(slack) with every inequality row relaxed by its own
-    non-negative slack (the kinematic equalities, bounds on a and the boundary stay hard),
-    and returns the rows with the largest slack, in the row's scaled units.
+    non-negative slack (the kinematic equalities, bounds on a and the boundary stay hard;
+    bounds on b are freed, since they are implied by the rows being relaxed), and returns
+    the rows with the largest slack, in the row's scaled units, each limit and grid point
+    once.
     """
     matrix = lp.matrix.tocsr()
     ineq = np.flatnonzero(lp.row_label >= 0)
     num_col = matrix.shape[1]
     slack = sp.csr_matrix((-np.ones(ineq.size), (ineq, np.arange(ineq.size))),
                           shape=(matrix.shape[0], ineq.size))
+    col_lower = lp.col_lower.copy()
+    col_upper = lp.col_upper.copy()
+    b_columns = np.arange(model.points, num_col)
+    free = b_columns[col_lower[b_columns] != col_upper[b_columns]]
+    col_lower[free], col_upper[free] = -INF, INF
     elastic = LinearProgram(
         cost=np.concatenate([np.zeros(num_col), -np.ones(ineq.size)]),
         matrix=sp.hstack([matrix, slack]).tocsc(), row_lower=lp.row_lower,
         row_upper=lp.row_upper,
-        col_lower=np.concatenate([lp.col_lower, np.zeros(ineq.size)]),
-        col_upper=np.concatenate([lp.col_upper, np.full(ineq.size, INF)]),
+        col_lower=np.concatenate([col_lower, np.zeros(ineq.size)]),
+        col_upper=np.concatenate([col_upper, np.full(ineq.size, INF)]),
         row_label=lp.row_label, row_node=lp.row_node, row_group=lp.row_group,
         labels=lp.labels, order=lp.order,
         structure=('elastic',))
@@ -869,13 +876,17 @@ def diagnose_infeasibility(lp: LinearProgram, model: GridModel, worst: int = 3
     if not result.optimal:
         return []
     amounts = result.x[num_col:]
-    order = np.argsort(-amounts)[:worst]
-    found = []
-    for index in order:
-        if amounts[index] <= 1e-9:
+    found: list[Violation] = []
+    seen = set()
+    for index in np.argsort(-amounts):
+        if amounts[index] <= 1e-9 or len(found) == worst:
             break
         row = ineq[index]
         node = int(lp.row_node[row])
-        found.append(Violation(label=lp.labels[int(lp.row_label[row])], node=node,
-                               s=float(model.s[node]), amount=float(amounts[index])))
+        label = lp.labels[int(lp.row_label[row])]
+        if (label, node) in seen:
+            continue
+        seen.add((label, node))
+        found.append(Violation(label=label, node=node, s=float(model.s[node]),
+                               amount=float(amounts[index])))
     return found

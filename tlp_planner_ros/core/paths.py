@@ -389,6 +389,9 @@ class SampledPath(Path):
             if arrays[name].shape[1] != dof:
                 raise ValueError(f'{name}: expected {dof} axes (as q), got '
                                  f'{arrays[name].shape[1]}')
+        if not np.any(arrays['dq']) or np.all(arrays['q'] == arrays['q'][0]):
+            raise ValueError("q, dq: zero-length path (q is constant or q' is zero at every "
+                             'grid point)')
         self._grid = grid
         self._arrays = arrays
         self._degree = degree

@@ -14,7 +14,7 @@ from typing import Any, Optional
 
 import numpy as np
 
-from .boundary import check_within_limits, parameter_boundary
+from .boundary import check_joint_states, check_within_limits, parameter_boundary
 from .constraints import Constraint, kinematic_constraints
 from .lp import GridModel, ParameterBoundary, SolverOptions
 from .oscillation import Plateau, remove_oscillations, tangential_limits
@@ -65,21 +65,46 @@ class PlannerOptions:
                              f'{self.method!r}')
         if self.grid_points is not None:
             _check_grid_points(self.grid_points)
-        if int(self.ilm_steps) != self.ilm_steps or self.ilm_steps < 1:
-            raise ValueError(f'ilm_steps: expected a whole number >= 1, got {self.ilm_steps}')
-        if not (np.isfinite(self.sample_rate) and self.sample_rate > 0.0):
-            raise ValueError(f'sample_rate: expected a positive rate in Hz, got '
-                             f'{self.sample_rate}')
-        if not (0.0 < self.oscillation_tolerance < 1.0):
-            raise ValueError('oscillation_tolerance: expected a fraction of the feedrate in '
-                             f'(0, 1), got {self.oscillation_tolerance}')
+        _whole('ilm_steps', self.ilm_steps, 1)
+        _number('sample_rate', self.sample_rate, 'a positive rate in Hz', low=0.0)
+        _number('oscillation_tolerance', self.oscillation_tolerance,
+                'a fraction of the feedrate in (0, 1)', low=0.0, high=1.0)
+        _number('boundary_tolerance', self.boundary_tolerance,
+                'a positive relative tolerance', low=0.0)
+        if self.plateau_min_length is not None:
+            _number('plateau_min_length', self.plateau_min_length,
+                    'a length >= 0 (or None for the paper\'s L_min)', low=0.0,
+                    inclusive=True)
+        if not isinstance(self.solver, SolverOptions):
+            raise ValueError(f'solver: expected SolverOptions, got {self.solver!r}')
+
+
+def _number(field: str, value: Any, expected: str, low: float = -np.inf,
+            high: float = np.inf, inclusive: bool = False) -> float:
+    """Return ``value`` as a finite float in (low, high) (or [low, high)), else ValueError."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        number = np.nan
+    if isinstance(value, bool) or not np.isfinite(number):
+        raise ValueError(f'{field}: expected {expected}, got {value!r}')
+    above = number >= low if inclusive else number > low
+    if not (above and number < high):
+        raise ValueError(f'{field}: expected {expected}, got {value!r}')
+    return number
+
+
+def _whole(field: str, value: Any, low: int) -> int:
+    """Return ``value`` as an int >= ``low``, else ValueError naming ``field``."""
+    number = _number(field, value, f'a whole number >= {low}')
+    if number != int(number) or number < low:
+        raise ValueError(f'{field}: expected a whole number >= {low}, got {value!r}')
+    return int(number)
 
 
 def _check_grid_points(points: Any) -> int:
     """Validate a grid size."""
-    if isinstance(points, bool) or int(points) != points:
-        raise ValueError(f'grid_points: expected a whole number, got {points!r}')
-    points = int(points)
+    points = _whole('grid_points', points, 0)
     if points < MIN_GRID_POINTS:
         raise ValueError(f'grid_points: expected at least {MIN_GRID_POINTS}, got {points}')
     if points > MAX_GRID_POINTS:
@@ -225,6 +250,7 @@ def plan(problem: PlanningProblem, options: PlannerOptions = PlannerOptions()) -
     if problem.limits.dof != problem.path.dof:
         raise ValueError(f'limits: given for {problem.limits.dof} axes, the path has '
                          f'{problem.path.dof}')
+    check_joint_states(problem.limits, problem.start, problem.goal)
     grid = problem_grid(problem, options)
     geometry = problem.path.evaluate(grid)
     for name in ('q', 'dq', 'ddq', 'dddq'):

@@ -3,7 +3,8 @@ Planning requests from files: a YAML request, or a pre-sampled path in an NPZ fi
 
 YAML request (every key optional except a path: ``waypoints`` or ``case``)::
 
-    case: franka            # a reference case: butterfly or franka (its path and limits)
+    case: franka            # a reference case: butterfly or franka (its path and limits;
+                            # robot, waypoints, start, goal, limits, config are then refused)
     robot: franka_panda     # or {urdf: PATH, joint_names: [...]}; needed for torque limits
     joint_names: [...]      # names of the axes (default: the robot's, else axis0, axis1, ..)
     waypoints: [[...], ...] # joint positions; the first is where the motion starts
@@ -41,7 +42,21 @@ REQUEST_KEYS = {'case', 'robot', 'joint_names', 'waypoints', 'start', 'goal', 'l
                 'config', 'grid_points', 'method', 'ilm_steps', 'sample_rate',
                 'oscillation_tolerance', 'name'}
 OPTION_KEYS = ('method', 'grid_points', 'ilm_steps', 'sample_rate', 'oscillation_tolerance')
+# A reference case brings its own path, robot, limits and boundary states.
+CASE_EXCLUSIVE = ('robot', 'joint_names', 'waypoints', 'start', 'goal', 'limits', 'config')
 NPZ_REQUIRED = ('s', 'q', 'dq', 'ddq', 'dddq', 'vmax', 'vmin', 'amax', 'amin', 'jmax', 'jmin')
+# NPZ limit arrays: (key, Limits field, sign the values must have).
+NPZ_LIMITS = (('vmax', 'velocity_upper', 1.0), ('vmin', 'velocity_lower', -1.0),
+              ('amax', 'acceleration_upper', 1.0), ('amin', 'acceleration_lower', -1.0),
+              ('jmax', 'jerk_upper', 1.0), ('jmin', 'jerk_lower', -1.0))
+
+
+def _float_array(field: str, value: Any) -> np.ndarray:
+    """Return ``value`` as a float array; ValueError naming ``field`` when it is not numeric."""
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f'{field}: expected numbers, got {value!r} ({error})') from None
 
 
 def load_request(path: str) -> tuple[PlanningProblem, PlannerOptions]:
@@ -86,9 +101,13 @@ def _state(field: str, data: Any) -> BoundaryState:
     values = {}
     for key in ('velocity', 'acceleration'):
         if data.get(key) is not None:
-            array = np.asarray(data[key], dtype=float)
-            if array.ndim != 1 or not np.all(np.isfinite(array)):
+            array = _float_array(f'{field}.{key}', data[key])
+            if array.ndim != 1:
                 raise ValueError(f'{field}.{key}: expected a list of finite numbers')
+            bad = np.flatnonzero(~np.isfinite(array))
+            if bad.size:
+                raise ValueError(f'{field}.{key}: axis {int(bad[0])} is {array[bad[0]]}, '
+                                 'expected a finite number')
             values[key] = array
     return BoundaryState(**values)
 
@@ -111,9 +130,12 @@ def node_config_limits(path: FilePath) -> Mapping[str, Any]:
     import yaml
     if not path.is_file():
         raise ValueError(f'config: no such file {path}')
-    data = yaml.safe_load(path.read_text()) or {}
-    for node in data.values():
-        if isinstance(node, Mapping) and 'ros__parameters' in node:
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as error:
+        raise ValueError(f'config: {path.name} is not valid YAML: {error}') from error
+    for node in data.values() if isinstance(data, Mapping) else ():
+        if isinstance(node, Mapping) and isinstance(node.get('ros__parameters'), Mapping):
             return node['ros__parameters'].get('limits') or {}
     raise ValueError(f'config: {path.name} holds no ros__parameters')
 
@@ -127,6 +149,10 @@ def problem_from_mapping(data: Mapping[str, Any], base: FilePath = FilePath('.')
                          f'{sorted(REQUEST_KEYS)}')
     options = _options(data)
     if data.get('case') is not None:
+        ignored = [key for key in CASE_EXCLUSIVE if data.get(key) is not None]
+        if ignored:
+            raise ValueError(f'request: keys {ignored} do not apply to a reference case '
+                             f'(case: {data["case"]} has its own path, robot and limits)')
         problem = _case(str(data['case']), options)
     else:
         problem = _joint_request(data, base)
@@ -150,7 +176,7 @@ def _joint_request(data: Mapping[str, Any], base: FilePath) -> PlanningProblem:
     if data.get('waypoints') is None:
         raise ValueError('request: give waypoints (or a reference case)')
     robot = load_robot(data['robot'], base) if data.get('robot') is not None else None
-    waypoints = np.asarray(data['waypoints'], dtype=float)
+    waypoints = _float_array('waypoints', data['waypoints'])
     if waypoints.ndim != 2:
         raise ValueError('waypoints: expected a list of joint positions (a list of lists)')
     dof = waypoints.shape[1]
@@ -166,6 +192,8 @@ def _joint_request(data: Mapping[str, Any], base: FilePath) -> PlanningProblem:
     if data.get('config') is not None:
         config = FilePath(str(data['config']))
         limit_data.update(node_config_limits(config if config.is_absolute() else base / config))
+    if data.get('limits') is not None and not isinstance(data['limits'], Mapping):
+        raise ValueError(f'limits: expected a mapping of limit kinds, got {data["limits"]!r}')
     limit_data.update(data.get('limits') or {})
     defaults = None
     if robot is not None:
@@ -192,18 +220,41 @@ def problem_from_npz(path: FilePath) -> PlanningProblem:
         if missing:
             raise ValueError(f'{path.name}: missing arrays {missing} (expected '
                              f'{", ".join(NPZ_REQUIRED)})')
-        arrays = {key: np.asarray(archive[key], dtype=float) for key in archive.files}
+        arrays = {}
+        for key in archive.files:
+            try:
+                arrays[key] = np.asarray(archive[key], dtype=float)
+            except (TypeError, ValueError) as error:
+                raise ValueError(f'{path.name}: array {key} is not numeric ({error})') from None
     sampled = SampledPath(arrays['s'], arrays['q'], arrays['dq'], arrays['ddq'], arrays['dddq'])
+    bounds = {field: _npz_limit(key, arrays[key], sampled.dof, sign)
+              for key, field, sign in NPZ_LIMITS}
     feedrate = arrays.get('feedrate_max')
-    limits = Limits(dof=sampled.dof, velocity_upper=arrays['vmax'],
-                    velocity_lower=arrays['vmin'], acceleration_upper=arrays['amax'],
-                    acceleration_lower=arrays['amin'], jerk_upper=arrays['jmax'],
-                    jerk_lower=arrays['jmin'],
-                    feedrate=None if feedrate is None else float(feedrate))
+    if feedrate is not None:
+        if feedrate.size != 1 or not np.isfinite(feedrate).all() or feedrate.item() <= 0.0:
+            raise ValueError(f'feedrate_max: expected one positive finite number, got '
+                             f'{feedrate.tolist()}')
+        feedrate = float(feedrate.item())
+    limits = Limits(dof=sampled.dof, feedrate=feedrate, **bounds)
     start = BoundaryState(arrays.get('start_velocity'), arrays.get('start_acceleration'))
     goal = BoundaryState(arrays.get('goal_velocity'), arrays.get('goal_acceleration'))
     return PlanningProblem(path=sampled, limits=limits, start=start, goal=goal,
                            grid=sampled.grid, grid_points=sampled.grid.size, name=path.stem)
+
+
+def _npz_limit(key: str, value: np.ndarray, dof: int, sign: float) -> np.ndarray:
+    """Validate one per-axis NPZ limit array (a scalar is used for every axis)."""
+    if value.ndim == 0:
+        value = np.full(dof, float(value))
+    if value.shape != (dof,):
+        raise ValueError(f'{key}: expected {dof} values (one per axis of q), got shape '
+                         f'{value.shape}')
+    bad = np.flatnonzero(~np.isfinite(value) | (sign * value <= 0.0))
+    if bad.size:
+        expected = 'positive' if sign > 0.0 else 'negative'
+        raise ValueError(f'{key}: axis {int(bad[0])} is {value[bad[0]]}, expected a finite '
+                         f'{expected} limit')
+    return value
 
 
 def write_trajectory(path: str, trajectory, joint_names: Optional[list] = None) -> None:

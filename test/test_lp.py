@@ -1,0 +1,472 @@
+"""
+The linear programs (issue 3, part 3): row reduction, lazy rows, warm starts, kinematics.
+
+Programs are solved with the real HiGHS on the reference cases at 250 grid points. Where
+two programs differ only by rows that can never bind, their optima agree to 1e-9; two
+formulations solved differently (lazy or full rows, scaled or unscaled rows) agree to what
+HiGHS's feasibility tolerance allows (see SOLVER_RTOL).
+"""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from tlp_planner_ros.core import lp as lp_module
+from tlp_planner_ros.core.boundary import parameter_boundary, tangential_state
+from tlp_planner_ros.core.cases import butterfly_case, franka_case, random_spline_case
+from tlp_planner_ros.core.constraints import Constraint, kinematic_constraints, SecondOrderRows
+from tlp_planner_ros.core.limits import Limits
+from tlp_planner_ros.core.lp import (diagnose_infeasibility, GridModel, ParameterBoundary,
+                                     second_order_activity, second_order_lp, solve,
+                                     SolverOptions, third_order_lp)
+from tlp_planner_ros.core.paths import ButterflyPath, SampledPath
+from tlp_planner_ros.core.planner import build_constraints
+from tlp_planner_ros.core.problem import BoundaryState, PlanningProblem
+
+LAZY = SolverOptions()
+FULL = SolverOptions(lazy_rows=False)
+REST = ParameterBoundary()
+# Two formulations of one program (lazy and full rows, scaled and unscaled rows) agree to
+# what HiGHS's primal feasibility tolerance (1e-7 per scaled row) allows: on the random case
+# (7) with all rows, the dual simplex ends 2.9e-8 outside some rows and 1.3e-7 (relative)
+# above the optimum that the lazy rows and the interior point method both find exactly
+# feasible.
+SOLVER_RTOL = 1e-6
+
+
+def _model(problem: PlanningProblem, points: int) -> GridModel:
+    """Return the grid model of ``problem`` as the planner builds it (with midpoints)."""
+    grid = problem.path.default_grid(points)
+    return GridModel.build(problem.path.evaluate(grid), build_constraints(problem),
+                           problem.path.evaluate(0.5 * (grid[:-1] + grid[1:])))
+
+
+@pytest.fixture(scope='module')
+def models():
+    """Build the grid models of the butterfly, Franka and random-spline cases (250 grid points)."""
+    return {'butterfly': _model(butterfly_case(), 250),
+            'franka': _model(franka_case(), 250),
+            'random': _model(random_spline_case(0), 250)}
+
+
+@pytest.fixture(scope='module')
+def programs(models):
+    """Build (6), (7), (10) and (12) for every case, linearised as Algorithm 1 does."""
+    built = {}
+    for name, model in models.items():
+        lp6 = second_order_lp(model, REST)
+        a_bar = solve(lp6, FULL).x[:model.points]
+        lp7 = third_order_lp(model, REST, a_bar)
+        a_tilde = np.maximum(solve(lp7, FULL).x[:model.points], 0.0)
+        built[name] = {'(6)': lp6, '(7)': lp7, '(10)': third_order_lp(model, REST, a_tilde),
+                       '(12)': third_order_lp(model, REST, a_bar, mode='substitution')}
+    return built
+
+
+CASES = ('butterfly', 'franka', 'random')
+PROGRAMS = ('(6)', '(7)', '(10)', '(12)')
+
+
+def _max_violation(lp, x: np.ndarray) -> float:
+    """Return the largest violation of any row or column bound of ``lp`` at ``x``."""
+    activity = lp.matrix @ x
+    rows = np.maximum(activity - lp.row_upper, lp.row_lower - activity)
+    columns = np.maximum(x - lp.col_upper, lp.col_lower - x)
+    return float(max(rows.max(), columns.max()))
+
+
+# ------------------------------------------------------------------ second_order_activity
+
+def _single_point(rows, a_max):
+    """Return arrays (1, K) n, m, g of rows (n, m, g) at one grid point, and a_max (1,)."""
+    n, m, g = (np.array([[row[i] for row in rows]], dtype=float) for i in range(3))
+    return n, m, g, np.array([a_max], dtype=float)
+
+
+def test_activity_drops_a_dominated_line_and_keeps_crossing_ones():
+    """Drop b <= 2 - a under b <= 1 - a; keep b <= 0.2 + 0.5 a, which crosses it at 0.53."""
+    rows = [(1.0, 1.0, 1.0),      # b <= 1 - a
+            (1.0, 1.0, 2.0),      # b <= 2 - a: above the first everywhere
+            (-0.5, 1.0, 0.2),     # b <= 0.2 + 0.5 a: below the first for a < 0.53
+            (0.0, -1.0, 1.0),     # b >= -1: below the last line everywhere, never binds
+            (-1.0, -1.0, 3.0),    # b >= -3 - a: below b >= -1 everywhere
+            (0.5, -2.0, 1.0)]     # b >= -0.5 + 0.25 a: the binding lower line
+    n, m, g, a_max = _single_point(rows, 1.0)
+    a_max_out, keep = second_order_activity(n, m, g, a_max)
+    assert a_max_out[0] == 1.0
+    assert keep[0].tolist() == [True, False, True, False, False, True]
+
+
+def test_activity_compares_slopes_when_a_is_unbounded():
+    """Compare slopes when a is unbounded: a line must be worse at 0 and in slope to go."""
+    rows = [(1.0, 1.0, 1.0),      # b <= 1 - a
+            (0.5, 1.0, 2.0),      # b <= 2 - 0.5 a: above at 0, shallower: never binds
+            (2.0, 1.0, 1.5)]      # b <= 1.5 - 2 a: above at 0, steeper: binds for a > 0.5
+    n, m, g, a_max = _single_point(rows, np.inf)
+    a_max_out, keep = second_order_activity(n, m, g, a_max)
+    assert np.isinf(a_max_out[0])
+    assert keep[0].tolist() == [True, False, True]
+
+
+def test_activity_folds_rows_without_b_into_the_bound_on_a():
+    """Fold n a <= g (n > 0) into a_max; keep lower bounds on a and impossible rows only."""
+    rows = [(2.0, 0.0, 1.0),      # a <= 0.5: folded into a_max
+            (4.0, 0.0, 3.0),      # a <= 0.75: folded (looser)
+            (-1.0, 0.0, -0.1),    # a >= 0.1: a lower bound, kept
+            (-1.0, 0.0, 0.3),     # a >= -0.3: always true, dropped
+            (0.0, 0.0, 1.0),      # 0 <= 1: always true, dropped
+            (0.0, 0.0, -1.0),     # 0 <= -1: impossible, kept so that HiGHS reports it
+            (1.0, 1.0, 1.0),      # b <= 1 - a
+            (-0.5, 1.0, 0.25)]    # b <= 0.25 + 0.5 a: meets 1 - a at a = 0.5 exactly
+    n, m, g, a_max = _single_point(rows, 2.0)
+    a_max_out, keep = second_order_activity(n, m, g, a_max)
+    assert a_max_out[0] == 0.5
+    # on [0, 0.5] the second line is below the first everywhere (equal at a = 0.5)
+    assert keep[0].tolist() == [False, False, True, False, False, True, False, True]
+
+
+def test_activity_keeps_one_of_identical_lines():
+    """Keep exactly one of two identical lines, so that the limit is not lost."""
+    n, m, g, a_max = _single_point([(1.0, 2.0, 3.0), (1.0, 2.0, 3.0), (0.5, 1.0, 1.5)], 1.0)
+    _, keep = second_order_activity(n, m, g, a_max)
+    assert keep[0].sum() == 1
+
+
+def test_activity_never_changes_the_envelope_of_random_rows():
+    """Check on random rows that the kept rows bound b as all do, over 0 <= a <= a_max."""
+    rng = np.random.default_rng(11)
+    points, rows = 60, 12
+    n = rng.normal(size=(points, rows))
+    m = rng.normal(size=(points, rows))
+    m[rng.random((points, rows)) < 0.15] = 0.0
+    g = rng.uniform(0.1, 2.0, (points, rows))
+    a_max = rng.uniform(0.5, 3.0, points)
+    a_max[::7] = np.inf
+    a_out, keep = second_order_activity(n, m, g, a_max)
+    assert 0 < keep.sum() < keep.size
+    pure = (m == 0.0) & (n > 0.0)
+    expected = np.minimum(a_max, np.where(pure, g / np.where(pure, n, 1.0), np.inf).min(axis=1))
+    np.testing.assert_array_equal(a_out, expected)
+    for i in range(points):
+        top = a_out[i] if np.isfinite(a_out[i]) else 50.0
+        a = np.linspace(0.0, top, 401)[:, None]
+        upper, lower = m[i] > 0.0, m[i] < 0.0
+        # n a + m b <= g: b <= (g - n a) / m for m > 0, b >= (g - n a) / m for m < 0
+        bounds = (g[i] - n[i] * a) / np.where(m[i] != 0.0, m[i], 1.0)
+        np.testing.assert_allclose(bounds[:, upper & keep[i]].min(axis=1),
+                                   bounds[:, upper].min(axis=1), rtol=0.0, atol=1e-12)
+        np.testing.assert_allclose(bounds[:, lower & keep[i]].max(axis=1),
+                                   bounds[:, lower].max(axis=1), rtol=0.0, atol=1e-12)
+
+
+class _Rows(Constraint):
+    """Second-order rows n a + m b <= g, the same at every grid point, for hand-made cases."""
+
+    kind = 'test'
+
+    def __init__(self, rows, labels):
+        """Store rows (n, m, g) and their labels."""
+        self.rows = np.array(rows, dtype=float)
+        self.labels = tuple(labels)
+
+    def second_order(self, path):
+        """Return the rows at every grid point."""
+        ones = np.ones((path.size, 1))
+        return SecondOrderRows(n=ones * self.rows[:, 0], m=ones * self.rows[:, 1],
+                               g=ones * self.rows[:, 2], labels=self.labels, kind=self.kind)
+
+
+def _line(points: int = 21) -> SampledPath:
+    """Return one axis moving along q = s, s in [0, 1]."""
+    s = np.linspace(0.0, 1.0, points)
+    zeros = np.zeros((points, 1))
+    return SampledPath(s, s[:, None], np.ones((points, 1)), zeros, zeros)
+
+
+def _hand_model(rows, labels, velocity: float = 1.0) -> GridModel:
+    """Return the grid model of the straight line with the given rows and a velocity limit."""
+    path = _line()
+    limits = Limits.symmetric(1, velocity=velocity)
+    return GridModel.build(path.evaluate(path.grid),
+                           kinematic_constraints(limits) + [_Rows(rows, labels)])
+
+
+def _second_order_optimum(model: GridModel, active=None) -> float:
+    """Return the optimum of (6) at rest, all rows solved at once, with an optional row mask."""
+    if active is not None:
+        model = replace(model, second_active=active)
+    result = solve(second_order_lp(model, REST), FULL)
+    assert result.optimal, result.status
+    return result.objective
+
+
+def test_dropping_a_dominated_line_keeps_the_optimum_but_a_binding_one_does_not():
+    """Check on a hand-made program that only rows that can never bind are dropped."""
+    rows = [(1.0, 1.0, 1.0), (1.0, 1.0, 2.0), (-0.5, 1.0, 0.2), (0.0, -1.0, 1.0)]
+    model = _hand_model(rows, ['b <= 1 - a', 'b <= 2 - a', 'b <= 0.2 + a / 2', 'b >= -1'])
+    assert model.second_active[0].tolist() == [True, False, True, True]
+    reduced = _second_order_optimum(model)
+    everything = _second_order_optimum(model, np.ones_like(model.second_active))
+    assert reduced == pytest.approx(everything, rel=1e-9)
+    # the crossing line binds: leaving it out makes the program faster, so it must stay
+    without = model.second_active.copy()
+    without[:, 2] = False
+    assert _second_order_optimum(model, without) > reduced * (1.0 + 1e-3)
+
+
+@pytest.mark.parametrize('case', CASES)
+def test_row_reduction_keeps_the_optimum_of_the_reference_cases(models, case):
+    """Solve (6) and (7) with and without the reduction: the optima agree to 1e-9."""
+    model = models[case]
+    assert model.second_active.sum() < model.second_active.size
+    everything = replace(model, second_active=np.ones_like(model.second_active))
+    reduced6 = solve(second_order_lp(model, REST), FULL)
+    full6 = solve(second_order_lp(everything, REST), FULL)
+    assert reduced6.optimal and full6.optimal
+    assert reduced6.objective == pytest.approx(full6.objective, rel=1e-9)
+    a_bar = reduced6.x[:model.points]
+    reduced7 = solve(third_order_lp(model, REST, a_bar), FULL)
+    full7 = solve(third_order_lp(everything, REST, a_bar), FULL)
+    assert reduced7.objective == pytest.approx(full7.objective, rel=1e-9)
+
+
+# -------------------------------------------------------------------- lazy rows, warm starts
+
+@pytest.mark.parametrize('program', PROGRAMS)
+@pytest.mark.parametrize('case', CASES)
+def test_lazy_rows_give_the_optimum_of_the_full_program(programs, case, program):
+    """Solve with lazy rows and with all rows: same optimum, and the lazy x meets every row."""
+    lp = programs[case][program]
+    lazy = solve(lp, LAZY)
+    full = solve(lp, FULL)
+    assert lazy.optimal and full.optimal, (lazy.status, full.status)
+    assert lazy.objective == pytest.approx(full.objective, rel=SOLVER_RTOL)
+    scale = np.maximum(1.0, np.abs(lp.row_upper))
+    excess = (lp.matrix @ lazy.x - lp.row_upper) / scale
+    assert excess.max() <= 1e-8
+    assert 0 < lazy.working.sum() < lp.matrix.shape[0]
+    assert lazy.working[lp.row_label < 0].all()
+
+
+@pytest.mark.parametrize('options', [LAZY, FULL], ids=['lazy', 'full'])
+@pytest.mark.parametrize('case', CASES)
+def test_warm_start_reproduces_the_cold_optimum(programs, case, options):
+    """Warm start (10) from the basis of (7), as Algorithm 1 does: the cold optimum, faster."""
+    seven = solve(programs[case]['(7)'], options)
+    cold = solve(programs[case]['(10)'], options)
+    warm = solve(programs[case]['(10)'], options, warm_start=seven)
+    assert warm.optimal and cold.optimal
+    assert warm.objective == pytest.approx(cold.objective, rel=SOLVER_RTOL)
+    assert warm.iterations < cold.iterations
+    again = solve(programs[case]['(10)'], options, warm_start=warm)
+    assert again.objective == pytest.approx(cold.objective, rel=SOLVER_RTOL)
+    assert again.iterations <= 1
+
+
+def test_warm_start_from_a_program_of_another_shape_is_ignored(programs):
+    """Give (7) the solution of (6) as a warm start: it is not used, the optimum is the same."""
+    six = solve(programs['butterfly']['(6)'], LAZY)
+    cold = solve(programs['butterfly']['(7)'], LAZY)
+    warm = solve(programs['butterfly']['(7)'], LAZY, warm_start=six)
+    assert warm.objective == pytest.approx(cold.objective, rel=SOLVER_RTOL)
+
+
+# ----------------------------------------------------------------------- kinematic equalities
+
+def _split(model: GridModel, x: np.ndarray):
+    """Return node a and node b of a third-order solution."""
+    return x[:model.points], x[model.points:]
+
+
+@pytest.mark.parametrize('program', ['(7)', '(10)', '(12)'])
+@pytest.mark.parametrize('case', CASES)
+def test_third_order_solution_meets_the_kinematics_and_the_rest_models(models, programs, case,
+                                                                       program):
+    """Check a_{i+1} - a_i = h (b_i + b_{i+1}), a_1 = 1.5 h_0 b_1 and the mirror at the goal."""
+    model = models[case]
+    result = solve(programs[case][program], LAZY)
+    a, b = _split(model, result.x)
+    h = model.h
+    tolerance = 1e-9 * a.max()
+    assert a[0] == 0.0 and b[0] == 0.0 and a[-1] == 0.0 and b[-1] == 0.0
+    assert a[1] == pytest.approx(1.5 * h[0] * b[1], abs=tolerance)
+    assert a[-2] == pytest.approx(-1.5 * h[-1] * b[-2], abs=tolerance)
+    np.testing.assert_allclose(np.diff(a)[1:-1], (h * (b[:-1] + b[1:]))[1:-1], rtol=0.0,
+                               atol=tolerance)
+    assert b[1] > 0.0 and b[-2] < 0.0
+    assert np.all(a >= -tolerance) and np.all(a <= model.a_max * (1.0 + 1e-7) + tolerance)
+
+
+@pytest.mark.parametrize('case', CASES)
+def test_second_order_solution_meets_its_kinematics(models, programs, case):
+    """Check a_{i+1} = a_i + 2 h_i b_i with b constant on each interval, at rest at both ends."""
+    model = models[case]
+    result = solve(programs[case]['(6)'], LAZY)
+    a, b = result.x[:model.points], result.x[model.points:]
+    assert b.size == model.points - 1
+    assert a[0] == 0.0 and a[-1] == 0.0
+    np.testing.assert_allclose(np.diff(a), 2.0 * model.h * b, rtol=0.0, atol=1e-9 * a.max())
+
+
+@pytest.mark.parametrize('start, goal', [((0.0, 0.0), (20.0, 0.0)), ((10.0, 0.0), (20.0, -50.0))],
+                         ids=['rest-to-moving', 'moving-to-moving'])
+def test_moving_ends_use_the_regular_kinematics_and_meet_the_boundary(start, goal):
+    """Check that moving ends are met exactly and that the chain holds up to them."""
+    path = ButterflyPath(start=0.22, end=0.74)
+    limits = Limits.symmetric(2, acceleration=800.0, jerk=3000.0, feedrate=100.0)
+    problem = PlanningProblem(path=path, limits=limits)
+    grid = path.default_grid(200)
+    geometry = path.evaluate(grid)
+    states = [tangential_state(geometry.dq[node], geometry.ddq[node], *state) if state[0]
+              else BoundaryState() for node, state in ((0, start), (-1, goal))]
+    boundary = parameter_boundary(geometry, *states)
+    model = GridModel.build(geometry, build_constraints(problem))
+    a_bar = solve(second_order_lp(model, boundary)).x[:model.points]
+    result = solve(third_order_lp(model, boundary, a_bar))
+    assert result.optimal, result.status
+    a, b = _split(model, result.x)
+    assert (a[0], b[0], a[-1], b[-1]) == boundary.as_tuple()
+    residual = np.diff(a) - model.h * (b[:-1] + b[1:])
+    first = 1 if boundary.start_at_rest else 0
+    np.testing.assert_allclose(residual[first:], 0.0, atol=1e-9 * a.max())
+    if boundary.start_at_rest:
+        assert a[1] == pytest.approx(1.5 * model.h[0] * b[1], abs=1e-9 * a.max())
+
+
+# --------------------------------------------------------------------- infeasibility reports
+
+def test_diagnosis_names_the_limit_and_grid_point_of_a_boundary_acceleration():
+    """Arrive with s-ddot = -3 on q = (s, 2 s), |qdd| <= 1: axis y at the last grid point."""
+    s = np.linspace(0.0, 1.0, 41)
+    zeros = np.zeros((s.size, 2))
+    path = SampledPath(s, np.column_stack([s, 2.0 * s]), np.tile([1.0, 2.0], (s.size, 1)),
+                       zeros, zeros)
+    limits = Limits.symmetric(2, velocity=5.0, acceleration=1.0, axis_names=('x', 'y'))
+    model = GridModel.build(path.evaluate(s), build_constraints(
+        PlanningProblem(path=path, limits=limits)))
+    boundary = ParameterBoundary(a_start=0.0, b_start=0.0, a_goal=0.25, b_goal=-3.0)
+    lp = third_order_lp(model, boundary, np.full(s.size, 0.25))
+    result = solve(lp)
+    assert not result.optimal and result.status == 'Infeasible'
+    found = diagnose_infeasibility(lp, model)
+    # axis y (q' = 2) allows b >= -0.5, axis x b >= -1: the x row can never bind and is
+    # dropped, and the y row needs 2 * 3 - 1 = 5, or 2.5 once divided by its coefficient 2
+    assert not model.second_active[40, 2] and model.second_active[40, 3]
+    assert [(v.label, v.node) for v in found] == [('acceleration lower limit, axis 1 (y)', 40)]
+    assert found[0].amount == pytest.approx(2.5, rel=1e-6)
+    assert found[0].s == 1.0
+
+
+def test_diagnosis_names_an_impossible_limit_inside_the_path():
+    """Report a limit that no motion meets at grid point 7 there, and nowhere else."""
+    path = _line()
+    node = 7
+
+    class Impossible(Constraint):
+        """0 a + 0 b <= -1 at grid point 7 (a limit gravity alone breaks), 0 <= 1 elsewhere."""
+
+        kind = 'test'
+
+        def second_order(self, samples):
+            """Return the row."""
+            g = np.ones((samples.size, 1))
+            g[node] = -1.0
+            zeros = np.zeros((samples.size, 1))
+            return SecondOrderRows(n=zeros, m=zeros, g=g, labels=('holding torque',),
+                                   kind='test')
+
+    model = GridModel.build(path.evaluate(path.grid), kinematic_constraints(
+        Limits.symmetric(1, velocity=1.0, acceleration=2.0)) + [Impossible()])
+    # (6) imposes the row at both intervals next to the point, (7) once; reported once
+    for lp in (second_order_lp(model, REST), third_order_lp(model, REST, np.ones(21))):
+        assert not solve(lp).optimal
+        found = diagnose_infeasibility(lp, model)
+        assert [(v.label, v.node) for v in found] == [('holding torque', node)]
+        for violation in found:
+            assert violation.s == pytest.approx(0.35, abs=1e-15)
+            assert violation.amount == pytest.approx(1.0, rel=1e-9)
+
+
+def test_diagnosis_names_the_acceleration_limit_of_a_stop_that_is_too_short():
+    """Name the deceleration limit when 0.9 rad/s cannot stop within 0.3 rad (needs 0.405)."""
+    s = np.linspace(0.0, 1.0, 21)
+    zeros = np.zeros((s.size, 1))
+    path = SampledPath(s, 0.3 * s[:, None], np.full((s.size, 1), 0.3), zeros, zeros)
+    limits = Limits.symmetric(1, velocity=1.0, acceleration=1.0)
+    model = GridModel.build(path.evaluate(s), build_constraints(
+        PlanningProblem(path=path, limits=limits)))
+    lp = second_order_lp(model, ParameterBoundary(a_start=(0.9 / 0.3) ** 2))
+    assert not solve(lp).optimal
+    found = diagnose_infeasibility(lp, model)
+    assert found and found[0].label == 'acceleration lower limit, axis 0'
+    assert 0 <= found[0].node < s.size and found[0].amount > 0.0
+
+
+def test_diagnosis_of_a_feasible_program_is_empty(models, programs):
+    """Return no violation for a feasible program (it needs no relaxation)."""
+    assert diagnose_infeasibility(programs['butterfly']['(7)'], models['butterfly']) == []
+
+
+# --------------------------------------------------------------------------- row scaling
+
+def _unscaled(monkeypatch, build):
+    """Build a program with row scaling turned off."""
+    with monkeypatch.context() as patch:
+        patch.setattr(lp_module, '_scale_rows', lambda matrix, *args, **kwargs: matrix.tocsc())
+        return build()
+
+
+@pytest.mark.parametrize('case, program', [('butterfly', '(10)'), ('franka', '(6)'),
+                                           ('franka', '(7)'), ('random', '(12)')])
+def test_row_scaling_divides_each_row_by_its_largest_coefficient(monkeypatch, models, case,
+                                                                 program):
+    """Check that scaling divides inequality rows and bounds by one positive factor each."""
+    model = models[case]
+    a_ref = np.maximum(solve(second_order_lp(model, REST), FULL).x[:model.points], 0.0)
+
+    def build():
+        if program == '(6)':
+            return second_order_lp(model, REST)
+        mode = 'substitution' if program == '(12)' else 'tangent'
+        return third_order_lp(model, REST, a_ref, mode=mode)
+
+    scaled = build()
+    raw = _unscaled(monkeypatch, build)
+    raw_rows = raw.matrix.tocsr()
+    raw_rows.eliminate_zeros()
+    largest = abs(raw_rows).max(axis=1).toarray().ravel()
+    equality = raw.row_label < 0
+    factor = np.where(equality | (largest == 0.0), 1.0, largest)
+    difference = scaled.matrix.multiply(factor[:, None]) - raw.matrix
+    assert abs(difference).max() <= 1e-12 * abs(raw.matrix).max()
+    finite = np.isfinite(raw.row_upper) & (raw.row_upper < lp_module.INF)
+    np.testing.assert_allclose(scaled.row_upper[finite] * factor[finite], raw.row_upper[finite],
+                               rtol=1e-14)
+    assert np.all(abs(scaled.matrix.tocsr()[~equality]).max(axis=1).toarray() <= 1.0)
+    np.testing.assert_array_equal(scaled.col_lower, raw.col_lower)
+    np.testing.assert_array_equal(scaled.col_upper, raw.col_upper)
+    assert np.any(factor[~equality] != 1.0)
+
+
+@pytest.mark.parametrize('case, program', [('butterfly', '(10)'), ('franka', '(6)'),
+                                           ('franka', '(10)')])
+def test_row_scaling_leaves_the_solution_unchanged(monkeypatch, models, programs, case,
+                                                   program):
+    """Solve a program with and without row scaling: same optimum and same profile a."""
+    model = models[case]
+    scaled = programs[case][program]
+    if program == '(6)':
+        raw = _unscaled(monkeypatch, lambda: second_order_lp(model, REST))
+    else:
+        a_tilde = np.maximum(solve(programs[case]['(7)'], FULL).x[:model.points], 0.0)
+        raw = _unscaled(monkeypatch, lambda: third_order_lp(model, REST, a_tilde))
+    with_scaling = solve(scaled, FULL)
+    without = solve(raw, FULL)
+    assert with_scaling.optimal and without.optimal
+    assert with_scaling.objective == pytest.approx(without.objective, rel=SOLVER_RTOL)
+    a_scaled = with_scaling.x[:model.points]
+    a_raw = without.x[:model.points]
+    assert np.abs(a_scaled - a_raw).max() <= 1e-5 * a_scaled.max()
+    assert _max_violation(raw, with_scaling.x) <= 1e-6 * np.abs(raw.row_upper[
+        np.isfinite(raw.row_upper)]).max()
