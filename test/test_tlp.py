@@ -133,8 +133,8 @@ def test_boundary_states_off_the_tangent_or_over_a_limit_are_rejected():
     too_fast = replace(sideways, start=tangential_state(ends.dq[0], ends.ddq[0], 150.0, 0.0))
     with pytest.raises(ValueError, match='start'):
         plan(too_fast)
-    backwards = replace(sideways, start=replace(too_fast.start,
-                                                velocity=-0.01 * too_fast.start.velocity))
+    slow = tangential_state(ends.dq[0], ends.ddq[0], 10.0, 0.0)
+    backwards = replace(sideways, start=replace(slow, velocity=-slow.velocity))
     with pytest.raises(ValueError, match='backwards'):
         plan(backwards)
 

@@ -73,7 +73,7 @@ class PlannerOptions:
                 'a positive relative tolerance', low=0.0)
         if self.plateau_min_length is not None:
             _number('plateau_min_length', self.plateau_min_length,
-                    'a length >= 0 (or None for the paper\'s L_min)', low=0.0,
+                    "a length >= 0 (or None for the paper's L_min)", low=0.0,
                     inclusive=True)
         if not isinstance(self.solver, SolverOptions):
             raise ValueError(f'solver: expected SolverOptions, got {self.solver!r}')
