@@ -40,7 +40,13 @@ class InfeasibilityReport:
     violations: tuple[Violation, ...]
 
     def message(self) -> str:
-        """One readable sentence for users: stage, step, limits and where along the path."""
+        """
+        Return one readable sentence for users: stage, step, limits, where along the path.
+
+        After an ILM step p > 1 it also says how much of the requested boundary state was
+        still feasible: (p - 1) / M of s-dot^2 and s-ddot, that is sqrt((p - 1) / M) of the
+        requested speed, which tells how far the request is from what the machine can do.
+        """
         step = ''
         if self.ilm_step is not None:
             step = f' at ILM step {self.ilm_step} of {self.ilm_steps}'
@@ -50,7 +56,12 @@ class InfeasibilityReport:
             blame = f': cannot meet {where}'
         else:
             blame = f' (solver status: {self.status})'
-        return f'infeasible: {self.stage}{step}{blame}'
+        reach = ''
+        if self.ilm_step is not None and self.ilm_step > 1:
+            fraction = (self.ilm_step - 1) / self.ilm_steps
+            reach = (f'; the boundary state scaled to {np.sqrt(fraction):.0%} of its speed '
+                     f'({fraction:.0%} of s-dot^2 and s-ddot) was still feasible')
+        return f'infeasible: {self.stage}{step}{blame}{reach}'
 
 
 @dataclass
