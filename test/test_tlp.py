@@ -67,10 +67,15 @@ def _window_problem(feedrate: float, start: tuple, goal: tuple,
 def _assert_meets_boundary(problem: PlanningProblem, result) -> None:
     """Check that the sampled trajectory starts and ends in the requested states to 1e-6."""
     trajectory = result.trajectory
-    np.testing.assert_allclose(trajectory.qd[0], problem.start.velocity, atol=1e-6)
-    np.testing.assert_allclose(trajectory.qdd[0], problem.start.acceleration, atol=1e-6)
-    np.testing.assert_allclose(trajectory.qd[-1], problem.goal.velocity, atol=1e-6)
-    np.testing.assert_allclose(trajectory.qdd[-1], problem.goal.acceleration, atol=1e-6)
+    zero = np.zeros(trajectory.dof)
+
+    def state(value):
+        return zero if value is None else value
+
+    np.testing.assert_allclose(trajectory.qd[0], state(problem.start.velocity), atol=1e-6)
+    np.testing.assert_allclose(trajectory.qdd[0], state(problem.start.acceleration), atol=1e-6)
+    np.testing.assert_allclose(trajectory.qd[-1], state(problem.goal.velocity), atol=1e-6)
+    np.testing.assert_allclose(trajectory.qdd[-1], state(problem.goal.acceleration), atol=1e-6)
 
 
 @pytest.mark.parametrize('start', [(5.0, 100.0), (25.0, 100.0), (50.0, -100.0)],
@@ -173,3 +178,36 @@ def test_franka_torque_limits_hold_on_independent_inverse_dynamics():
     second = plan(problem, PlannerOptions(method='second-order'))
     baseline = plan(problem, PlannerOptions(method='lp'))
     assert second.motion_time <= result.motion_time <= baseline.motion_time
+
+
+def _franka_replan(fraction: float) -> PlanningProblem:
+    """Plan the Panda case, then a new spline from its moving state at ``fraction`` of it."""
+    from tlp_planner_ros.core.cases import FRANKA_WAYPOINTS
+    from tlp_planner_ros.core.paths import SplinePath
+    from tlp_planner_ros.core.problem import BoundaryState
+    problem = franka_case(250)
+    first = plan(problem)
+    instant = fraction * first.motion_time
+    q, qd, qdd = first.state_at(instant)
+    s_now = first.timeline.state(np.array([instant]))[0][0]
+    remaining = FRANKA_WAYPOINTS[problem.path.knots > s_now + 1e-6]
+    path, _ = SplinePath.through_states(np.vstack([q, remaining]), qd, qdd)
+    return PlanningProblem(path=path, limits=problem.limits, robot=problem.robot,
+                           start=BoundaryState(qd, qdd), grid_points=250)
+
+
+def test_ilm_raises_the_linearisation_next_to_a_moving_start(monkeypatch):
+    """A replan from the Panda in motion needs ILM; step 1 fails with plain a*_{p-1}."""
+    from tlp_planner_ros.core import tlp
+    problem = _franka_replan(0.75)
+    result = plan(problem)
+    assert result.feasible, result.message
+    assert result.ilm_steps == 10
+    _assert_meets_boundary(problem, result)
+    check = result.verification
+    assert check.torque <= 1.02 and check.jerk <= 1.05, check
+    # the paper's linearisation point alone: infeasible at the first step
+    monkeypatch.setattr(tlp, 'boundary_linearisation', lambda model, previous, boundary:
+                        previous)
+    plain = plan(problem)
+    assert not plain.feasible and plain.report.ilm_step == 1, plain.message

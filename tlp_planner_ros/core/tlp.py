@@ -251,6 +251,36 @@ def solve_lp_baseline(model: GridModel, boundary: ParameterBoundary,
                          solves=runner.solves)
 
 
+def boundary_linearisation(model: GridModel, previous: np.ndarray,
+                           boundary: ParameterBoundary) -> np.ndarray:
+    """
+    Return the linearisation point of ILM step p: a*_{p-1}, raised next to a moving end.
+
+    The upper and lower jerk rows of an axis together need l(a; lambda) >= 0, that is
+    a <= 3 lambda, at every grid point. Next to an end whose boundary value a_b grows from
+    step to step, a*_{p-1} is far below a_b (at step 1 it is the profile at rest, which
+    leaves s = 0 like s^(4/3)), so the new profile, which must start at a_b and cannot
+    fall away from it faster than the jerk allows, would be cut off: (11) was infeasible
+    at step 1 on 12 of 17 replans from the Franka case. On the stretch from that end up to
+    the first grid point where a*_{p-1} reaches a_b, lambda is raised to a_b (capped by the
+    velocity bound). Any lambda > 0 keeps the linearised program inside the true one (the
+    tangent of the concave a^(-1/2) lies below it), so this changes how conservative the
+    step is, never the feasibility of its result.
+    """
+    lam = np.array(previous, dtype=float, copy=True)
+    ends = ((boundary.a_start, slice(None)), (boundary.a_goal, slice(None, None, -1)))
+    for value, order in ends:
+        if value <= 0.0:
+            continue
+        ahead = lam[order]
+        reached = np.flatnonzero(ahead >= value)
+        stop = int(reached[0]) if reached.size else ahead.size
+        cap = model.a_max[order][:stop]
+        ahead[:stop] = np.maximum(ahead[:stop], np.minimum(value, cap))
+        lam[order] = ahead
+    return lam
+
+
 def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10,
               options: SolverOptions = SolverOptions()) -> ProfileResult:
     """Algorithm 1: TLP, falling back to ILM with ``ilm_steps`` steps when (7) is infeasible."""
@@ -292,7 +322,8 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
         return runner.fail('tlp', 'program (10) at rest', lp10, star, 0, ilm_steps)
     previous = _split_third(model, star.x)[0]
     for step in range(1, int(ilm_steps) + 1):
-        lp11 = third_order_lp(model, boundary.scaled(step / ilm_steps), previous)
+        scaled = boundary.scaled(step / ilm_steps)
+        lp11 = third_order_lp(model, scaled, boundary_linearisation(model, previous, scaled))
         star = runner.run(f'(11) step {step}', lp11)
         if not star.optimal:
             return runner.fail('tlp', 'incremental linearisation (11)', lp11, star, step,
