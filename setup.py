@@ -31,6 +31,7 @@ setup(
             'tlp_plan = tlp_planner_ros.cli:main',
             'tlp_planner_node = tlp_planner_ros.node:main',
             'tlp_demo = tlp_planner_ros.demo:main',
+            'tlp_bench = tlp_planner_ros.bench.cli:main',
         ],
     },
 )

@@ -336,8 +336,9 @@ def test_moving_ends_use_the_regular_kinematics_and_meet_the_boundary(start, goa
 
 # --------------------------------------------------------------------- infeasibility reports
 
-def test_diagnosis_names_the_limit_and_grid_point_of_a_boundary_acceleration():
-    """Arrive with s-ddot = -3 on q = (s, 2 s), |qdd| <= 1: axis y at the last grid point."""
+def test_boundary_acceleration_over_a_limit_is_caught_before_the_programs():
+    """Arrive with s-ddot = -3 on q = (s, 2 s), |qdd| <= 1: axis y, by 5, before any LP."""
+    from tlp_planner_ros.core.boundary import check_within_limits
     s = np.linspace(0.0, 1.0, 41)
     zeros = np.zeros((s.size, 2))
     path = SampledPath(s, np.column_stack([s, 2.0 * s]), np.tile([1.0, 2.0], (s.size, 1)),
@@ -346,16 +347,16 @@ def test_diagnosis_names_the_limit_and_grid_point_of_a_boundary_acceleration():
     model = GridModel.build(path.evaluate(s), build_constraints(
         PlanningProblem(path=path, limits=limits)))
     boundary = ParameterBoundary(a_start=0.0, b_start=0.0, a_goal=0.25, b_goal=-3.0)
-    lp = third_order_lp(model, boundary, np.full(s.size, 0.25))
-    result = solve(lp)
-    assert not result.optimal and result.status == 'Infeasible'
-    found = diagnose_infeasibility(lp, model)
     # axis y (q' = 2) allows b >= -0.5, axis x b >= -1: the x row can never bind and is
-    # dropped, and the y row needs 2 * 3 - 1 = 5, or 2.5 once divided by its coefficient 2
+    # dropped; the y row needs 2 * 3 - 1 = 5 more
     assert not model.second_active[40, 2] and model.second_active[40, 3]
-    assert [(v.label, v.node) for v in found] == [('acceleration lower limit, axis 1 (y)', 40)]
-    assert found[0].amount == pytest.approx(2.5, rel=1e-6)
-    assert found[0].s == 1.0
+    with pytest.raises(ValueError, match=r'^goal state exceeds the acceleration lower limit, '
+                       r'axis 1 \(y\) \(by 5\)'):
+        check_within_limits(model, boundary)
+    # the programs leave the constant rows of the fixed ends out: they were checked above
+    lp = third_order_lp(model, boundary, np.full(s.size, 0.25))
+    assert not np.any(lp.row_node[lp.row_label >= 0] == 40) or np.all(
+        lp.row_label[(lp.row_node == 40) & (lp.row_label >= 0)] >= len(model.second_labels))
 
 
 def test_diagnosis_names_an_impossible_limit_inside_the_path():

@@ -1,13 +1,22 @@
 """
-``tlp_plan``: plan from a request file offline (no ROS needed) and write the results.
+``tlp_plan``: plan from a request file offline (no ROS needed), or through a running node.
 
     tlp_plan REQUEST.yaml|PATH.npz [--json SUMMARY.json] [--trajectory TRAJECTORY.npz|.csv]
              [--method tlp|lp|second-order] [--grid-points N] [--plot PLOT.png]
+    tlp_plan REQUEST.yaml --service [/tlp_planner/plan] [--timeout S]
+             [--velocity-scaling F] [--acceleration-scaling F] [--jerk-scaling F]
+             [--torque-scaling F] [--json ...] [--trajectory ...] [--plot ...]
 
 The JSON summary holds ``feasible``, ``message``, ``motion_time``, ``planning_time`` (the
 whole pipeline), ``grid_points``, ``ilm_steps``, ``utilisation`` (per kind, from the same
 verification the service reports) and ``method``, plus diagnostics. The exit status is 0
 for a plan, 1 for an infeasible problem and 2 for invalid input.
+
+With ``--service`` the request goes to the PlanTrajectory service of a running
+``tlp_planner_node`` (see :mod:`.client`): the node's limits (its parameters) times the
+scaling factors (``--*-scaling``, or ``scaling:`` in the file) apply, and the summary adds
+the service round-trip time. rclpy is imported only in this mode. Exit status 3 when the
+service cannot be reached or does not answer within ``--timeout``.
 """
 
 from __future__ import annotations
@@ -21,6 +30,7 @@ from typing import Optional, Sequence
 EXIT_OK = 0
 EXIT_INFEASIBLE = 1
 EXIT_INVALID = 2
+EXIT_UNREACHABLE = 3
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -38,6 +48,16 @@ def _parser() -> argparse.ArgumentParser:
                         help="grid points (default: the request's)")
     parser.add_argument('--plot', metavar='PLOT.png',
                         help='write a plot of feedrate, accelerations and jerks')
+    service = parser.add_argument_group('planning through a running node')
+    service.add_argument('--service', nargs='?', const='/tlp_planner/plan', metavar='NAME',
+                         help='call the PlanTrajectory service NAME of a running '
+                         'tlp_planner_node (default /tlp_planner/plan) instead of planning '
+                         'here')
+    service.add_argument('--timeout', type=float, default=30.0, metavar='S',
+                         help='seconds to wait for the service and its answer (default 30)')
+    for kind in ('velocity', 'acceleration', 'jerk', 'torque'):
+        service.add_argument(f'--{kind}-scaling', type=float, metavar='F',
+                             help=f"scale the node's {kind} limits by F in (0, 1]")
     return parser
 
 
@@ -58,6 +78,8 @@ def _summary_text(summary: dict) -> str:
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Entry point of ``tlp_plan``."""
     args = _parser().parse_args(argv)
+    if args.service:
+        return _service_main(args)
     from .core.planner import plan
     from .core.request import load_request, write_trajectory
     try:
@@ -88,6 +110,71 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         plot_trajectory(result.trajectory, problem.limits, args.plot,
                         title=f'{problem.name}: {result.message}')
     return EXIT_OK if result.feasible else EXIT_INFEASIBLE
+
+
+def _service_main(args: argparse.Namespace) -> int:
+    """Plan through a running node's service: ``tlp_plan REQUEST.yaml --service``."""
+    from .client import call, load_service_request, response_summary, sampled_trajectory
+    from .client import summary_text
+    scaling = {kind: getattr(args, f'{kind}_scaling')
+               for kind in ('velocity', 'acceleration', 'jerk', 'torque')}
+    try:
+        built = load_service_request(args.request, scaling, args.method, args.grid_points)
+    except (ValueError, FileNotFoundError) as error:
+        print(f'tlp_plan: invalid request: {error}', file=sys.stderr)
+        return EXIT_INVALID
+    if built.ignored:
+        print(f'tlp_plan: note: {", ".join(built.ignored)} of the request file are not sent; '
+              'the node plans with its own parameters', file=sys.stderr)
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    import threading
+    context = Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('tlp_plan_client', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    try:
+        response, round_trip = call(node, args.service, built.request, args.timeout)
+    except (TimeoutError, RuntimeError) as error:
+        print(f'tlp_plan: {error}', file=sys.stderr)
+        return EXIT_UNREACHABLE
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+        spinner.join(timeout=5.0)
+    summary = response_summary(response, round_trip)
+    summary['name'] = built.name
+    summary['service'] = args.service
+    print(summary_text(summary))
+    if args.json:
+        with open(args.json, 'w') as handle:
+            json.dump(summary, handle, indent=2)
+    if not response.success:
+        return EXIT_INVALID if response.error_code == 1 else EXIT_INFEASIBLE
+    trajectory = sampled_trajectory(response)
+    names = list(response.trajectory.joint_names)
+    if args.trajectory:
+        from .core.request import write_trajectory
+        write_trajectory(args.trajectory, trajectory, names)
+    if args.plot:
+        from .plotting import plot_trajectory
+        limits = built.problem.limits.scaled(**{kind: value or 1.0
+                                                for kind, value in _factors(built).items()})
+        plot_trajectory(trajectory, limits, args.plot, title=f'{built.name} via '
+                        f'{args.service}: {response.message} (jerk by finite differences; '
+                        'limits of the request file)', joint_names=names)
+    return EXIT_OK
+
+
+def _factors(built) -> dict:
+    """Return the scaling factors sent in a request (0 meaning 1)."""
+    return {kind: getattr(built.request, f'{kind}_scaling') or 1.0
+            for kind in ('velocity', 'acceleration', 'jerk', 'torque')}
 
 
 if __name__ == '__main__':

@@ -19,6 +19,13 @@ from .limits import Limits
 from .lp import GridModel, ParameterBoundary
 from .problem import BoundaryState
 
+# Boundary states taken from a plan (a replan from the state of a running trajectory) sit
+# on their limits up to the solver's feasibility tolerance (1e-7), so limits are checked
+# with a relative tolerance above it.
+LIMIT_TOLERANCE = 1e-6
+# Residuals below this (joint units per second or per second squared) are always accepted.
+ABSOLUTE_TOLERANCE = 1e-9
+
 
 def _vector(name: str, value: Optional[np.ndarray], dof: int) -> np.ndarray:
     """Validate an optional per-axis vector (None means zero)."""
@@ -54,7 +61,7 @@ def path_rates(where: str, dq: np.ndarray, ddq: np.ndarray, velocity: Optional[n
     sd = float(qd @ dq) / tangent2
     residual = np.linalg.norm(qd - dq * sd)
     scale = max(np.linalg.norm(qd), 1e-12)
-    if residual > tolerance * scale and residual > 1e-12:
+    if residual > tolerance * scale and residual > ABSOLUTE_TOLERANCE:
         angle = np.degrees(np.arccos(np.clip(abs(sd) * np.sqrt(tangent2) / scale, -1.0, 1.0)))
         raise ValueError(f'{where} velocity is not along the path tangent: it is {angle:.3g} '
                          f'degrees off (residual {residual:.3g})')
@@ -62,8 +69,10 @@ def path_rates(where: str, dq: np.ndarray, ddq: np.ndarray, velocity: Optional[n
         raise ValueError(f'{where} velocity points backwards along the path')
     sdd = float((qdd - ddq * sd * sd) @ dq) / tangent2
     residual = np.linalg.norm(qdd - ddq * sd * sd - dq * sdd)
-    scale = max(np.linalg.norm(qdd), np.linalg.norm(ddq) * sd * sd, 1e-12)
-    if residual > tolerance * scale and residual > 1e-12:
+    scale = max(np.linalg.norm(qdd), np.linalg.norm(ddq) * sd * sd,
+                np.linalg.norm(dq) * abs(sdd), 1e-12)
+    # an absolute floor far below any servo resolution, for states that are almost at rest
+    if residual > tolerance * scale and residual > ABSOLUTE_TOLERANCE:
         raise ValueError(f'{where} acceleration is inconsistent with the path: the part '
                          f"normal to the path differs from q'' s-dot^2 by {residual:.3g}")
     return sd, sdd
@@ -100,7 +109,7 @@ def parameter_boundary(path: PathSamples, start: BoundaryState, goal: BoundarySt
 
 
 def check_within_limits(model: GridModel, boundary: ParameterBoundary,
-                        relative_tolerance: float = 1e-9) -> None:
+                        relative_tolerance: float = LIMIT_TOLERANCE) -> None:
     """
     Raise ValueError when a boundary state itself exceeds a first- or second-order limit.
 
@@ -157,7 +166,7 @@ def _check_jerk_reachable(model: GridModel, where: str, node: int, a: float, b: 
 
 
 def check_joint_states(limits: Limits, start: BoundaryState, goal: BoundaryState,
-                       relative_tolerance: float = 1e-9) -> None:
+                       relative_tolerance: float = LIMIT_TOLERANCE) -> None:
     """
     Raise ValueError when a boundary joint velocity or acceleration exceeds a joint limit.
 

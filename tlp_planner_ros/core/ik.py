@@ -109,14 +109,14 @@ def pose(position: Sequence[float], quaternion_xyzw: Sequence[float],
 
 
 def forward_kinematics(robot: 'RobotModel', frame: int, q: np.ndarray) -> pin.SE3:
-    """Pose of frame index ``frame`` at joint positions ``q`` (base frame of the model)."""
+    """Return the pose of frame index ``frame`` at joint positions ``q`` (model base frame)."""
     data = robot.model.createData()
     pin.framesForwardKinematics(robot.model, data, np.asarray(q, dtype=float))
     return pin.SE3(data.oMf[frame])
 
 
 def _errors(current: pin.SE3, target: pin.SE3) -> np.ndarray:
-    """6-D error (position, rotation vector), both in the base frame."""
+    """Return the 6-D error (position, rotation vector), both in the base frame."""
     e_pos = target.translation - current.translation
     e_rot = pin.log3(target.rotation @ current.rotation.T)
     return np.concatenate([e_pos, e_rot])
@@ -153,14 +153,14 @@ def solve_pose(robot: 'RobotModel', frame: int, target: pin.SE3, seed: np.ndarra
 
 
 def _interpolate(start: pin.SE3, end: pin.SE3, fraction: float) -> pin.SE3:
-    """Straight line in position, geodesic in rotation, at ``fraction`` in [0, 1]."""
+    """Interpolate: straight line in position, geodesic in rotation, at ``fraction``."""
     position = start.translation + fraction * (end.translation - start.translation)
     rotation = start.rotation @ pin.exp3(fraction * pin.log3(start.rotation.T @ end.rotation))
     return pin.SE3(rotation, position)
 
 
 def _describe(target: pin.SE3) -> str:
-    """Short text of a pose's position for messages."""
+    """Describe a pose's position for messages."""
     x, y, z = target.translation
     return f'(position {x:.4g}, {y:.4g}, {z:.4g} m)'
 
@@ -169,7 +169,7 @@ def solve_path(robot: 'RobotModel', frame: int, targets: Sequence[pin.SE3], seed
                options: IKOptions = IKOptions(), joint_names: Optional[Sequence[str]] = None
                ) -> np.ndarray:
     """
-    Joint positions (m, n) reaching ``targets`` one after the other along one IK branch.
+    Return joint positions (m, n) reaching ``targets`` in turn along one IK branch.
 
     The first target is approached from the pose of ``seed`` (the current joint positions),
     each next one from the previous target, in steps of at most ``max_step_translation`` /

@@ -403,8 +403,11 @@ def third_order_lp(model: GridModel, boundary: ParameterBoundary, linearisation:
         eq_vals[last - 1] = (0.0, 1.0, 1.5 * h[last - 1], 0.0)
     eq_vals = eq_vals.ravel()
 
-    second = _second_order_block(model, np.arange(points), a_col=np.arange(points),
-                                 b_col=points + np.arange(points), start_row=last)
+    # a and b are both fixed at the ends: their second-order rows are constants, checked
+    # with the boundary states before any program is built (boundary.check_within_limits)
+    inner = np.arange(1, last)
+    second = _second_order_block(model, inner, a_col=inner, b_col=points + inner,
+                                 start_row=last)
     rows2, cols2, vals2, upper2, label2, node2, group2 = second
     rest_interval = np.zeros(last, dtype=bool)
     rest_interval[0] |= rest_start

@@ -30,6 +30,9 @@ METHODS = tuple(ALGORITHMS)
 # are refused before anything is allocated.
 MAX_GRID_POINTS = 200_000
 MIN_GRID_POINTS = 4
+# A sampled trajectory longer than this (83 min at 1 kHz, about 1.5 GB for 7 axes) is
+# refused rather than allocated.
+MAX_SAMPLES = 5_000_000
 
 
 @dataclass(frozen=True)
@@ -139,6 +142,7 @@ class PlanResult:
     solves: list[SolveRecord] = field(default_factory=list)
     timeline: Optional[Timeline] = None
     path: Optional[Any] = None
+    grid: Optional[np.ndarray] = None
 
     @property
     def motion_time(self) -> float:
@@ -279,7 +283,7 @@ def plan(problem: PlanningProblem, options: PlannerOptions = PlannerOptions()) -
     stages['programs'] = time.perf_counter() - mark
     result = PlanResult(feasible=outcome.feasible, message='', method=options.method,
                         grid_points=int(grid.size), ilm_steps=outcome.ilm_steps,
-                        boundary=boundary, objectives=outcome.objectives,
+                        boundary=boundary, objectives=outcome.objectives, grid=grid,
                         stage_times=stages, report=outcome.report, solves=outcome.solves)
     if not outcome.feasible:
         result.message = outcome.report.message()
@@ -301,6 +305,11 @@ def plan(problem: PlanningProblem, options: PlannerOptions = PlannerOptions()) -
         timeline = Timeline.from_profile(outcome.profile)
     result.timeline = timeline
     result.path = problem.path
+    samples = timeline.duration * options.sample_rate
+    if samples > MAX_SAMPLES:
+        raise ValueError(f'sample_rate: {timeline.duration:.1f} s of motion at '
+                         f'{options.sample_rate:g} Hz would be {samples:.3g} samples (at most '
+                         f'{MAX_SAMPLES}); lower the rate or split the path')
     result.trajectory = sample(timeline, problem.path, options.sample_rate)
     stages['sampling'] = time.perf_counter() - mark
     result.planning_time = time.perf_counter() - started

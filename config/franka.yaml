@@ -1,0 +1,54 @@
+# Parameters of the tlp_planner node for the Franka Emika Panda (the defaults of the node).
+#
+#   tlp_planner_node --ros-args --params-file config/franka.yaml
+#
+# Limits are those of the paper's case study: |tau| <= 25 N m capped by the URDF's effort
+# limits (12 N m on joints 5-7), jerk 40 rad/s^3, Franka's documented joint accelerations,
+# velocities from the URDF. Each limit is one number, one number per joint, 'model' (the
+# URDF's; velocity and torque) or 'none' (unlimited; not velocity).
+tlp_planner:
+  ros__parameters:
+    # Robot (read-only): '' is the Panda of example-robot-data.
+    urdf_path: ''
+    joint_names: [panda_joint1, panda_joint2, panda_joint3, panda_joint4, panda_joint5,
+                  panda_joint6, panda_joint7]
+    base_frame: ''                      # poses of Cartesian requests: '' is panda_link0
+    end_effector_frame: panda_hand_tcp
+    limits:
+      velocity: [2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61]   # the URDF's ('model')
+      acceleration: [15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0]
+      jerk: 40.0
+      torque: [25.0, 25.0, 25.0, 25.0, 12.0, 12.0, 12.0]
+      feedrate: 0.0                     # limit on |qd|; 0 for none
+    # A MoveIt joint_limits.yaml (has_velocity_limits/max_velocity, ...) overriding the above
+    # for the joints it limits; '' for none.
+    joint_limits_file: ''
+    # Planning.
+    method: tlp                         # tlp, lp, second-order
+    grid_points: 1000
+    max_grid_points: 20000
+    max_waypoints: 10000
+    ilm_steps: 10
+    oscillation_tolerance: 0.01
+    interpolation_rate: 1000.0          # Hz: trajectory samples and the command stream
+    # Topic-driven replanning.
+    replan_lead_time: 0.5               # s: the new plan starts at the first grid node after now + this
+    replan_blend_time: 0.2              # s: the new path keeps the old geometry this long
+    stream_commands: false              # publish the setpoint on command_topic
+    # Inverse kinematics of Cartesian requests.
+    ik:
+      position_tolerance: 1.0e-5
+      orientation_tolerance: 1.0e-4
+      max_iterations: 200
+      damping: 1.0e-6
+      max_joint_jump: 0.5
+      max_step_translation: 0.02
+      max_step_rotation: 0.1
+    # Interfaces (read-only).
+    service_name: ~/plan
+    joint_path_topic: ~/joint_path
+    cartesian_path_topic: ~/cartesian_path
+    trajectory_topic: ~/trajectory
+    status_topic: ~/status
+    command_topic: ~/command
+    joint_states_topic: joint_states

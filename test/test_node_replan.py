@@ -1,0 +1,194 @@
+"""Topic-driven replanning from the moving state, superseding, concurrency (issue 4)."""
+
+import json
+import threading
+import time
+
+from conftest import (arrays, FRANKA_WAYPOINTS, hermite, joint_path, joint_request, point_ns,
+                      stamp_ns, TIMEOUT)
+import numpy as np
+import pytest
+from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory
+
+Q0 = np.array([-1.0, -0.1, 0.4, -1.3, -0.3, 1.2, 0.3])
+Q1 = np.array([0.6, -0.2, -0.2, -1.6, 0.3, 1.6, 0.6])
+Q2 = Q1 + np.array([0.2, 0.0, 0.1, 0.1, -0.2, 0.1, 0.2])
+
+# Slow, long motions (about 4 s at 0.4 rad/s) with small grids, so that replans are quick
+# and land mid-motion.
+OVERRIDES = {'grid_points': 200, 'limits.velocity': 0.4, 'replan_lead_time': 0.3,
+             'replan_blend_time': 0.2}
+
+
+def _statuses(collector):
+    """Return the JSON status lines received so far."""
+    return [json.loads(msg.data) for msg in collector.messages]
+
+
+@pytest.fixture
+def replanner(harness_factory):
+    """Start a node with slow limits; collect its trajectory and status topics."""
+    harness = harness_factory(OVERRIDES)
+    trajectories = harness.subscribe(JointTrajectory, 'trajectory')
+    statuses = harness.subscribe(String, 'status')
+    harness.wait_matched(lambda: harness.node.count_subscribers(harness.name('status')))
+    harness.wait_matched(lambda: harness.node.count_subscribers(harness.name('trajectory')))
+    return harness, trajectories, statuses
+
+
+def _wait_status(statuses, count):
+    """Wait for ``count`` status lines; return them parsed."""
+    statuses.wait_for(lambda messages: len(messages) >= count)
+    return _statuses(statuses)
+
+
+def test_replan_mid_trajectory_is_continuous_at_the_splice(replanner):
+    """A new path while moving: the published trajectory continues the old one exactly."""
+    harness, trajectories, statuses = replanner
+    node = harness.node
+    harness.publish(JointTrajectory, 'joint_path', joint_path([Q0, Q1]))
+    first = trajectories.wait_for(lambda m: len(m) >= 1)[0]
+    status = _wait_status(statuses, 1)[0]
+    assert status['success'] and status['splice_ns'] is None, status
+    first_motion = node.motion
+    data = arrays(first)
+    np.testing.assert_allclose(data['q'][0], Q0, atol=1e-12)
+    np.testing.assert_allclose(data['q'][-1], Q1, atol=1e-9)
+    duration = data['t'][-1]
+    assert duration > 3.0
+
+    # 1.2 s into the motion, a new goal; the first point is the sender's stale view (Q0)
+    while node.get_clock().now().nanoseconds < stamp_ns(first) + 1_200_000_000:
+        time.sleep(0.005)
+    sent_ns = node.get_clock().now().nanoseconds
+    harness.publish(JointTrajectory, 'joint_path', joint_path([Q0, Q2]))
+    second = trajectories.wait_for(lambda m: len(m) >= 2)[1]
+    status = _wait_status(statuses, 2)[1]
+    assert status['success'], status
+    splice = status['splice_ns']
+    assert splice >= sent_ns + 300_000_000  # at or after now + replan_lead_time
+    assert node.motion.segments[-1].start_ns == splice
+
+    times = point_ns(second)
+    assert np.all(np.diff(times) > 0)
+    assert second.points[0].time_from_start.sec == 0
+    assert second.points[0].time_from_start.nanosec == 0
+    assert stamp_ns(second) < splice
+    for point in second.points:
+        assert len(point.positions) == len(point.velocities) == len(point.accelerations) == 7
+    new = arrays(second)
+    # before the splice: exactly the old points
+    old_times = point_ns(first)
+    before = times < splice
+    assert before.sum() >= 1
+    index = np.searchsorted(old_times, times[before])
+    np.testing.assert_array_equal(old_times[index], times[before])
+    np.testing.assert_array_equal(data['q'][index], new['q'][before])
+    np.testing.assert_array_equal(data['qd'][index], new['qd'][before])
+    # at the splice: the old trajectory's exact state, and what a controller interpolating
+    # the old message (quintic between points) is commanding there
+    at = int(np.flatnonzero(times == splice)[0])
+    exact = first_motion.state_at(splice)
+    interpolated = hermite(first, splice)
+    for k, key in enumerate(('q', 'qd', 'qdd')):
+        np.testing.assert_allclose(new[key][at], exact[k], atol=1e-6, rtol=0.0)
+        np.testing.assert_allclose(new[key][at], interpolated[k], atol=1e-6, rtol=0.0)
+    # it really was moving at the splice, and the new goal is reached at rest
+    assert np.abs(new['qd'][at]).max() > 0.2
+    np.testing.assert_allclose(new['q'][-1], Q2, atol=1e-9)
+    np.testing.assert_allclose(new['qd'][-1], 0.0, atol=1e-9)
+    # and the new part stays continuous after the splice (1 kHz samples, jerk-limited)
+    step = np.abs(np.diff(new['qdd'][at:], axis=0)).max()
+    assert step < 40.0 * 1e-3 * 1.05, step
+
+    # three requests in a row: only the last is published; the others are superseded
+    goals = [Q2 + np.array([-0.1 * i, 0.0, 0.05 * i, 0.0, 0.1, 0.0, -0.1]) for i in (1, 2, 3)]
+    for goal in goals:
+        harness.publish(JointTrajectory, 'joint_path', joint_path([Q0, goal]))
+    lines = _wait_status(statuses, 5)
+    time.sleep(0.5)  # nothing else may arrive
+    lines = _statuses(statuses)
+    assert len(lines) == 5, lines
+    codes = {line['request']: line['code'] for line in lines[2:]}
+    assert sorted(codes.values()) == ['SUCCESS', 'SUPERSEDED', 'SUPERSEDED'], codes
+    assert codes[max(codes)] == 'SUCCESS'
+    assert trajectories.count() == 3
+    third = arrays(trajectories.messages[2])
+    np.testing.assert_allclose(third['q'][-1], goals[2], atol=1e-9)
+
+
+def test_service_answers_while_a_topic_replan_runs(harness_factory):
+    """A slow topic plan (2500 grid points) does not hold up a quick service request."""
+    harness = harness_factory({'grid_points': 2500})
+    statuses = harness.subscribe(String, 'status')
+    harness.wait_matched(lambda: harness.node.count_subscribers(harness.name('status')))
+    node = harness.node
+    harness.publish(JointTrajectory, 'joint_path', joint_path(FRANKA_WAYPOINTS))
+    deadline = time.monotonic() + TIMEOUT
+    while node.planning_request is None:
+        assert time.monotonic() < deadline, 'the topic request was never planned'
+        time.sleep(0.002)
+    answered = threading.Event()
+    started = time.monotonic()
+    response = harness.call(joint_request(FRANKA_WAYPOINTS[:3], grid_points=100))
+    answered.set()
+    service_time = time.monotonic() - started
+    still_planning = node.planning_request is not None
+    assert response.success, response.message
+    assert response.grid_points == 100
+    lines = _wait_status(statuses, 1)
+    topic_time = time.monotonic() - started
+    assert still_planning and statuses.times[0] - started > service_time, \
+        (service_time, topic_time)
+    assert lines[0]['grid_points'] == 2500
+
+
+def test_command_stream_follows_the_trajectory(replanner):
+    """With stream_commands, ~/command carries the setpoint of the motion at its stamp."""
+    from rclpy.parameter import Parameter
+    harness, trajectories, statuses = replanner
+    node = harness.node
+    commands = harness.subscribe(JointTrajectory, 'command')
+    assert node.set_parameters([Parameter('stream_commands', value=True)])[0].successful
+    harness.publish(JointTrajectory, 'joint_path', joint_path([Q0, Q1]))
+    trajectory = trajectories.wait_for(lambda m: len(m) >= 1)[0]
+    start = commands.count()
+    time.sleep(1.0)
+    received = commands.messages[start:]
+    assert len(received) > 200, len(received)  # 1 kHz asked; this machine is shared
+    motion = node.motion
+    for msg in received[-50:]:
+        assert list(msg.joint_names) == list(trajectory.joint_names)
+        assert len(msg.points) == 1
+        when = stamp_ns(msg)
+        exact = motion.state_at(when)
+        np.testing.assert_allclose(msg.points[0].positions, exact[0], atol=1e-9)
+        np.testing.assert_allclose(msg.points[0].velocities, exact[1], atol=1e-6)
+    stats = node.stream_statistics()
+    assert stats['rate'] > 200.0, stats
+    assert node.set_parameters([Parameter('stream_commands', value=False)])[0].successful
+    time.sleep(0.1)
+    count = commands.count()
+    time.sleep(0.3)
+    assert commands.count() == count
+
+
+def test_a_plan_that_misses_its_splice_instant_is_not_published(replanner):
+    """With a 1 ms lead time no replan can be ready in time: LATE, the old one stays."""
+    from rclpy.parameter import Parameter
+    harness, trajectories, statuses = replanner
+    node = harness.node
+    harness.publish(JointTrajectory, 'joint_path', joint_path([Q0, Q1]))
+    trajectories.wait_for(lambda m: len(m) >= 1)
+    _wait_status(statuses, 1)
+    motion = node.motion
+    # grid nodes 7 ms apart, a plan of 600 grid points takes far longer than that
+    assert node.set_parameters([Parameter('replan_lead_time', value=0.001),
+                                Parameter('grid_points', value=600)])[0].successful
+    harness.publish(JointTrajectory, 'joint_path', joint_path([Q0, Q2]))
+    status = _wait_status(statuses, 2)[1]
+    assert status['code'] == 'LATE', status
+    assert 'replan_lead_time' in status['message']
+    assert node.motion is motion
+    assert trajectories.count() == 1

@@ -1,0 +1,716 @@
+"""
+The ``tlp_planner`` node: PlanTrajectory service, topic-driven replanning, setpoint stream.
+
+* ``~/plan`` (tlp_planner_interfaces/srv/PlanTrajectory): plan a joint or Cartesian path and
+  answer with the sampled trajectory (header.stamp zero: it starts when the caller starts it).
+  The node does not execute it and does not publish it.
+* ``~/joint_path`` (JointTrajectory) and ``~/cartesian_path`` (nav_msgs/Path): each message is
+  planned and published on ``~/trajectory``. While a trajectory the node published is still
+  executing at now + ``replan_lead_time``, the new plan starts from its exact state at the
+  first grid node after that instant (the splice) and the published message continues the
+  old one (see :mod:`.splice`). A newer message supersedes one still waiting or being
+  planned; a stale result is never published. Every outcome goes to ``~/status`` (JSON).
+* ``~/command``: with ``stream_commands``, the setpoint of the trajectory in execution at the
+  interpolation rate (one-point JointTrajectory).
+
+Planning never runs in an executor thread that other callbacks need: the service has its own
+callback group (one request at a time), topic requests go to a worker thread, the stream
+timer has its own group. Bad input is answered (service) or reported on ``~/status`` (topics),
+never raised; the trajectory in execution stays in force.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+import threading
+import time
+import traceback
+from typing import Any, Optional
+
+from nav_msgs.msg import Path
+import numpy as np
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+import rclpy
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, qos_profile_sensor_data, QoSProfile,
+                       ReliabilityPolicy)
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from tlp_planner_interfaces.srv import PlanTrajectory
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from .conversions import (joint_columns, parse_joint_path, parse_poses, point_state,
+                          status_json, time_msg, trajectory_msg)
+from .core.dynamics import PANDA_ARM_JOINTS
+from .core.planner import METHODS
+from .core.problem import BoundaryState
+from .params import build_config, load_robot, NodeConfig, parameter_specs, ParamSpec
+from .params import robot_specs
+from .planning import (ik_waypoints, plan_from_splice, plan_waypoints, Planned, scale_factor,
+                       Settings)
+from .splice import Motion, Segment, splice_point
+
+Response = PlanTrajectory.Response
+
+#: Error codes of the status topic beyond those of the service.
+SUPERSEDED = 'SUPERSEDED'
+LATE = 'LATE'
+CODE_NAMES = {Response.SUCCESS: 'SUCCESS', Response.INVALID_REQUEST: 'INVALID_REQUEST',
+              Response.INFEASIBLE: 'INFEASIBLE', Response.INTERNAL_ERROR: 'INTERNAL_ERROR'}
+
+#: A spliced trajectory must be published at least this long before its splice instant [ns].
+SPLICE_MARGIN_NS = 2_000_000
+
+#: Executor threads of the node's main (service, topics, stream timer, parameters).
+EXECUTOR_THREADS = 4
+
+TRAJECTORY_QOS = QoSProfile(depth=2, history=HistoryPolicy.KEEP_LAST,
+                            reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.VOLATILE)
+REQUEST_QOS = QoSProfile(depth=5, history=HistoryPolicy.KEEP_LAST,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+COMMAND_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+
+
+@dataclass
+class TopicRequest:
+    """A message from ~/joint_path or ~/cartesian_path waiting to be planned."""
+
+    source: str
+    msg: Any
+    received_ns: int
+    generation: int = 0
+
+
+class RequestError(ValueError):
+    """Invalid request input (answered with INVALID_REQUEST)."""
+
+
+def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    """Build the ROS parameter descriptor of a spec."""
+    descriptor = ParameterDescriptor(description=spec.description, read_only=spec.read_only,
+                                     additional_constraints=spec.constraints)
+    if spec.dynamic:
+        descriptor.dynamic_typing = True
+    if spec.integer_range:
+        descriptor.integer_range = [IntegerRange(from_value=spec.integer_range[0],
+                                                 to_value=spec.integer_range[1], step=1)]
+    if spec.float_range:
+        descriptor.floating_point_range = [FloatingPointRange(
+            from_value=float(spec.float_range[0]), to_value=float(spec.float_range[1]),
+            step=0.0)]
+    return descriptor
+
+
+def _plain(value: Any) -> Any:
+    """Convert a parameter value to plain Python (arrays as lists)."""
+    if hasattr(value, 'tolist'):
+        return value.tolist()
+    if isinstance(value, (list, tuple)):
+        return list(value)
+    return value
+
+
+class PlannerNode(Node):
+    """The tlp_planner node (see the module docstring)."""
+
+    def __init__(self, node_name: str = 'tlp_planner', **kwargs: Any) -> None:
+        """Declare and validate parameters, load the robot, create the interfaces."""
+        super().__init__(node_name, **kwargs)
+        try:
+            self._setup()
+        except Exception:
+            Node.destroy_node(self)
+            raise
+
+    def _setup(self) -> None:
+        """Do the work of the constructor (ValueError for invalid parameters)."""
+        self._specs = {}
+        for spec in robot_specs():
+            self._declare(spec)
+        urdf = self.get_parameter('urdf_path').value
+        names = list(self.get_parameter('joint_names').value or [])
+        self._robot = load_robot(urdf, names)
+        panda = urdf == '' and tuple(self._robot.joint_names) == PANDA_ARM_JOINTS
+        for spec in parameter_specs(panda):
+            self._declare(spec)
+        self._config: NodeConfig = build_config(self._values(), self._robot)
+        self._log_notes(self._config)
+
+        self._lock = threading.Lock()
+        self._condition = threading.Condition(self._lock)
+        self._generation = 0
+        self._pending: Optional[TopicRequest] = None
+        self._stopping = False
+        self._motion: Optional[Motion] = None
+        self._joint_state: Optional[tuple[int, np.ndarray]] = None
+        self._stream_timer = None
+        self._stream_ticks: deque = deque(maxlen=20000)
+        self._stream_final: Optional[int] = None
+        self._busy: Optional[int] = None
+
+        topics = self._config.topics
+        self._service_group = MutuallyExclusiveCallbackGroup()
+        self._topic_group = MutuallyExclusiveCallbackGroup()
+        self._stream_group = MutuallyExclusiveCallbackGroup()
+        self._trajectory_pub = self.create_publisher(JointTrajectory, topics['trajectory_topic'],
+                                                     TRAJECTORY_QOS)
+        self._status_pub = self.create_publisher(String, topics['status_topic'], REQUEST_QOS)
+        self._command_pub = self.create_publisher(JointTrajectory, topics['command_topic'],
+                                                  COMMAND_QOS)
+        self._joint_path_sub = self.create_subscription(
+            JointTrajectory, topics['joint_path_topic'],
+            lambda msg: self._submit('joint_path', msg), REQUEST_QOS,
+            callback_group=self._topic_group)
+        self._cartesian_sub = self.create_subscription(
+            Path, topics['cartesian_path_topic'],
+            lambda msg: self._submit('cartesian_path', msg), REQUEST_QOS,
+            callback_group=self._topic_group)
+        self._joint_state_sub = None
+        if topics['joint_states_topic']:
+            self._joint_state_sub = self.create_subscription(
+                JointState, topics['joint_states_topic'], self._on_joint_state,
+                qos_profile_sensor_data, callback_group=self._topic_group)
+        self._service = self.create_service(PlanTrajectory, topics['service_name'],
+                                            self._on_plan, callback_group=self._service_group)
+        self._worker = threading.Thread(target=self._work, name='tlp_planner_topics',
+                                        daemon=True)
+        self._worker.start()
+        self._update_stream(self._config)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._after_set_parameters)
+        self.get_logger().info(
+            f'ready: {len(self._robot.joint_names)} joints {list(self._robot.joint_names)}, '
+            f'service {self.resolve_service_name(topics["service_name"])}, method '
+            f'{self._config.method}, '
+            f'{self._config.grid_points} grid points')
+
+    # ------------------------------------------------------------------ parameters
+
+    def _declare(self, spec: ParamSpec) -> None:
+        """Declare one parameter from its spec."""
+        from rclpy.exceptions import InvalidParameterTypeException
+        from rclpy.exceptions import InvalidParameterValueException
+        self._specs[spec.name] = spec
+        try:
+            self.declare_parameter(spec.name, spec.default, _descriptor(spec))
+        except (InvalidParameterValueException, InvalidParameterTypeException) as error:
+            raise ValueError(f'{spec.name}: {error}') from None
+
+    def _values(self, changes: Optional[list[Parameter]] = None) -> dict[str, Any]:
+        """Return the current values of our parameters, with ``changes`` applied."""
+        values = {name: _plain(self.get_parameter(name).value) for name in self._specs}
+        for parameter in changes or []:
+            if parameter.name in self._specs:
+                values[parameter.name] = _plain(parameter.value)
+        return values
+
+    def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        """Reject a change that makes the configuration invalid, with the reason."""
+        try:
+            build_config(self._values(parameters), self._robot)
+        except ValueError as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        except Exception as error:  # noqa: B902 - a callback must answer, never raise
+            return SetParametersResult(successful=False, reason=f'{type(error).__name__}: '
+                                       f'{error}')
+        return SetParametersResult(successful=True)
+
+    def _after_set_parameters(self, parameters: list[Parameter]) -> None:
+        """Apply an accepted change."""
+        try:
+            config = build_config(self._values(), self._robot)
+        except Exception:  # noqa: B902 - validated just before; keep the old config
+            self.get_logger().error('parameters: cannot apply the change\n'
+                                    + traceback.format_exc())
+            return
+        self._config = config
+        self._log_notes(config)
+        self._update_stream(config)
+        self.get_logger().info('parameters changed: ' + ', '.join(
+            f'{p.name}={_plain(p.value)!r}' for p in parameters))
+
+    def _log_notes(self, config: NodeConfig) -> None:
+        """Log the warnings of a configuration (limits capped, joints ignored)."""
+        for note in config.notes:
+            self.get_logger().warning(note)
+
+    @property
+    def config(self) -> NodeConfig:
+        """Return the configuration in force."""
+        return self._config
+
+    @property
+    def robot(self):
+        """Return the robot model (a :class:`~.core.dynamics.RobotModel`)."""
+        return self._robot
+
+    @property
+    def planning_request(self) -> Optional[int]:
+        """Return the topic request being planned now (None when the worker is idle)."""
+        return self._busy
+
+    @property
+    def motion(self) -> Optional[Motion]:
+        """Return the trajectory last published on the trajectory topic (None before any)."""
+        return self._motion
+
+    def _settings(self, config: NodeConfig, limits=None, method: str = '',
+                  grid_points: int = 0) -> Settings:
+        """Return planner settings from the configuration and a request's overrides."""
+        method = method or config.method
+        if method not in METHODS:
+            raise RequestError(f'method: expected one of {", ".join(METHODS)} (or an empty '
+                               f'string for {config.method!r}), got {method!r}')
+        grid = int(grid_points) or config.grid_points
+        if grid > config.max_grid_points:
+            raise RequestError(f'grid_points: {grid} is more than max_grid_points '
+                               f'({config.max_grid_points})')
+        return Settings(limits=config.limits if limits is None else limits, method=method,
+                        grid_points=grid, ilm_steps=config.ilm_steps,
+                        oscillation_tolerance=config.oscillation_tolerance,
+                        sample_rate=config.interpolation_rate,
+                        blend_time=config.replan_blend_time)
+
+    # ------------------------------------------------------------------ service
+
+    def _on_plan(self, request: PlanTrajectory.Request,
+                 response: PlanTrajectory.Response) -> PlanTrajectory.Response:
+        """Plan a service request; every failure becomes success false with a message."""
+        started = time.perf_counter()
+        logger = self.get_logger()
+        try:
+            try:
+                planned, names, columns, notes = self._plan_service_request(request,
+                                                                            self._config)
+            except ValueError as error:
+                self._fail(response, Response.INVALID_REQUEST, f'invalid request: {error}')
+                planned = None
+            if planned is not None:
+                self._fill_response(response, planned, names, columns, notes)
+        except Exception as error:  # noqa: B902 - the node answers whatever happens
+            logger.error('plan: internal error\n' + traceback.format_exc())
+            self._fail(response, Response.INTERNAL_ERROR,
+                       f'internal error: {type(error).__name__}: {error}')
+        if not response.planning_time:
+            response.planning_time = time.perf_counter() - started
+        if response.success:
+            logger.info(f'plan: {response.message}')
+        elif response.error_code != Response.INTERNAL_ERROR:
+            logger.warning(f'plan: {response.message}')
+        return response
+
+    def _plan_service_request(self, request: PlanTrajectory.Request, config: NodeConfig):
+        """Return (planned, names, columns, notes) for a service request."""
+        scaling = {kind: scale_factor(f'{kind}_scaling', getattr(request, f'{kind}_scaling'))
+                   for kind in ('velocity', 'acceleration', 'jerk', 'torque')}
+        limits = config.limits.scaled(**scaling)
+        settings = self._settings(config, limits, request.method, request.grid_points)
+        model_names = self._robot.joint_names
+        notes: list[str] = []
+        if len(request.joint_path.points):
+            if len(request.cartesian_path.poses):
+                notes.append('cartesian_path ignored: joint_path has points')
+            path = parse_joint_path(request.joint_path, model_names, config.max_waypoints)
+            notes += path.notes
+            labels = [f'joint_path.points[{i}]' for i in range(path.waypoints.shape[0])]
+            planned = plan_waypoints(self._robot, path.waypoints, path.start, path.goal,
+                                     settings, labels)
+            return planned, path.names, path.columns, notes
+        if len(request.cartesian_path.poses):
+            names = list(request.joint_path.joint_names) or list(model_names)
+            columns = joint_columns(names, model_names, 'joint_path.joint_names')
+            seed, start = point_state(request.start_state, 'start_state', names, columns,
+                                      positions=True)
+            _, goal = point_state(request.goal_state, 'goal_state', names, columns,
+                                  positions=False)
+            planned = self._plan_cartesian(request.cartesian_path, config, settings, seed,
+                                           start, goal)
+            return planned, tuple(names), columns, notes
+        raise RequestError('empty request: joint_path has no points and cartesian_path has '
+                           'no poses')
+
+    def _plan_cartesian(self, msg, config: NodeConfig, settings: Settings, seed: np.ndarray,
+                        start, goal) -> Planned:
+        """IK from ``seed`` along the poses, then a plan through the joint waypoints."""
+        if config.end_effector_id < 0:
+            raise RequestError('end_effector_frame is not set: Cartesian requests need it')
+        poses = parse_poses(msg, config.base_frame, config.max_waypoints)
+        started = time.perf_counter()
+        waypoints = ik_waypoints(self._robot, config.end_effector_id, poses, seed, config.ik,
+                                 config.base_placement)
+        ik_time = time.perf_counter() - started
+        labels = ['start_state'] + [f'cartesian_path.poses[{i}]' for i in range(len(poses))]
+        planned = plan_waypoints(self._robot, waypoints, start, goal, settings, labels)
+        planned.ik_time = ik_time
+        planned.total_time += ik_time
+        return planned
+
+    def _fill_response(self, response: PlanTrajectory.Response, planned: Planned,
+                       names, columns, notes: list[str]) -> None:
+        """Copy a plan into the service response."""
+        result = planned.result
+        notes = list(notes) + list(planned.notes)
+        for note in notes:
+            self.get_logger().warning(f'plan: {note}')
+        response.planning_time = float(planned.total_time)
+        response.grid_points = int(result.grid_points)
+        response.ilm_steps = int(result.ilm_steps)
+        if not result.feasible:
+            self._fail(response, Response.INFEASIBLE, result.message)
+            response.planning_time = float(planned.total_time)
+            response.grid_points = int(result.grid_points)
+            response.ilm_steps = int(result.ilm_steps)
+            return
+        trajectory = result.trajectory
+        offsets = np.round(trajectory.t * 1e9).astype(np.int64)
+        response.trajectory = trajectory_msg(offsets, trajectory.q, trajectory.qd,
+                                             trajectory.qdd, names, columns)
+        response.success = True
+        response.error_code = Response.SUCCESS
+        response.message = result.message + ''.join(f'; note: {note}' for note in notes)
+        response.motion_time = float(result.motion_time)
+        check = result.verification
+        for kind in ('velocity', 'acceleration', 'jerk', 'torque'):
+            value = getattr(check, kind)
+            setattr(response, f'{kind}_utilisation', float(value) if value is not None else 0.0)
+        response.feedrate_overshoot = float(check.feedrate_overshoot or 0.0)
+
+    @staticmethod
+    def _fail(response: PlanTrajectory.Response, code: int, message: str) -> None:
+        """Set a failed response."""
+        response.success = False
+        response.error_code = code
+        response.message = message
+        response.trajectory = JointTrajectory()
+        response.motion_time = 0.0
+
+    # ------------------------------------------------------------------ topics
+
+    def _submit(self, source: str, msg: Any) -> None:
+        """Queue a topic request for the worker; a newer one supersedes a waiting one."""
+        request = TopicRequest(source=source, msg=msg,
+                               received_ns=self.get_clock().now().nanoseconds)
+        with self._condition:
+            self._generation += 1
+            request.generation = self._generation
+            superseded, self._pending = self._pending, request
+            self._condition.notify()
+        if superseded is not None:
+            self._status(superseded, False, SUPERSEDED,
+                         f'superseded by request {request.generation} before it was planned')
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        """Keep the latest joint positions (model order) for idle Cartesian requests."""
+        try:
+            names = list(msg.name)
+            positions = np.asarray(msg.position, dtype=float)
+            if positions.size != len(names):
+                return
+            index = [names.index(name) for name in self._robot.joint_names if name in names]
+            if len(index) != self._robot.dof or not np.all(np.isfinite(positions[index])):
+                return
+            self._joint_state = (self.get_clock().now().nanoseconds, positions[index].copy())
+        except Exception:  # noqa: B902 - a bad message must not stop the subscription
+            self.get_logger().debug('joint_states: ignored a message\n' + traceback.format_exc())
+
+    def _work(self) -> None:
+        """Worker thread: plan topic requests one at a time, the newest first."""
+        while True:
+            with self._condition:
+                while self._pending is None and not self._stopping:
+                    self._condition.wait()
+                if self._stopping:
+                    return
+                request, self._pending = self._pending, None
+            self._busy = request.generation
+            try:
+                self._process(request)
+            except Exception as error:  # noqa: B902 - the worker must survive anything
+                self.get_logger().error(f'{request.source}: internal error\n'
+                                        + traceback.format_exc())
+                self._status(request, False, 'INTERNAL_ERROR',
+                             f'internal error: {type(error).__name__}: {error}')
+            finally:
+                self._busy = None
+
+    def _process(self, request: TopicRequest) -> None:
+        """Plan one topic request (from the splice if a trajectory is executing) and publish."""
+        config = self._config
+        started = time.perf_counter()
+        settings = self._settings(config)
+        now_ns = self.get_clock().now().nanoseconds
+        motion = self._motion
+        splice = splice_point(motion, now_ns + int(round(config.replan_lead_time * 1e9)))
+        try:
+            planned, names, columns, notes = self._plan_topic_request(request, config,
+                                                                      settings, motion,
+                                                                      splice, now_ns)
+        except ValueError as error:
+            self._status(request, False, 'INVALID_REQUEST', f'invalid request: {error}',
+                         started=started)
+            return
+        for note in notes:
+            self.get_logger().warning(f'{request.source}: {note}')
+        result = planned.result
+        if not result.feasible:
+            self._status(request, False, 'INFEASIBLE', result.message, planned=planned,
+                         started=started)
+            return
+        self._publish(request, planned, names, columns, motion, started, notes)
+
+    def _plan_topic_request(self, request: TopicRequest, config: NodeConfig,
+                            settings: Settings, motion: Optional[Motion], splice, now_ns: int):
+        """Return (planned, names, columns, notes) for a topic request; ValueError if bad."""
+        model_names = self._robot.joint_names
+        notes: list[str] = []
+        if request.source == 'joint_path':
+            path = parse_joint_path(request.msg, model_names, config.max_waypoints)
+            names, columns = path.names, path.columns
+            notes += path.notes
+            if splice is not None:
+                if not path.start.at_rest:
+                    notes.append('velocities/accelerations of the first point are ignored: '
+                                 'the plan starts from the trajectory in execution')
+                planned = plan_from_splice(self._robot, splice, path.waypoints, path.goal,
+                                           settings)
+            else:
+                labels = [f'joint_path.points[{i}]' for i in range(path.waypoints.shape[0])]
+                planned = plan_waypoints(self._robot, path.waypoints, path.start, path.goal,
+                                         settings, labels)
+        else:
+            names, columns = tuple(model_names), tuple(range(len(model_names)))
+            if motion is not None and splice is not None:
+                names, columns = motion.joint_names, motion.columns
+            planned = self._plan_cartesian_topic(request.msg, config, settings, motion,
+                                                 splice, now_ns)
+        return planned, names, columns, notes + planned.notes
+
+    def _plan_cartesian_topic(self, msg, config: NodeConfig, settings: Settings,
+                              motion: Optional[Motion], splice, now_ns: int) -> Planned:
+        """Plan a Cartesian topic request: from the splice, else from the arm's known position."""
+        if splice is not None:
+            if config.end_effector_id < 0:
+                raise RequestError('end_effector_frame is not set: Cartesian requests need it')
+            poses = parse_poses(msg, config.base_frame, config.max_waypoints)
+            started = time.perf_counter()
+            waypoints = ik_waypoints(self._robot, config.end_effector_id, poses, splice.q,
+                                     config.ik, config.base_placement)[1:]
+            ik_time = time.perf_counter() - started
+            planned = plan_from_splice(self._robot, splice, waypoints, BoundaryState(), settings)
+            planned.ik_time = ik_time
+            planned.total_time += ik_time
+            return planned
+        seed = None
+        if self._joint_state is not None:
+            seed = self._joint_state[1]
+        elif motion is not None:
+            _, qd, qdd = motion.state_at(motion.end_ns)
+            if np.allclose(qd, 0.0) and np.allclose(qdd, 0.0):
+                seed = motion.state_at(motion.end_ns)[0]
+        if seed is None:
+            raise RequestError(
+                'cartesian_path: no start position: no trajectory is executing and no '
+                f"JointState was received on '{config.topics['joint_states_topic']}'")
+        return self._plan_cartesian(msg, config, settings, seed, BoundaryState(), BoundaryState())
+
+    def _publish(self, request: TopicRequest, planned: Planned, names, columns,
+                 motion: Optional[Motion], started: float, notes: list[str]) -> None:
+        """Publish a plan unless it is stale or late; it becomes the motion in execution."""
+        splice = planned.splice
+        published = None
+        late = None
+        with self._condition:
+            stale = request.generation != self._generation
+            if not stale:
+                publish_ns = self.get_clock().now().nanoseconds
+                if splice is not None and publish_ns + SPLICE_MARGIN_NS > splice.t_ns:
+                    late = (publish_ns + SPLICE_MARGIN_NS - splice.t_ns) * 1e-9
+                else:
+                    published = self._continued(motion, splice, planned, names, columns,
+                                                publish_ns, request.generation)
+                    msg = trajectory_msg(published.point_ns - published.stamp_ns,
+                                         published.q, published.qd, published.qdd, names,
+                                         columns, stamp_ns=published.stamp_ns)
+                    self._motion = published
+                    self._stream_final = None
+                    self._trajectory_pub.publish(msg)
+        if stale:
+            self._status(request, False, SUPERSEDED,
+                         f'superseded by request {self._generation}: plan dropped',
+                         planned=planned, started=started)
+            return
+        if late is not None:
+            self._status(request, False, LATE,
+                         f'planning took {time.perf_counter() - started:.3f} s and missed the '
+                         f'splice instant by {late:.3f} s; not published (raise '
+                         'replan_lead_time or lower grid_points)',
+                         planned=planned, started=started)
+            return
+        message = planned.result.message
+        if splice is not None:
+            message += (f', spliced {(splice.t_ns - request.received_ns) * 1e-9:.3f} s after '
+                        f'the request ({planned.dropped} waypoint(s) already passed skipped)')
+        message += ''.join(f'; note: {note}' for note in notes)
+        self._status(request, True, 'SUCCESS', message, planned=planned, started=started,
+                     motion=published, points=len(msg.points))
+        self.get_logger().info(f'{request.source}: {message}')
+
+    def _continued(self, motion: Optional[Motion], splice, planned: Planned, names, columns,
+                   publish_ns: int, generation: int) -> Motion:
+        """Build the motion after publishing ``planned``: old points up to the splice, then it."""
+        trajectory = planned.result.trajectory
+        offsets = np.round(trajectory.t * 1e9).astype(np.int64)
+        if splice is None or motion is None:
+            start_ns = publish_ns
+            segment = Segment(start_ns=start_ns, result=planned.result, grid=planned.grid)
+            return Motion(point_ns=start_ns + offsets, q=trajectory.q, qd=trajectory.qd,
+                          qdd=trajectory.qdd, segments=(segment,), joint_names=tuple(names),
+                          columns=tuple(columns), generation=generation)
+        keep = motion.points_between(publish_ns, splice.t_ns)
+        keep = keep[motion.point_ns[keep] < splice.t_ns - 1000]
+        first_ns = int(motion.point_ns[keep[0]]) if keep.size else splice.t_ns
+        segments = [segment for index, segment in enumerate(motion.segments)
+                    if index <= splice.segment_index and (
+                        index + 1 >= len(motion.segments)
+                        or motion.segments[index + 1].start_ns > first_ns)]
+        segments.append(Segment(start_ns=splice.t_ns, result=planned.result, grid=planned.grid))
+        return Motion(
+            point_ns=np.concatenate([motion.point_ns[keep], splice.t_ns + offsets]),
+            q=np.vstack([motion.q[keep], trajectory.q]),
+            qd=np.vstack([motion.qd[keep], trajectory.qd]),
+            qdd=np.vstack([motion.qdd[keep], trajectory.qdd]),
+            segments=tuple(segments), joint_names=tuple(names), columns=tuple(columns),
+            generation=generation)
+
+    def _status(self, request: TopicRequest, success: bool, code: str, message: str,
+                planned: Optional[Planned] = None, started: Optional[float] = None,
+                motion: Optional[Motion] = None, points: int = 0) -> None:
+        """Publish one JSON status line (and log failures)."""
+        result = planned.result if planned is not None else None
+        splice = planned.splice if planned is not None else None
+        fields = {
+            'request': request.generation,
+            'source': request.source,
+            'success': success,
+            'code': code,
+            'message': message,
+            'motion_time': result.motion_time if result is not None and result.feasible
+            else None,
+            'planning_time': planned.total_time if planned is not None else None,
+            'latency': time.perf_counter() - started if started is not None else None,
+            'grid_points': result.grid_points if result is not None else None,
+            'ilm_steps': result.ilm_steps if result is not None else None,
+            'utilisation': result.verification.as_dict()
+            if result is not None and result.verification is not None else None,
+            'splice_time': splice.t_ns * 1e-9 if splice is not None else None,
+            'splice_ns': splice.t_ns if splice is not None else None,
+            'stamp': motion.stamp_ns * 1e-9 if motion is not None else None,
+            'end_time': motion.end_ns * 1e-9 if motion is not None else None,
+            'points': points,
+            'skipped_waypoints': planned.dropped if splice is not None else None,
+        }
+        if not success and code != SUPERSEDED:
+            self.get_logger().warning(f'{request.source} (request {request.generation}): '
+                                      f'{code}: {message}')
+        self._status_pub.publish(String(data=status_json(**fields)))
+
+    # ------------------------------------------------------------------ command stream
+
+    def _update_stream(self, config: NodeConfig) -> None:
+        """Start, stop or re-rate the setpoint stream to match the configuration."""
+        period = 1.0 / config.interpolation_rate
+        timer = self._stream_timer
+        if timer is not None and (not config.stream_commands
+                                  or abs(timer.timer_period_ns - period * 1e9) > 1.0):
+            self.destroy_timer(timer)
+            self._stream_timer = None
+        if config.stream_commands and self._stream_timer is None:
+            self._stream_ticks.clear()
+            self._stream_timer = self.create_timer(period, self._on_stream_tick,
+                                                   callback_group=self._stream_group)
+
+    def _on_stream_tick(self) -> None:
+        """Publish the setpoint of the motion in execution (once more after its end)."""
+        self._stream_ticks.append(time.perf_counter())
+        motion = self._motion
+        if motion is None:
+            return
+        now_ns = self.get_clock().now().nanoseconds
+        if now_ns > motion.end_ns:
+            if self._stream_final == motion.generation:
+                return
+            self._stream_final = motion.generation
+        try:
+            q, qd, qdd = motion.sample_at(now_ns)
+            columns = list(motion.columns)
+            point = JointTrajectoryPoint(positions=q[columns], velocities=qd[columns],
+                                         accelerations=qdd[columns])
+            msg = JointTrajectory(joint_names=list(motion.joint_names), points=[point])
+            msg.header.stamp = time_msg(now_ns)
+            self._command_pub.publish(msg)
+        except Exception:  # noqa: B902 - keep streaming
+            self.get_logger().error('command stream\n' + traceback.format_exc(),
+                                    throttle_duration_sec=5.0)
+
+    def stream_statistics(self) -> dict[str, float]:
+        """Achieved rate and period jitter of the stream timer since it (re)started."""
+        ticks = np.asarray(self._stream_ticks, dtype=float)
+        if ticks.size < 3:
+            return {'ticks': int(ticks.size)}
+        periods = np.diff(ticks)
+        target = 1.0 / self._config.interpolation_rate
+        return {
+            'ticks': int(ticks.size),
+            'rate': float((ticks.size - 1) / (ticks[-1] - ticks[0])),
+            'period_mean': float(periods.mean()),
+            'period_std': float(periods.std()),
+            'period_p99': float(np.percentile(periods, 99)),
+            'period_max': float(periods.max()),
+            'late_fraction': float(np.mean(periods > 1.5 * target)),
+        }
+
+    # ------------------------------------------------------------------ shutdown
+
+    def destroy_node(self) -> None:
+        """Stop the worker thread, then destroy the node."""
+        with self._condition:
+            self._stopping = True
+            self._condition.notify_all()
+        if self._worker.is_alive() and threading.current_thread() is not self._worker:
+            self._worker.join(timeout=30.0)
+        super().destroy_node()
+
+
+def main(args: Optional[list[str]] = None) -> int:
+    """Entry point of ``tlp_planner_node``."""
+    rclpy.init(args=args)
+    try:
+        node = PlannerNode()
+    except ValueError as error:
+        rclpy.logging.get_logger('tlp_planner').fatal(f'invalid parameters: {error}')
+        rclpy.try_shutdown()
+        return 1
+    executor = MultiThreadedExecutor(num_threads=EXECUTOR_THREADS)
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
