@@ -108,7 +108,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if result.feasible and args.plot:
         from .plotting import plot_trajectory
         plot_trajectory(result.trajectory, problem.limits, args.plot,
-                        title=f'{problem.name}: {result.message}')
+                        title=f'{problem.name}: {result.message}', robot=problem.robot)
     return EXIT_OK if result.feasible else EXIT_INFEASIBLE
 
 

@@ -135,7 +135,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         from .plotting import plot_trajectory
         plot_trajectory(trajectory, node.config.limits, args.plot,
                         title=f'{built.name} via {service}: {response.message}',
-                        joint_names=names)
+                        joint_names=names, robot=node.robot)
         print(f'plot             {args.plot}')
     code = _shutdown(executor, node, client, context, spinner, 0)
     print('tlp_demo: node shut down cleanly')

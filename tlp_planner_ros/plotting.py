@@ -11,12 +11,15 @@ from .core.trajectory import SampledTrajectory
 
 
 def plot_trajectory(trajectory: SampledTrajectory, limits: Limits, path: str,
-                    title: str = '', joint_names: Optional[Sequence[str]] = None) -> None:
+                    title: str = '', joint_names: Optional[Sequence[str]] = None,
+                    robot=None) -> None:
     """
-    Write a PNG with the feedrate, accelerations and jerks against time, with the limits.
+    Write a PNG with the feedrate, velocities, accelerations, jerks (and torques) over time.
 
     Each axis is drawn as its ratio to the limit of its sign, so that every kind of limit is
-    the line at 1 whatever the joint.
+    the line at 1 whatever the joint. Torques (from ``robot.inverse_dynamics`` on the
+    samples, a :class:`~.core.dynamics.RobotModel`) are drawn when a robot is given, the
+    limits bound torque and the joints are in the model's order.
     """
     import matplotlib
     matplotlib.use('Agg')
@@ -25,16 +28,22 @@ def plot_trajectory(trajectory: SampledTrajectory, limits: Limits, path: str,
     names = list(joint_names or limits.axis_names or
                  [f'axis {i}' for i in range(trajectory.dof)])
     t = trajectory.t
-    figure, axes = plt.subplots(4, 1, figsize=(10, 10), sharex=True)
+    rows = [('velocity', trajectory.qd), ('acceleration', trajectory.qdd),
+            ('jerk', trajectory.qddd)]
+    in_model_order = joint_names is None or list(joint_names) == list(getattr(
+        robot, 'joint_names', ()))
+    if robot is not None and limits.bounds('torque') is not None and in_model_order:
+        rows.append(('torque', robot.inverse_dynamics(trajectory.q, trajectory.qd,
+                                                      trajectory.qdd)))
+    figure, axes = plt.subplots(1 + len(rows), 1, figsize=(10, 2.5 * (1 + len(rows))),
+                                sharex=True)
     feedrate = np.linalg.norm(trajectory.qd, axis=1)
     axes[0].plot(t, feedrate, color='tab:blue', label='|qd| (feedrate)')
     if limits.feedrate is not None:
         axes[0].axhline(limits.feedrate, color='k', linestyle='--', label='feedrate limit')
     axes[0].set_ylabel('feedrate')
     axes[0].legend(loc='upper right', fontsize=8)
-    for row, (kind, values) in enumerate((('velocity', trajectory.qd),
-                                          ('acceleration', trajectory.qdd),
-                                          ('jerk', trajectory.qddd)), start=1):
+    for row, (kind, values) in enumerate(rows, start=1):
         bounds = limits.bounds(kind)
         axis = axes[row]
         if bounds is None:
