@@ -30,7 +30,8 @@ timeout --signal=INT --kill-after=60 "${TLP_TEST_TIMEOUT:-3600}" \
 echo
 colcon test-result --verbose || true
 summary="$(colcon test-result --all | grep -E '^Summary: ' | tail -n 1 || true)"
-if [[ ! "$summary" =~ ^Summary:\ ([0-9]+)\ tests,\ ([0-9]+)\ errors,\ ([0-9]+)\ failures,\ ([0-9]+)\ skipped ]]; then
+# colcon writes the singular for one ("1 test", "1 error", "1 failure")
+if [[ ! "$summary" =~ ^Summary:\ ([0-9]+)\ tests?,\ ([0-9]+)\ errors?,\ ([0-9]+)\ failures?,\ ([0-9]+)\ skipped ]]; then
   echo "test.sh: no summary from 'colcon test-result --all' (colcon test exit code $test_rc)" >&2
   echo "0 passed, 0 failed"
   exit 1

@@ -15,7 +15,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from tlp_planner_ros.cli import EXIT_INFEASIBLE, EXIT_INVALID, EXIT_OK, main
+from tlp_planner_ros.cli import EXIT_INFEASIBLE, EXIT_INTERNAL, EXIT_INVALID, EXIT_OK, main
 from tlp_planner_ros.core.boundary import tangential_state
 from tlp_planner_ros.core.cases import butterfly_case, franka_case
 from tlp_planner_ros.core.paths import ButterflyPath
@@ -420,3 +420,16 @@ def test_sample_rate_sets_the_time_step():
     assert 0.0 < t[-1] - t[-2] <= 4e-3 + 1e-12
     assert slow.motion_time == pytest.approx(fast.motion_time, rel=1e-12)
     assert slow.motion_time == t[-1] == slow.summary()['motion_time']
+
+
+def test_internal_error_is_told_apart_from_bad_input(capsys, small_request, monkeypatch):
+    """A bug inside the planner exits 4 with the traceback, not 1 (infeasible) or 2."""
+    import tlp_planner_ros.core.planner as planner
+
+    def broken(problem, options):
+        raise RuntimeError('simulated bug')
+
+    monkeypatch.setattr(planner, 'plan', broken)
+    assert main([str(small_request)]) == EXIT_INTERNAL
+    error = capsys.readouterr().err
+    assert 'internal error (RuntimeError: simulated bug)' in error and 'Traceback' in error

@@ -471,3 +471,17 @@ def test_row_scaling_leaves_the_solution_unchanged(monkeypatch, models, programs
     assert np.abs(a_scaled - a_raw).max() <= 1e-5 * a_scaled.max()
     assert _max_violation(raw, with_scaling.x) <= 1e-6 * np.abs(raw.row_upper[
         np.isfinite(raw.row_upper)]).max()
+
+
+def test_time_limit_applies_to_each_program_not_to_the_thread():
+    """The reused HiGHS instance keeps its clock: many short plans under a 1 s limit all solve."""
+    from tlp_planner_ros.core.cases import butterfly_case
+    from tlp_planner_ros.core.lp import _highs
+    from tlp_planner_ros.core.planner import plan, PlannerOptions
+    options = PlannerOptions(solver=SolverOptions(time_limit=1.0))
+    problem = butterfly_case(300)
+    plan(problem, options)
+    # run past one second of accumulated solver time on this thread's instance
+    while _highs().getRunTime() < 1.5:
+        assert plan(problem, options).feasible
+    assert plan(problem, options).feasible

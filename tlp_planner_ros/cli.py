@@ -10,7 +10,8 @@
 The JSON summary holds ``feasible``, ``message``, ``motion_time``, ``planning_time`` (the
 whole pipeline), ``grid_points``, ``ilm_steps``, ``utilisation`` (per kind, from the same
 verification the service reports) and ``method``, plus diagnostics. The exit status is 0
-for a plan, 1 for an infeasible problem and 2 for invalid input.
+for a plan, 1 for an infeasible problem, 2 for invalid input and 4 for an internal error
+(a bug: the traceback is printed).
 
 With ``--service`` the request goes to the PlanTrajectory service of a running
 ``tlp_planner_node`` (see :mod:`.client`): the node's limits (its parameters) times the
@@ -30,6 +31,7 @@ from typing import Optional, Sequence
 EXIT_OK = 0
 EXIT_INFEASIBLE = 1
 EXIT_INVALID = 2
+EXIT_INTERNAL = 4
 EXIT_UNREACHABLE = 3
 
 
@@ -96,6 +98,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                 json.dump({'feasible': False, 'message': f'invalid request: {error}',
                            'method': args.method or 'tlp'}, handle, indent=2)
         return EXIT_INVALID
+    except Exception as error:  # noqa: B902 - a bug, not the user's input: say so, exit 4
+        import traceback
+        traceback.print_exc(file=sys.stderr)
+        print(f'tlp_plan: internal error ({type(error).__name__}: {error}); please report it '
+              'with the request file', file=sys.stderr)
+        return EXIT_INTERNAL
     summary = result.summary()
     summary['name'] = problem.name
     summary['joint_names'] = list(problem.limits.axis_names)

@@ -152,7 +152,7 @@ class PlannerNode(Node):
         self._stopping = False
         self._motion: Optional[Motion] = None
         self._joint_state: Optional[tuple[int, np.ndarray]] = None
-        self._stream_timer = None
+        self._stream_thread: Optional['_StreamThread'] = None
         self._stream_ticks: deque = deque(maxlen=20000)
         self._stream_final: Optional[int] = None
         self._busy: Optional[int] = None
@@ -160,7 +160,6 @@ class PlannerNode(Node):
         topics = self._config.topics
         self._service_group = MutuallyExclusiveCallbackGroup()
         self._topic_group = MutuallyExclusiveCallbackGroup()
-        self._stream_group = MutuallyExclusiveCallbackGroup()
         self._trajectory_pub = self.create_publisher(JointTrajectory, topics['trajectory_topic'],
                                                      TRAJECTORY_QOS)
         self._status_pub = self.create_publisher(String, topics['status_topic'], REQUEST_QOS)
@@ -626,17 +625,23 @@ class PlannerNode(Node):
     # ------------------------------------------------------------------ command stream
 
     def _update_stream(self, config: NodeConfig) -> None:
-        """Start, stop or re-rate the setpoint stream to match the configuration."""
+        """
+        Start, stop or re-rate the setpoint stream to match the configuration.
+
+        The stream runs in a thread of its own on a monotonic schedule rather than as an
+        executor timer: a timer in the multi-threaded executor is left out of the wait set
+        while its callback runs and then waits for another event to be seen again, which
+        starved it to 10-50 Hz of the 200-1000 Hz asked whenever nothing else happened.
+        """
         period = 1.0 / config.interpolation_rate
-        timer = self._stream_timer
-        if timer is not None and (not config.stream_commands
-                                  or abs(timer.timer_period_ns - period * 1e9) > 1.0):
-            self.destroy_timer(timer)
-            self._stream_timer = None
-        if config.stream_commands and self._stream_timer is None:
+        stream = self._stream_thread
+        if stream is not None and (not config.stream_commands
+                                   or abs(stream.period - period) > 1e-12):
+            stream.stop()
+            self._stream_thread = None
+        if config.stream_commands and self._stream_thread is None:
             self._stream_ticks.clear()
-            self._stream_timer = self.create_timer(period, self._on_stream_tick,
-                                                   callback_group=self._stream_group)
+            self._stream_thread = _StreamThread(period, self._on_stream_tick)
 
     def _on_stream_tick(self) -> None:
         """Publish the setpoint of the motion in execution (once more after its end)."""
@@ -681,13 +686,47 @@ class PlannerNode(Node):
     # ------------------------------------------------------------------ shutdown
 
     def destroy_node(self) -> None:
-        """Stop the worker thread, then destroy the node."""
+        """Stop the stream and the worker thread, then destroy the node."""
+        if self._stream_thread is not None:
+            self._stream_thread.stop()
+            self._stream_thread = None
         with self._condition:
             self._stopping = True
             self._condition.notify_all()
         if self._worker.is_alive() and threading.current_thread() is not self._worker:
             self._worker.join(timeout=30.0)
         super().destroy_node()
+
+
+class _StreamThread:
+    """Call ``tick`` every ``period`` seconds in a thread of its own until stopped."""
+
+    def __init__(self, period: float, tick) -> None:
+        """Start calling ``tick`` at once."""
+        self.period = float(period)
+        self._tick = tick
+        self._stopped = threading.Event()
+        self._thread = threading.Thread(target=self._run, name='tlp_command_stream',
+                                        daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        """Tick on a fixed schedule; after falling behind, resume without a burst."""
+        due = time.monotonic()
+        while not self._stopped.is_set():
+            self._tick()
+            due += self.period
+            delay = due - time.monotonic()
+            if delay > 0.0:
+                self._stopped.wait(delay)
+            else:
+                due = time.monotonic()
+
+    def stop(self) -> None:
+        """Stop ticking and wait for the thread (unless called from it)."""
+        self._stopped.set()
+        if threading.current_thread() is not self._thread:
+            self._thread.join(timeout=5.0)
 
 
 def main(args: Optional[list[str]] = None) -> int:

@@ -48,7 +48,24 @@ def machine() -> dict[str, Any]:
     versions = {name: package_version(name) for name in
                 ('numpy', 'scipy', 'highspy', 'pin', 'copp-py', 'toppra', 'casadi')}
     return {'cpu': cpu, 'cores': os.cpu_count(), 'system': platform.platform(),
-            'python': platform.python_version(), 'versions': versions}
+            'python': platform.python_version(), 'versions': versions,
+            'commit': _commit()}
+
+
+def _commit() -> Optional[str]:
+    """Return the git commit of the checkout this package runs from (+ if modified)."""
+    import subprocess
+
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.realpath(__file__))))
+    try:
+        head = subprocess.run(['git', '-C', root, 'rev-parse', '--short', 'HEAD'],
+                              capture_output=True, text=True, timeout=10, check=True)
+        dirty = subprocess.run(['git', '-C', root, 'status', '--porcelain', '--',
+                                'tlp_planner_ros'], capture_output=True, text=True,
+                               timeout=10, check=True)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return head.stdout.strip() + ('+' if dirty.stdout.strip() else '')
 
 
 def _find(rows: Iterable[dict], **keys: Any) -> Optional[dict]:
@@ -453,7 +470,8 @@ def markdown(report: dict) -> str:
              f' HiGHS (highspy) {versions.get("highspy")}, Pinocchio {versions.get("pin")}. '
              f'Peers: copp-py {versions.get("copp-py") or "not installed"}, toppra '
              f'{versions.get("toppra") or "not installed"}, CasADi '
-             f'{versions.get("casadi") or "not installed"} (IPOPT).', '',
+             f'{versions.get("casadi") or "not installed"} (IPOPT).'
+             + (f' Code: commit {host["commit"]}.' if host.get('commit') else ''), '',
              f'Timing: every method warmed up once, then per case {meta["warmup"]} unmeasured '
              f'and {meta["repeats"]} measured runs ({meta["slow_repeats"]} for IPOPT); '
              'median and minimum of the measured runs. Planning time is the whole pipeline '

@@ -766,7 +766,9 @@ def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
     highs = _highs()
     highs.clearModel()
     highs.setOptionValue('solver', options.algorithm)
-    highs.setOptionValue('time_limit', float(options.time_limit))
+    # HiGHS measures time_limit on the instance's clock, which runs on across solves (and
+    # this instance is reused by every solve of the thread): limit this solve only.
+    highs.setOptionValue('time_limit', float(highs.getRunTime() + options.time_limit))
     highs.setOptionValue('threads', int(options.threads))
     total_rows = lp.matrix.shape[0]
     equality = lp.row_label < 0
