@@ -244,7 +244,7 @@ def test_lazy_rows_give_the_optimum_of_the_full_program(programs, case, program)
     assert lazy.objective == pytest.approx(full.objective, rel=SOLVER_RTOL)
     scale = np.maximum(1.0, np.abs(lp.row_upper))
     excess = (lp.matrix @ lazy.x - lp.row_upper) / scale
-    assert excess.max() <= 1e-8
+    assert excess.max() <= 1e-7  # HiGHS's primal feasibility tolerance
     assert 0 < lazy.working.sum() < lp.matrix.shape[0]
     assert lazy.working[lp.row_label < 0].all()
 

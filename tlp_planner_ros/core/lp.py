@@ -94,6 +94,8 @@ class GridModel:
 
     ``a_max`` (N+1,) is the tightest first-order bound on a (inf where none) and
     ``a_mid_max`` (N,) the same at the interval midpoints (None when not evaluated).
+    ``n_mid``, ``m_mid``, ``g_mid`` (N, K) are the second-order rows at the interval
+    midpoints and ``mid_active`` their mask (None when midpoints are not evaluated).
     ``b_lower``, ``b_upper`` (N+1,) are bounds on b implied by the second-order rows over
     0 <= a <= a_max (see :func:`implied_b_bounds`). The
     second-order rows n a + m b <= g and third-order rows r a + s b + t c <= f a^(-1/2) are
@@ -105,7 +107,7 @@ class GridModel:
     s: np.ndarray
     h: np.ndarray
     a_max: np.ndarray
-    a_mid_max: np.ndarray
+    a_mid_max: Optional[np.ndarray]
     b_lower: np.ndarray
     b_upper: np.ndarray
     n: np.ndarray
@@ -121,6 +123,10 @@ class GridModel:
     third_labels: list[str]
     third_kinds: list[str]
     third_active: np.ndarray
+    n_mid: Optional[np.ndarray] = None
+    m_mid: Optional[np.ndarray] = None
+    g_mid: Optional[np.ndarray] = None
+    mid_active: Optional[np.ndarray] = None
 
     @property
     def points(self) -> int:
@@ -140,6 +146,7 @@ class GridModel:
             keep = np.append(keep, self.points - 1)
         middle = (keep[:-1] + keep[1:]) // 2
         a_mid = None if self.a_mid_max is None else self.a_max[middle]
+        with_mid = self.n_mid is not None
         return GridModel(
             s=self.s[keep], h=np.diff(self.s[keep]), a_max=self.a_max[keep], a_mid_max=a_mid,
             b_lower=self.b_lower[keep], b_upper=self.b_upper[keep], n=self.n[keep],
@@ -147,7 +154,11 @@ class GridModel:
             second_kinds=self.second_kinds, second_active=self.second_active[keep],
             r=self.r[keep], s3=self.s3[keep], t=self.t[keep], f=self.f[keep],
             third_labels=self.third_labels, third_kinds=self.third_kinds,
-            third_active=self.third_active[keep])
+            third_active=self.third_active[keep],
+            n_mid=self.n[middle] if with_mid else None,
+            m_mid=self.m[middle] if with_mid else None,
+            g_mid=self.g[middle] if with_mid else None,
+            mid_active=self.second_active[middle] if with_mid else None)
 
     @classmethod
     def build(cls, path: PathSamples, constraints: Sequence[Constraint],
@@ -163,12 +174,16 @@ class GridModel:
         """
         points = path.size
         a_mid_max = None
+        mid_rows: list[SecondOrderRows] = []
         if midpoints is not None:
             a_mid_max = np.full(points - 1, np.inf)
             for constraint in constraints:
                 bound = constraint.velocity_bound(midpoints)
                 if bound is not None:
                     a_mid_max = np.minimum(a_mid_max, bound)
+                rows_mid = constraint.second_order(midpoints)
+                if rows_mid is not None:
+                    mid_rows.append(rows_mid)
         a_max = np.full(points, np.inf)
         second: list[SecondOrderRows] = []
         third: list[ThirdOrderRows] = []
@@ -199,12 +214,17 @@ class GridModel:
             labels3, kinds3 = [], []
         a_max, active2 = second_order_activity(n, m, g, a_max)
         b_lower, b_upper = implied_b_bounds(n, m, g, a_max)
+        n_mid = m_mid = g_mid = mid_active = None
+        if midpoints is not None and mid_rows:
+            (n_mid, m_mid, g_mid), _, _ = _stack_rows(mid_rows, ('n', 'm', 'g'))
+            a_mid_max, mid_active = second_order_activity(n_mid, m_mid, g_mid, a_mid_max)
         active3 = np.any(np.stack([r, s3, t]) != 0.0, axis=0)
         return cls(s=path.s, h=np.diff(path.s), a_max=a_max, a_mid_max=a_mid_max,
                    b_lower=b_lower, b_upper=b_upper, n=n, m=m, g=g,
                    second_labels=labels2, second_kinds=kinds2, second_active=active2,
                    r=r, s3=s3, t=t, f=f, third_labels=labels3, third_kinds=kinds3,
-                   third_active=active3)
+                   third_active=active3, n_mid=n_mid, m_mid=m_mid, g_mid=g_mid,
+                   mid_active=mid_active)
 
 
 def implied_b_bounds(n: np.ndarray, m: np.ndarray, g: np.ndarray, a_max: np.ndarray
@@ -326,8 +346,10 @@ def second_order_lp(model: GridModel, boundary: ParameterBoundary) -> LinearProg
     Problem (6): maximise the integral of a with second-order rows only.
 
     Only the boundary velocities (6c) are imposed. Rows are imposed at both ends of each
-    interval (a_i, b_i) and (a_{i+1}, b_i), which makes it a relaxation of every third-order
-    program on the same grid.
+    interval, (a_i, b_i) and (a_{i+1}, b_i). In the continuous setting (6) relaxes every
+    third-order problem; discretised it is close to but not exactly a relaxation (a
+    third-order profile's mean b over an interval need not meet the rows at its ends): on
+    random 7-axis splines its optimum was 0.08 % below the third-order one.
     """
     points = model.points
     intervals = points - 1
@@ -351,6 +373,15 @@ def second_order_lp(model: GridModel, boundary: ParameterBoundary) -> LinearProg
     node_of = np.concatenate([node_of, node_m])
     group = np.concatenate([group, 3 * nodes.size + np.arange(upper_m.size)])
     upper = np.concatenate([upper, upper_m])
+    rows_s, cols_s, vals_s, upper_s, label_s, node_s, group_s = _midpoint_second_block(
+        model, intervals + upper.size, 2, points, np.zeros(intervals, dtype=bool))
+    rows = np.concatenate([rows, rows_s])
+    cols = np.concatenate([cols, cols_s])
+    vals = np.concatenate([vals, vals_s])
+    label = np.concatenate([label, label_s])
+    node_of = np.concatenate([node_of, node_s])
+    group = np.concatenate([group, group_s + 3 * nodes.size + upper_m.size])
+    upper = np.concatenate([upper, upper_s])
     matrix = sp.csc_matrix((np.concatenate([eq_vals, vals]),
                             (np.concatenate([eq_rows, rows]), np.concatenate([eq_cols, cols]))),
                            shape=(intervals + upper.size, num_col))
@@ -421,6 +452,15 @@ def third_order_lp(model: GridModel, boundary: ParameterBoundary, linearisation:
     label2 = np.concatenate([label2, np.full(upper_m.size, len(model.second_labels))])
     node2 = np.concatenate([node2, node_m])
     group2 = np.concatenate([group2, 3 * points + np.arange(upper_m.size)])
+    rows_s, cols_s, vals_s, upper_s, label_s, node_s, group_s = _midpoint_second_block(
+        model, last + upper2.size, 3, points, rest_interval)
+    rows2 = np.concatenate([rows2, rows_s])
+    cols2 = np.concatenate([cols2, cols_s])
+    vals2 = np.concatenate([vals2, vals_s])
+    upper2 = np.concatenate([upper2, upper_s])
+    label2 = np.concatenate([label2, label_s])
+    node2 = np.concatenate([node2, node_s])
+    group2 = np.concatenate([group2, group_s + 3 * points + upper_m.size])
 
     lam = _linearisation_point(linearisation, boundary, last)
     # third-order rows at both ends of every interval: c is constant on an interval but
@@ -465,7 +505,7 @@ def third_order_lp(model: GridModel, boundary: ParameterBoundary, linearisation:
         row_label=np.concatenate([np.full(last, -1), label2, label3 + offset]),
         row_node=np.concatenate([i, node2, node3]),
         row_group=np.concatenate([np.full(last, -1), group2,
-                                  group3 + 3 * points + upper_m.size]),
+                                  group3 + 6 * points + upper_m.size]),
         labels=list(model.second_labels) + [MIDPOINT_LABEL] + list(model.third_labels),
         order=3,
         structure=('third', points, upper2.size, upper3.size, rest_start, rest_goal,
@@ -506,6 +546,38 @@ def _midpoint_block(model: GridModel, start_row: int, b_weights: tuple[float, fl
         vals.append(b_weights[1] * h)
     return (np.concatenate(rows), np.concatenate(cols), np.concatenate(vals),
             model.a_mid_max[interval], interval)
+
+
+def _midpoint_second_block(model: GridModel, start_row: int, order: int, b_offset: int,
+                           skip: np.ndarray):
+    """
+    COO entries of the second-order rows at interval midpoints, n a_mid + m b_mid <= g.
+
+    Third order (b at grid points): a_mid = a_i + h (3 b_i + b_{i+1}) / 4 and
+    b_mid = (b_i + b_{i+1}) / 2, exact for the quadratic a of the interval. Second order (b
+    per interval): a_mid = a_i + h b_i and b_mid = b_i. Intervals in ``skip`` (the rest
+    models, whose a and b are monotone on the interval) get none.
+    """
+    if model.mid_active is None:
+        empty = np.zeros(0)
+        return (empty.astype(int), empty.astype(int), empty, empty, empty.astype(int),
+                empty.astype(int), empty.astype(int))
+    active = model.mid_active & ~skip[:, None]
+    interval, k = np.nonzero(active)
+    n = model.n_mid[interval, k]
+    m = model.m_mid[interval, k]
+    h = model.h[interval]
+    row = start_row + np.arange(interval.size)
+    if order == 3:
+        rows = np.concatenate([row, row, row])
+        cols = np.concatenate([interval, b_offset + interval, b_offset + interval + 1])
+        vals = np.concatenate([n, 0.75 * h * n + 0.5 * m, 0.25 * h * n + 0.5 * m])
+    else:
+        rows = np.concatenate([row, row])
+        cols = np.concatenate([interval, b_offset + interval])
+        vals = np.concatenate([n, h * n + m])
+    group = interval * 3 + (np.sign(m).astype(int) + 1)
+    return rows, cols, vals, model.g_mid[interval, k], k, interval, group
 
 
 def _second_order_block(model: GridModel, nodes: np.ndarray, a_col: np.ndarray,
