@@ -17,19 +17,15 @@ from typing import Any, Callable, Optional
 import numpy as np
 import pytest
 
+from tlp_planner_ros.core.cases import FRANKA_WAYPOINTS as _CASE_WAYPOINTS
+
 _COUNTER = itertools.count()
 
 #: Default timeout of any wait in the node tests [s] (the machine may be slow and shared).
 TIMEOUT = 60.0
 
 #: Waypoints of the bundled Franka example (config/examples/franka_moving_start.yaml).
-FRANKA_WAYPOINTS = np.array([
-    [-1.0, -0.1, 0.4, -1.3, -0.3, 1.2, 0.3],
-    [-0.4, 0.0, 0.1, -0.9, 0.3, 1.5, 0.8],
-    [0.3, -0.2, -0.3, -1.5, 0.6, 1.9, 1.2],
-    [0.8, 0.0, -0.5, -1.0, 0.2, 1.6, 0.6],
-    [1.1, -0.2, -0.2, -1.6, -0.4, 1.3, -0.2],
-])
+FRANKA_WAYPOINTS = _CASE_WAYPOINTS
 PANDA_JOINTS = [f'panda_joint{i}' for i in range(1, 8)]
 
 

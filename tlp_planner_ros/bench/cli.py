@@ -28,13 +28,14 @@ SECTIONS = ('cases', 'acceleration', 'start', 'grid', 'memory', 'plots')
 
 METHOD_NOTES = {
     'TLP-ILM': 'the core planner, default options (`PlannerOptions()`: 10 ILM steps, '
-               'oscillation removal, velocity rows at interval midpoints), on the sampled '
+               'oscillation removal, velocity and second-order rows at interval '
+               'midpoints), on the sampled '
                'path.',
     'LP baseline [2]': "the core's program (12): a-bar from (6), then one third-order LP "
                        'with f a^(-1/2) replaced by f a-bar^(-1/2); raw profile.',
     'second-order (6)': "the core's program (6) alone (no jerk limit): the lower bound on "
                         "motion time in the core's discretisation (with midpoint velocity "
-                        'rows); profile mapped as piecewise-linear a.',
+                        'and second-order rows); profile mapped as piecewise-linear a.',
     'copp-py': "a `copp.Robot` holding the same samples (`append_s`, `set_q` with q'''),"
                ' `add_velocity_limits` / `add_acceleration_limits` / `add_jerk_limits`, the '
                'feedrate as raw first-order bounds (`constraints.add_constraint_1st`), torque '
@@ -43,7 +44,7 @@ METHOD_NOTES = {
                'and `solver.topp3_lp.solve` again linearised at its own (a, b) '
                '(`b_linearization`), `num_stationary_max=1`. Its node profile (a, b) is timed '
                'with `Profile.third_order(s, a, b)` (b piecewise linear; its constant-jerk '
-               "rest intervals, a_1 = 1.5 h b_1, are the core's model). No midpoint velocity "
+               "rest intervals, a_1 = 1.5 h b_1, are the core's model). No midpoint "
                'rows (copp has none).',
     'toppra': "`algorithm.TOPPRA` with `solver_wrapper='seidel'` on the grid, a geometric "
               'path returning the same samples at the grid points, '
@@ -54,7 +55,7 @@ METHOD_NOTES = {
               'a start acceleration cannot be imposed.',
     'IPOPT on (5)': "problem (5) in the core's third-order discretisation (a, b at the grid "
                     'points, c per interval, rows at both ends of each interval, midpoint '
-                    'velocity rows, the same rest-end model) with the exact '
+                    'velocity and second-order rows, the same rest-end model) with the exact '
                     "sqrt(a) (r a + s b + t c) <= f, CasADi `nlpsol('ipopt')` (MUMPS), "
                     "started from the LP baseline and run to IPOPT's convergence; its (a, b) "
                     'timed with `Profile.third_order`. Planning time includes the LP start, '

@@ -53,20 +53,3 @@ def grid_data(problem: PlanningProblem, options: PlannerOptions = PlannerOptions
     check_within_limits(model, boundary)
     return GridData(geometry=geometry, model=model, boundary=boundary,
                     build_time=time.perf_counter() - started)
-
-
-def rest_jerk_bound(model: GridModel, node: int, h: float) -> float:
-    """
-    Return the largest |b| next to an end at rest that the jerk rows there allow.
-
-    With constant s-dddot = j from rest over an interval of length h, the far end has
-    |b| = (6 h)^(1/3) j^(2/3), and every row with t_k > 0 must satisfy t_k j <= f_k at the rest
-    point (the model of :mod:`tlp_planner_ros.core.lp`, restated so that the nonlinear
-    reference imposes the same end model).
-    """
-    t = model.t[node]
-    f = model.f[node]
-    positive = (t > 0.0) & model.third_active[node]
-    if not np.any(positive):
-        return np.inf
-    return float((6.0 * h) ** (1.0 / 3.0) * np.min(f[positive] / t[positive]) ** (2.0 / 3.0))

@@ -8,7 +8,8 @@ that the only difference to TLP is the linearisation:
   constant on each interval, kinematics a_{j+1} - a_j = h_j (b_j + b_{j+1});
 * first-order bounds 0 <= a_i <= a_max,i, and a(midpoint) <= a_mid_max,j on every interval
   (a_j + h_j (3 b_j + b_{j+1}) / 4, as the core);
-* second-order rows n a_i + m b_i <= g at every grid point;
+* second-order rows n a_i + m b_i <= g at every grid point, and at every interval
+  midpoint with a_mid as above and b_mid = (b_j + b_{j+1}) / 2 (as the core);
 * third-order rows at both ends of every interval with that interval's c, in the exact
   form (5e) multiplied through by sqrt(a) > 0: sqrt(a_i) (r a_i + s b_i + t c_j) <= f;
 * ends at rest use the core's model: constant s-dddot over the first (last) interval,
@@ -31,8 +32,8 @@ from typing import Any, Optional
 import numpy as np
 import scipy.sparse as sp
 
-from .grid import GridData, rest_jerk_bound
-from ..core.lp import SolverOptions
+from .grid import GridData
+from ..core.lp import rest_jerk_bound, SolverOptions
 from ..core.profile import Profile
 from ..core.tlp import ALGORITHMS
 
@@ -120,6 +121,24 @@ def _rows(data: GridData) -> _Rows:
                            np.concatenate([scale, 0.75 * h[mid] * scale,
                                            0.25 * h[mid] * scale]),
                            np.full(mid.size, -np.inf), limit * scale))
+
+    # second-order rows at interval midpoints, with a_mid as above and
+    # b_mid = (b_j + b_{j+1}) / 2 (as the core, rest intervals excepted)
+    if model.mid_active is not None:
+        skip = np.zeros(last, dtype=bool)
+        skip[0] |= rest_start
+        skip[-1] |= rest_goal
+        mid, k = np.nonzero(model.mid_active & ~skip[:, None])
+        if mid.size:
+            n, m, g = model.n_mid[mid, k], model.m_mid[mid, k], model.g_mid[mid, k]
+            scale = 1.0 / np.where(np.abs(g) > 0.0, np.abs(g),
+                                   np.maximum(np.abs(n), np.abs(m)))
+            row = np.arange(mid.size)
+            blocks.append((np.concatenate([row, row, row]),
+                           np.concatenate([mid, points + mid, points + mid + 1]),
+                           np.concatenate([n * scale, (0.75 * h[mid] * n + 0.5 * m) * scale,
+                                           (0.25 * h[mid] * n + 0.5 * m) * scale]),
+                           np.full(mid.size, -np.inf), g * scale))
 
     rows, cols, vals, lower, upper = [], [], [], [], []
     offset = 0

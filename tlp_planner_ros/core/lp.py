@@ -325,7 +325,7 @@ class LinearProgram:
     structure: tuple
 
 
-def _rest_jerk_bound(model: GridModel, node: int, h: float) -> float:
+def rest_jerk_bound(model: GridModel, node: int, h: float) -> float:
     """
     Largest |b| next to an end at rest allowed by the jerk rows at that end, t j <= f.
 
@@ -487,11 +487,11 @@ def third_order_lp(model: GridModel, boundary: ParameterBoundary, linearisation:
     col_lower[last] = col_upper[last] = boundary.a_goal
     col_lower[num_col - 1] = col_upper[num_col - 1] = boundary.b_goal
     if rest_start:
-        col_upper[points + 1] = min(col_upper[points + 1], _rest_jerk_bound(model, 0, h[0]))
+        col_upper[points + 1] = min(col_upper[points + 1], rest_jerk_bound(model, 0, h[0]))
         col_lower[points + 1] = max(col_lower[points + 1], 0.0)
     if rest_goal:
         col_lower[points + last - 1] = max(col_lower[points + last - 1],
-                                           -_rest_jerk_bound(model, last, h[last - 1]))
+                                           -rest_jerk_bound(model, last, h[last - 1]))
         col_upper[points + last - 1] = min(col_upper[points + last - 1], 0.0)
     cost = np.zeros(num_col)
     cost[:points] = _trapezoid_weights(h)

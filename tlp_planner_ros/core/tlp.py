@@ -261,22 +261,29 @@ def boundary_linearisation(model: GridModel, previous: np.ndarray,
     step to step, a*_{p-1} is far below a_b (at step 1 it is the profile at rest, which
     leaves s = 0 like s^(4/3)), so the new profile, which must start at a_b and cannot
     fall away from it faster than the jerk allows, would be cut off: (11) was infeasible
-    at step 1 on 12 of 17 replans from the Franka case. On the stretch from that end up to
-    the first grid point where a*_{p-1} reaches a_b, lambda is raised to a_b (capped by the
+    at step 1 on 12 of 17 replans from the Franka case. Next to that end, lambda is raised
+    to the profile's first-order prediction a_b + 2 b_b x (x the distance from the end),
+    while that stays within a factor 2 of a_b and until a*_{p-1} reaches it (capped by the
     velocity bound). Any lambda > 0 keeps the linearised program inside the true one (the
     tangent of the concave a^(-1/2) lies below it), so this changes how conservative the
     step is, never the feasibility of its result.
     """
     lam = np.array(previous, dtype=float, copy=True)
-    ends = ((boundary.a_start, slice(None)), (boundary.a_goal, slice(None, None, -1)))
-    for value, order in ends:
+    ends = ((boundary.a_start, boundary.b_start, slice(None)),
+            (boundary.a_goal, -boundary.b_goal, slice(None, None, -1)))
+    for value, slope, order in ends:
         if value <= 0.0:
             continue
         ahead = lam[order]
-        reached = np.flatnonzero(ahead >= value)
+        distance = np.abs(model.s[order] - model.s[order][0])
+        # the new profile leaves the end along a = a_b + 2 b_b x: predict it there, as long
+        # as the prediction stays within a factor 2 of a_b
+        predicted = value + 2.0 * slope * distance
+        near = (predicted > 0.5 * value) & (predicted < 2.0 * value)
+        reached = np.flatnonzero((ahead >= predicted) | ~near)
         stop = int(reached[0]) if reached.size else ahead.size
         cap = model.a_max[order][:stop]
-        ahead[:stop] = np.maximum(ahead[:stop], np.minimum(value, cap))
+        ahead[:stop] = np.maximum(ahead[:stop], np.minimum(predicted[:stop], cap))
         lam[order] = ahead
     return lam
 
