@@ -15,7 +15,7 @@ The ``tlp_planner`` node: PlanTrajectory service, topic-driven replanning, setpo
 
 Planning never runs in an executor thread that other callbacks need: the service has its own
 callback group (one request at a time), topic requests go to a worker thread, the stream
-timer has its own group. Bad input is answered (service) or reported on ``~/status`` (topics),
+runs in a thread of its own. Bad input is answered (service) or reported on ``~/status`` (topics),
 never raised; the trajectory in execution stays in force.
 """
 
@@ -66,7 +66,7 @@ CODE_NAMES = {Response.SUCCESS: 'SUCCESS', Response.INVALID_REQUEST: 'INVALID_RE
 #: A spliced trajectory must be published at least this long before its splice instant [ns].
 SPLICE_MARGIN_NS = 2_000_000
 
-#: Executor threads of the node's main (service, topics, stream timer, parameters).
+#: Executor threads of the node's main (service, topics, parameters).
 EXECUTOR_THREADS = 4
 
 TRAJECTORY_QOS = QoSProfile(depth=2, history=HistoryPolicy.KEEP_LAST,
@@ -667,7 +667,7 @@ class PlannerNode(Node):
                                     throttle_duration_sec=5.0)
 
     def stream_statistics(self) -> dict[str, float]:
-        """Achieved rate and period jitter of the stream timer since it (re)started."""
+        """Achieved rate and period jitter of the stream since it (re)started."""
         ticks = np.asarray(self._stream_ticks, dtype=float)
         if ticks.size < 3:
             return {'ticks': int(ticks.size)}
