@@ -17,6 +17,7 @@ Q1 = FRANKA_WAYPOINTS[2]
 # In the middle, the stretched arm needs 55 N m on panda_joint2 to hold itself (limit 25).
 TOO_HEAVY = np.array([0.0, 1.2, 0.0, -0.3, 0.0, 1.5, 0.3])
 HEAVY = np.array([0.0, 1.0, 0.0, -0.8, 0.0, 1.5, 0.3])  # 54 N m, far from joint limits
+OUTSIDE = Q1 + np.array([0.0, 0.0, 0.0, 1.6, 0.0, 0.0, 0.0])  # panda_joint4 above -0.0698
 
 
 def _with(request_maker, **fields):
@@ -134,9 +135,11 @@ TOPIC_CASES = [
      'INVALID_REQUEST', 'unknown joints'),
     ('empty', lambda: JointTrajectory(joint_names=PANDA_JOINTS), 'INVALID_REQUEST',
      'no points'),
-    ('outside joint limits', lambda: _outside_limits().joint_path, 'INVALID_REQUEST',
-     'outside its position limits'),
-    ('infeasible', lambda: joint_path(np.vstack([Q0, HEAVY, Q1])), 'INFEASIBLE',
+    # the offending waypoints come after the arm's destination Q1, so that none of them is
+    # among the waypoints skipped as already passed, wherever the arm is when it arrives
+    ('outside joint limits', lambda: joint_path(np.vstack([Q1, OUTSIDE, Q1])),
+     'INVALID_REQUEST', 'outside its position limits'),
+    ('infeasible', lambda: joint_path(np.vstack([Q1, HEAVY, Q1])), 'INFEASIBLE',
      'infeasible'),
     ('absurd waypoints', lambda: _huge().joint_path, 'INVALID_REQUEST', 'max_waypoints'),
 ]
