@@ -38,24 +38,16 @@ def load_service_request(path: str, scaling: Optional[Mapping[str, float]] = Non
                          method: Optional[str] = None,
                          grid_points: Optional[int] = None) -> ServiceRequest:
     """Read a YAML request into a PlanTrajectory request; ValueError naming the problem."""
-    import yaml
-
     from tlp_planner_interfaces.srv import PlanTrajectory
     from trajectory_msgs.msg import JointTrajectoryPoint
 
-    from .core.request import problem_from_mapping
+    from .core.request import problem_from_mapping, read_mapping
     file = FilePath(path)
     if not file.is_file():
         raise ValueError(f'request: no such file {path}')
     if file.suffix not in ('.yaml', '.yml'):
         raise ValueError(f'request: --service needs a .yaml/.yml request, got {file.name}')
-    try:
-        data = yaml.safe_load(file.read_text())
-    except yaml.YAMLError as error:
-        raise ValueError(f'request: {file.name} is not valid YAML: {error}') from None
-    if not isinstance(data, Mapping):
-        raise ValueError(f'request: {file.name} must hold a mapping of request keys')
-    data = dict(data)
+    data = dict(read_mapping(file))
     factors = dict(data.pop('scaling', None) or {})
     unknown = set(factors) - set(SCALING_KINDS)
     if unknown:

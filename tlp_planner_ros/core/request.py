@@ -68,6 +68,11 @@ def load_request(path: str) -> tuple[PlanningProblem, PlannerOptions]:
         return problem_from_npz(file), PlannerOptions()
     if file.suffix not in ('.yaml', '.yml'):
         raise ValueError(f'request: expected a .yaml, .yml or .npz file, got {file.name}')
+    return problem_from_mapping(read_mapping(file), file.parent)
+
+
+def read_mapping(file: FilePath) -> Mapping[str, Any]:
+    """Return the mapping of request keys in a YAML file; ValueError saying what is wrong."""
     import yaml
     try:
         data = yaml.safe_load(file.read_text())
@@ -75,7 +80,7 @@ def load_request(path: str) -> tuple[PlanningProblem, PlannerOptions]:
         raise ValueError(f'request: {file.name} is not valid YAML: {error}') from error
     if not isinstance(data, Mapping):
         raise ValueError(f'request: {file.name} must hold a mapping of request keys')
-    return problem_from_mapping(data, file.parent)
+    return data
 
 
 def _options(data: Mapping[str, Any]) -> PlannerOptions:
