@@ -211,3 +211,16 @@ def test_ilm_raises_the_linearisation_next_to_a_moving_start(monkeypatch):
                         previous)
     plain = plan(problem)
     assert not plain.feasible and plain.report.ilm_step == 1, plain.message
+
+
+def test_reference_profile_is_used_and_checked():
+    """A known profile as linearisation point: its own plan again; a wrong shape is refused."""
+    problem = franka_case(250)
+    first = plan(problem)
+    again = plan(replace(problem, grid=first.grid, reference=first.profile.a))
+    assert again.feasible, again.message
+    assert again.motion_time == pytest.approx(first.motion_time, rel=1e-3)
+    with pytest.raises(ValueError, match='reference: expected one value per grid point'):
+        plan(replace(problem, grid=first.grid, reference=first.profile.a[:-1]))
+    with pytest.raises(ValueError, match='reference: values must be'):
+        plan(replace(problem, grid=first.grid, reference=-first.profile.a))

@@ -111,7 +111,7 @@ def plan_from_splice(robot, splice: SplicePoint, waypoints: np.ndarray, goal: Bo
     spliced = splice_path(splice, waypoints, goal, settings.blend_time, settings.grid_points)
     problem = PlanningProblem(path=spliced.path, limits=settings.limits, robot=robot,
                               start=splice.start, goal=goal, grid=spliced.grid,
-                              grid_points=int(spliced.grid.size))
+                              grid_points=int(spliced.grid.size), reference=spliced.reference)
     result = plan(problem, settings.options())
     return Planned(result=result, grid=spliced.grid, waypoints=spliced.waypoints, notes=[],
                    splice=splice, dropped=spliced.dropped,

@@ -450,6 +450,7 @@ class SplicedPath:
     waypoints: np.ndarray
     dropped: int
     blend_nodes: int
+    reference: Optional[np.ndarray] = None
 
 
 def splice_path(splice: SplicePoint, waypoints: np.ndarray, goal: BoundaryState,
@@ -500,5 +501,12 @@ def splice_path(splice: SplicePoint, waypoints: np.ndarray, goal: BoundaryState,
     new_grid = blend_length + np.linspace(0.0, 1.0, new_points)[1:]
     full = np.concatenate([blend_grid, new_grid])
     full[-1] = path.domain[1]
+    # the old plan's own profile on the blend, in the new parameter (v = (s - s_splice) /
+    # rate, so v-dot^2 = s-dot^2 / rate^2): the new programs linearise at it there
+    reference = np.full(full.size, np.nan)
+    profile = getattr(segment.result, 'profile', None)
+    if profile is not None and profile.a.size == grid.size:
+        reference[:blend_grid.size] = profile.a[splice.node:splice.node + blend_grid.size] / (
+            rate * rate)
     return SplicedPath(path=path, grid=full, join=at_join.q[0], waypoints=points,
-                       dropped=dropped, blend_nodes=int(blend_grid.size))
+                       dropped=dropped, blend_nodes=int(blend_grid.size), reference=reference)

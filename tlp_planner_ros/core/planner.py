@@ -143,6 +143,7 @@ class PlanResult:
     timeline: Optional[Timeline] = None
     path: Optional[Any] = None
     grid: Optional[np.ndarray] = None
+    profile: Optional[Any] = None
 
     @property
     def motion_time(self) -> float:
@@ -241,6 +242,20 @@ def check_position_limits(problem: PlanningProblem, geometry) -> None:
                          f'[{lower[joint]:.6g}, {upper[joint]:.6g}]')
 
 
+def _reference(problem: PlanningProblem, grid: np.ndarray) -> Optional[np.ndarray]:
+    """Validate the problem's reference profile against the grid (None when not given)."""
+    if problem.reference is None:
+        return None
+    reference = np.asarray(problem.reference, dtype=float)
+    if reference.shape != grid.shape:
+        raise ValueError(f'reference: expected one value per grid point ({grid.size}), got '
+                         f'shape {reference.shape}')
+    known = np.isfinite(reference)
+    if np.any(np.isinf(reference)) or np.any(reference[known] < 0.0):
+        raise ValueError('reference: values must be s-dot^2 >= 0 (NaN where unknown)')
+    return reference
+
+
 def plan(problem: PlanningProblem, options: PlannerOptions = PlannerOptions()) -> PlanResult:
     """
     Plan a time-optimal, jerk-limited motion along ``problem.path``.
@@ -277,7 +292,8 @@ def plan(problem: PlanningProblem, options: PlannerOptions = PlannerOptions()) -
     mark = time.perf_counter()
     if options.method == 'tlp':
         outcome = ALGORITHMS['tlp'](model, boundary, ilm_steps=options.ilm_steps,
-                                    options=options.solver)
+                                    options=options.solver,
+                                    reference=_reference(problem, grid))
     else:
         outcome = ALGORITHMS[options.method](model, boundary, options=options.solver)
     stages['programs'] = time.perf_counter() - mark
@@ -305,6 +321,7 @@ def plan(problem: PlanningProblem, options: PlannerOptions = PlannerOptions()) -
         timeline = Timeline.from_profile(outcome.profile)
     result.timeline = timeline
     result.path = problem.path
+    result.profile = outcome.profile
     samples = timeline.duration * options.sample_rate
     if samples > MAX_SAMPLES:
         raise ValueError(f'sample_rate: {timeline.duration:.1f} s of motion at '

@@ -37,7 +37,10 @@ class PlanningProblem:
 
     ``grid`` fixes the discretisation points in the path parameter (strictly increasing,
     spanning the path's domain); when None, ``grid_points`` points of the path's default grid
-    are used.
+    are used. ``reference`` (optional, one value per grid point of ``grid``, NaN where
+    unknown) is a known profile a = s-dot^2 along part of the path, such as the plan being
+    replaced on the stretch a replan shares with it: TLP linearises there at it instead of
+    at its own guesses (a jerk-saturated state is only met by a tangent at itself).
     """
 
     path: Path
@@ -48,3 +51,4 @@ class PlanningProblem:
     grid: Optional[np.ndarray] = None
     grid_points: int = 1000
     name: str = ''
+    reference: Optional[np.ndarray] = None

@@ -288,9 +288,23 @@ def boundary_linearisation(model: GridModel, previous: np.ndarray,
     return lam
 
 
+def _with_reference(lam: np.ndarray, reference: Optional[np.ndarray]) -> np.ndarray:
+    """Return ``lam`` with the known values of ``reference`` (positive ones) in its place."""
+    if reference is None:
+        return lam
+    known = np.isfinite(reference) & (reference > 0.0)
+    return np.where(known, reference, lam)
+
+
 def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10,
-              options: SolverOptions = SolverOptions()) -> ProfileResult:
-    """Algorithm 1: TLP, falling back to ILM with ``ilm_steps`` steps when (7) is infeasible."""
+              options: SolverOptions = SolverOptions(),
+              reference: Optional[np.ndarray] = None) -> ProfileResult:
+    """
+    Algorithm 1: TLP, falling back to ILM with ``ilm_steps`` steps when (7) is infeasible.
+
+    ``reference`` (NaN where unknown) replaces the linearisation point of (7) and of the
+    last ILM step (the ones with the full boundary) where it is known.
+    """
     if int(ilm_steps) < 1:
         raise ValueError(f'ilm_steps: expected at least 1, got {ilm_steps}')
     runner = _Runner(model, options)
@@ -299,7 +313,7 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
     if not bar.optimal:
         return runner.fail('tlp', 'second-order program (6)', lp6, bar)
     objectives = {'J_bar': bar.objective}
-    lp7 = third_order_lp(model, boundary, bar.x[:model.points])
+    lp7 = third_order_lp(model, boundary, _with_reference(bar.x[:model.points], reference))
     tilde = runner.run('(7)', lp7, *seeds.for_third(bar))
     if tilde.optimal:
         objectives['J_tilde'] = tilde.objective
@@ -330,7 +344,10 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
     previous = _split_third(model, star.x)[0]
     for step in range(1, int(ilm_steps) + 1):
         scaled = boundary.scaled(step / ilm_steps)
-        lp11 = third_order_lp(model, scaled, boundary_linearisation(model, previous, scaled))
+        lam = boundary_linearisation(model, previous, scaled)
+        if step == ilm_steps:
+            lam = _with_reference(lam, reference)
+        lp11 = third_order_lp(model, scaled, lam)
         star = runner.run(f'(11) step {step}', lp11)
         if not star.optimal:
             return runner.fail('tlp', 'incremental linearisation (11)', lp11, star, step,
