@@ -176,27 +176,8 @@ class GridModel:
         a_mid_max = None
         mid_rows: list[SecondOrderRows] = []
         if midpoints is not None:
-            a_mid_max = np.full(points - 1, np.inf)
-            for constraint in constraints:
-                bound = constraint.velocity_bound(midpoints)
-                if bound is not None:
-                    a_mid_max = np.minimum(a_mid_max, bound)
-                rows_mid = constraint.second_order(midpoints)
-                if rows_mid is not None:
-                    mid_rows.append(rows_mid)
-        a_max = np.full(points, np.inf)
-        second: list[SecondOrderRows] = []
-        third: list[ThirdOrderRows] = []
-        for constraint in constraints:
-            bound = constraint.velocity_bound(path)
-            if bound is not None:
-                a_max = np.minimum(a_max, bound)
-            rows2 = constraint.second_order(path)
-            if rows2 is not None:
-                second.append(rows2)
-            rows3 = constraint.third_order(path)
-            if rows3 is not None:
-                third.append(rows3)
+            a_mid_max, mid_rows, _ = _evaluate(constraints, midpoints, third=False)
+        a_max, second, third = _evaluate(constraints, path, third=True)
         empty = np.zeros((points, 0))
         if second:
             (n, m, g), labels2, kinds2 = _stack_rows(second, ('n', 'm', 'g'))
@@ -225,6 +206,25 @@ class GridModel:
                    r=r, s3=s3, t=t, f=f, third_labels=labels3, third_kinds=kinds3,
                    third_active=active3, n_mid=n_mid, m_mid=m_mid, g_mid=g_mid,
                    mid_active=mid_active)
+
+
+def _evaluate(constraints: Sequence[Constraint], samples: PathSamples, third: bool
+              ) -> tuple[np.ndarray, list[SecondOrderRows], list[ThirdOrderRows]]:
+    """Return the tightest bound on a, the second-order and (if asked) third-order rows."""
+    a_max = np.full(samples.size, np.inf)
+    second: list[SecondOrderRows] = []
+    third_rows: list[ThirdOrderRows] = []
+    for constraint in constraints:
+        bound = constraint.velocity_bound(samples)
+        if bound is not None:
+            a_max = np.minimum(a_max, bound)
+        rows2 = constraint.second_order(samples)
+        if rows2 is not None:
+            second.append(rows2)
+        rows3 = constraint.third_order(samples) if third else None
+        if rows3 is not None:
+            third_rows.append(rows3)
+    return a_max, second, third_rows
 
 
 def implied_b_bounds(n: np.ndarray, m: np.ndarray, g: np.ndarray, a_max: np.ndarray
