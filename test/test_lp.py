@@ -414,7 +414,7 @@ def test_diagnosis_of_a_feasible_program_is_empty(models, programs):
 def _unscaled(monkeypatch, build):
     """Build a program with row scaling turned off."""
     with monkeypatch.context() as patch:
-        patch.setattr(lp_module, '_scale_rows', lambda matrix, *args, **kwargs: matrix.tocsc())
+        patch.setattr(lp_module, '_scale_rows', lambda matrix, *args, **kwargs: matrix.tocsr())
         return build()
 
 

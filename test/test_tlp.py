@@ -8,7 +8,7 @@ import pytest
 from tlp_planner_ros.core.boundary import tangential_state
 from tlp_planner_ros.core.cases import butterfly_case, franka_case
 from tlp_planner_ros.core.limits import Limits
-from tlp_planner_ros.core.lp import GridModel, third_order_lp
+from tlp_planner_ros.core.lp import GridModel, SolverOptions, third_order_lp
 from tlp_planner_ros.core.paths import ButterflyPath
 from tlp_planner_ros.core.planner import build_constraints, plan, PlannerOptions
 from tlp_planner_ros.core.problem import PlanningProblem
@@ -224,3 +224,24 @@ def test_reference_profile_is_used_and_checked():
         plan(replace(problem, grid=first.grid, reference=first.profile.a[:-1]))
     with pytest.raises(ValueError, match='reference: values must be'):
         plan(replace(problem, grid=first.grid, reference=-first.profile.a))
+
+
+@pytest.mark.parametrize('solver', [
+    SolverOptions(coarse_factor=0),  # no coarse grid: seeds from the velocity bounds
+    SolverOptions(seed_basis=False),  # coarse working set only
+    SolverOptions(lazy_rows=False),  # every row, no seeding at all
+], ids=['no-coarse-grid', 'no-seed-basis', 'all-rows'])
+def test_seeds_change_the_speed_never_the_optimum(solver):
+    """(6), (7) and (10) reach the same optima with and without coarse-grid seeds."""
+    problem = franka_case(400)
+    seeded = plan(problem)
+    other = plan(problem, PlannerOptions(solver=solver))
+    assert seeded.feasible and other.feasible
+    for name in ('J_bar', 'J_tilde', 'J_star'):
+        assert seeded.objectives[name] == pytest.approx(other.objectives[name], rel=1e-7), name
+    assert seeded.motion_time == pytest.approx(other.motion_time, rel=1e-5)
+    # the default solves (7) from a basis guessed on the coarse grid: fewer iterations
+    if solver.coarse_factor and solver.lazy_rows:
+        first = {record.name: record for record in seeded.solves}['(7)']
+        plain = {record.name: record for record in other.solves}['(7)']
+        assert first.iterations < plain.iterations

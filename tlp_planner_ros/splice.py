@@ -27,7 +27,7 @@ import numpy as np
 from scipy.interpolate import make_interp_spline
 
 from .core.geometry import Path, PathSamples
-from .core.paths import REPEAT_TOLERANCE, SplinePath
+from .core.paths import evaluate_power_form, power_form, REPEAT_TOLERANCE, SplinePath
 from .core.planner import PlanResult
 from .core.problem import BoundaryState
 
@@ -171,8 +171,7 @@ class SepticSpline(Path):
             goal = [(1, np.asarray(goal_dq, dtype=float)),
                     (2, zero if goal_ddq is None else np.asarray(goal_ddq, dtype=float)),
                     (3, zero)]
-        self._spline = make_interp_spline(knots, points, k=7, bc_type=(start, goal))
-        self._derivatives = [self._spline.derivative(order) for order in (1, 2, 3)]
+        self._pieces = power_form(make_interp_spline(knots, points, k=7, bc_type=(start, goal)))
         self._dof = int(points.shape[1])
 
     @property
@@ -193,8 +192,7 @@ class SepticSpline(Path):
     def evaluate(self, s: np.ndarray) -> PathSamples:
         """Return q, q', q'', q''' at ``s`` in [0, 1]."""
         s = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
-        return PathSamples(s=s, q=self._spline(s), dq=self._derivatives[0](s),
-                           ddq=self._derivatives[1](s), dddq=self._derivatives[2](s))
+        return evaluate_power_form(self._pieces, s)
 
 
 @dataclass(frozen=True)

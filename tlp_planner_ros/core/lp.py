@@ -141,9 +141,7 @@ class GridModel:
         again; the velocity bound at the middle fine point of each coarse interval serves
         as its midpoint bound. Used to guess which rows bind before the fine solve.
         """
-        keep = np.arange(0, self.points, int(factor))
-        if keep[-1] != self.points - 1:
-            keep = np.append(keep, self.points - 1)
+        keep = self.coarse_nodes(factor)
         middle = (keep[:-1] + keep[1:]) // 2
         a_mid = None if self.a_mid_max is None else self.a_max[middle]
         with_mid = self.n_mid is not None
@@ -159,6 +157,13 @@ class GridModel:
             m_mid=self.m[middle] if with_mid else None,
             g_mid=self.g[middle] if with_mid else None,
             mid_active=self.second_active[middle] if with_mid else None)
+
+    def coarse_nodes(self, factor: int) -> np.ndarray:
+        """Return the indices of the grid points :meth:`coarsened` keeps."""
+        keep = np.arange(0, self.points, int(factor))
+        if keep[-1] != self.points - 1:
+            keep = np.append(keep, self.points - 1)
+        return keep
 
     @classmethod
     def build(cls, path: PathSamples, constraints: Sequence[Constraint],
@@ -312,7 +317,7 @@ class LinearProgram:
     """
 
     cost: np.ndarray
-    matrix: sp.csc_matrix
+    matrix: sp.csr_matrix
     row_lower: np.ndarray
     row_upper: np.ndarray
     col_lower: np.ndarray
@@ -640,8 +645,8 @@ def _third_order_block(model: GridModel, nodes: np.ndarray, ivals: np.ndarray,
     return rows, cols, vals, upper, k, node, group
 
 
-def _scale_rows(matrix: sp.csc_matrix, row_lower: np.ndarray, row_upper: np.ndarray,
-                first: int) -> sp.csc_matrix:
+def _scale_rows(matrix: sp.spmatrix, row_lower: np.ndarray, row_upper: np.ndarray,
+                first: int) -> sp.csr_matrix:
     """
     Divide inequality rows (from ``first`` on) and their bounds by their largest coefficient.
 
@@ -663,7 +668,7 @@ def _scale_rows(matrix: sp.csc_matrix, row_lower: np.ndarray, row_upper: np.ndar
     row_upper[finite_up] *= scale[finite_up]
     finite_lo = np.isfinite(row_lower) & (row_lower > -INF)
     row_lower[finite_lo] *= scale[finite_lo]
-    return csr.tocsc()
+    return sp.csr_matrix(csr)
 
 
 def _finite_or_inf(values: np.ndarray) -> np.ndarray:
@@ -732,8 +737,10 @@ class SolverOptions:
     the violation, in the rows' scaled units, above which a row is added.
     ``coarse_factor``: the first third-order program of a plan is seeded with the rows that
     bind on every ``coarse_factor``-th grid point (0 or 1: seed from the second-order
-    solution instead); ``coarse_margin`` is the relative margin of that seed. The seed
-    changes how fast the fine program is solved, never its optimum.
+    solution instead); ``coarse_margin`` is the relative margin of that seed (slack relative
+    to the size of the row's terms). ``seed_basis``: also start the seeded programs from a
+    basis guessed at the coarse solution (:func:`_basis_at`). Seeds change how fast the fine
+    program is solved, never its optimum.
     """
 
     algorithm: str = 'simplex'
@@ -745,6 +752,7 @@ class SolverOptions:
     max_rounds: int = 100
     coarse_factor: int = 8
     coarse_margin: float = 1e-2
+    seed_basis: bool = True
 
 
 @dataclass
@@ -769,9 +777,8 @@ class LpSolution:
 
 
 def _pass(highs: highspy.Highs, lp: LinearProgram, rows: np.ndarray) -> None:
-    """Load the columns of ``lp`` and the given subset of its rows into HiGHS."""
-    matrix = lp.matrix if rows.all() else lp.matrix[rows]
-    matrix = sp.csc_matrix(matrix)
+    """Load the columns of ``lp`` and the given subset of its rows (row-wise) into HiGHS."""
+    matrix = sp.csr_matrix(lp.matrix if rows.all() else lp.matrix[rows])
     model = highspy.HighsLp()
     model.num_col_ = int(matrix.shape[1])
     model.num_row_ = int(matrix.shape[0])
@@ -781,13 +788,56 @@ def _pass(highs: highspy.Highs, lp: LinearProgram, rows: np.ndarray) -> None:
     model.col_upper_ = lp.col_upper
     model.row_lower_ = lp.row_lower[rows]
     model.row_upper_ = lp.row_upper[rows]
-    model.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    model.a_matrix_.format_ = highspy.MatrixFormat.kRowwise
     model.a_matrix_.num_col_ = model.num_col_
     model.a_matrix_.num_row_ = model.num_row_
     model.a_matrix_.start_ = matrix.indptr.astype(np.int32)
     model.a_matrix_.index_ = matrix.indices.astype(np.int32)
     model.a_matrix_.value_ = matrix.data.astype(float)
     highs.passModel(model)
+
+
+_STATUS = np.array([highspy.HighsBasisStatus.kLower, highspy.HighsBasisStatus.kBasic,
+                    highspy.HighsBasisStatus.kUpper], dtype=object)
+
+
+def _basis_at(lp: LinearProgram, rows: np.ndarray, point: np.ndarray) -> highspy.HighsBasis:
+    """
+    Return a basis of the sub-program ``rows`` of ``lp`` guessed from a point near its optimum.
+
+    A vertex has as many rows and bounds binding as there are columns: the equalities, then
+    the inequality rows and column bounds closest to binding at ``point`` (slack relative to
+    the size of the row's terms) fill the rest; everything else is basic. The guess need not
+    be feasible or even nonsingular (HiGHS repairs a singular basis); it only spares the
+    simplex the iterations that would move it there from the slack basis (half of them on
+    the Franka program (7) seeded from the coarse grid).
+    """
+    matrix = lp.matrix[rows]
+    upper = lp.row_upper[rows]
+    equality = lp.row_lower[rows] == upper
+    size = np.abs(upper) + abs(matrix) @ np.abs(point)
+    row_slack = np.where(equality, np.inf, (upper - matrix @ point) / np.maximum(size, 1e-300))
+    col_upper, col_lower = lp.col_upper, lp.col_lower
+    up_slack = np.where(col_upper < INF, (col_upper - point)
+                        / np.maximum(np.abs(col_upper), 1e-300), np.inf)
+    low_slack = np.where(col_lower > -INF, (point - col_lower)
+                         / np.maximum(np.abs(col_lower), 1e-300), np.inf)
+    col_slack = np.minimum(up_slack, low_slack)
+    col_slack[col_upper == col_lower] = -np.inf  # fixed columns are always nonbasic
+    columns = point.size
+    binding = np.argsort(np.concatenate([row_slack, col_slack]), kind='stable')
+    binding = binding[:columns - int(equality.sum())]
+    row_status = np.ones(matrix.shape[0], dtype=int)  # basic
+    row_status[equality] = 0
+    row_status[binding[binding < matrix.shape[0]]] = 2
+    col_status = np.ones(columns, dtype=int)
+    bound = binding[binding >= matrix.shape[0]] - matrix.shape[0]
+    col_status[bound] = np.where(up_slack[bound] <= low_slack[bound], 2, 0)
+    basis = highspy.HighsBasis()
+    basis.col_status = list(_STATUS[col_status])
+    basis.row_status = list(_STATUS[row_status])
+    basis.valid = True
+    return basis
 
 
 def _add_rows(highs: highspy.Highs, lp: LinearProgram, csr: sp.csr_matrix,
@@ -813,7 +863,9 @@ def _most_violated(lp: LinearProgram, candidates: np.ndarray, excess: np.ndarray
 def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
           warm_start: Optional[LpSolution] = None,
           initial_point: Optional[np.ndarray] = None,
-          seed_margin: Optional[float] = None) -> LpSolution:
+          seed_margin: Optional[float] = None,
+          seed_rows: Optional[np.ndarray] = None,
+          seed_basis: bool = False) -> LpSolution:
     """
     Solve ``lp`` (a maximisation) with HiGHS.
 
@@ -833,7 +885,10 @@ def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
     every group at ``initial_point`` (a guess of the solution, such as the previous
     program's), or empty. With ``seed_margin``, only groups whose tightest row is violated
     or within that relative margin of binding at ``initial_point`` are seeded (for guesses
-    close to the solution).
+    close to the solution; the slack is relative to |upper| plus the size of the row's terms
+    there, since a row scaled near zero velocity has a tiny bound). ``seed_rows`` (a mask)
+    joins the initial working set, and with ``seed_basis`` the simplex starts from a basis
+    guessed at ``initial_point`` instead of the slack basis.
     """
     highs = _highs()
     highs.clearModel()
@@ -856,8 +911,11 @@ def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
             excess = lp.matrix @ initial_point - lp.row_upper
             seed = ~equality
             if seed_margin is not None:
-                seed &= excess > -seed_margin * np.maximum(1.0, np.abs(lp.row_upper))
+                size = np.abs(lp.row_upper) + abs(lp.matrix) @ np.abs(initial_point)
+                seed &= excess > -seed_margin * size
             working[_most_violated(lp, np.flatnonzero(seed), excess)] = True
+        if seed_rows is not None:
+            working |= seed_rows
     use_basis = same_shape and (warm_start.working is None
                                 or np.array_equal(warm_start.working, working))
     highs.setOptionValue('presolve', 'off' if use_basis or options.lazy_rows
@@ -867,7 +925,9 @@ def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
     _pass(highs, lp, working)
     if use_basis:
         highs.setBasis(warm_start.basis)
-    csr = lp.matrix.tocsr() if options.lazy_rows else None
+    elif seed_basis and initial_point is not None:
+        highs.setBasis(_basis_at(lp, working, initial_point))
+    csr = lp.matrix
     iterations = 0
     rounds = 0
     while True:
@@ -942,7 +1002,7 @@ def diagnose_infeasibility(lp: LinearProgram, model: GridModel, worst: int = 3
     col_lower[free], col_upper[free] = -INF, INF
     elastic = LinearProgram(
         cost=np.concatenate([np.zeros(num_col), -np.ones(ineq.size)]),
-        matrix=sp.hstack([matrix, slack]).tocsc(), row_lower=lp.row_lower,
+        matrix=sp.hstack([matrix, slack], format='csr'), row_lower=lp.row_lower,
         row_upper=lp.row_upper,
         col_lower=np.concatenate([col_lower, np.zeros(ineq.size)]),
         col_upper=np.concatenate([col_upper, np.full(ineq.size, INF)]),

@@ -95,11 +95,12 @@ def sample(timeline: Timeline, path: Path, rate: float = 1000.0) -> SampledTraje
     s = np.clip(s, start, end)
     s[-1] = end
     geometry = path.evaluate(s)
-    sd_ = sd[:, None]
-    sdd_ = sdd[:, None]
-    qd = geometry.dq * sd_
-    qdd = geometry.ddq * sd_ ** 2 + geometry.dq * sdd_
-    sddd_ = sddd[:, None]
-    qddd = geometry.dddq * sd_ ** 3 + 3.0 * geometry.ddq * (sd_ * sdd_) + geometry.dq * sddd_
+    # the time factors are per sample: form them first, then one pass per term
+    qd = geometry.dq * sd[:, None]
+    qdd = geometry.ddq * (sd * sd)[:, None]
+    qdd += geometry.dq * sdd[:, None]
+    qddd = geometry.dddq * (sd * sd * sd)[:, None]
+    qddd += geometry.ddq * (3.0 * sd * sdd)[:, None]
+    qddd += geometry.dq * sddd[:, None]
     return SampledTrajectory(t=t, q=geometry.q, qd=qd, qdd=qdd, qddd=qddd, s=s, sd=sd, sdd=sdd,
                              sddd=sddd)

@@ -28,6 +28,9 @@ from .lp import (diagnose_infeasibility, GridModel, LinearProgram, LpSolution,
                  Violation)
 from .profile import Profile
 
+# a row of a coarse program binds when its slack is below this (relative to its bound)
+_BINDING = 1e-7
+
 
 @dataclass(frozen=True)
 class InfeasibilityReport:
@@ -105,7 +108,8 @@ class _Runner:
         self._last: Optional[LpSolution] = None
 
     def run(self, name: str, lp: LinearProgram, guess: Optional[np.ndarray] = None,
-            margin: Optional[float] = None) -> LpSolution:
+            margin: Optional[float] = None,
+            rows: Optional[np.ndarray] = None) -> LpSolution:
         """
         Solve ``lp``, warm started when it has the shape of the previous program.
 
@@ -115,7 +119,9 @@ class _Runner:
         warm = self._last is not None and self._last.structure == lp.structure
         result = solve(lp, self.options, warm_start=self._last if warm else None,
                        initial_point=None if warm else guess,
-                       seed_margin=None if warm else margin)
+                       seed_margin=None if warm else margin,
+                       seed_rows=None if warm else rows,
+                       seed_basis=self.options.seed_basis and rows is not None)
         if result.optimal:
             self._last = result
         self.solves.append(SolveRecord(
@@ -148,11 +154,16 @@ class _Seeds:
     Guesses of the solutions, to seed the working sets of the fine programs.
 
     The same programs are first solved on every ``coarse_factor``-th grid point (cheap:
-    an eighth of the rows), and their solutions, interpolated to the fine grid, say which
-    fine rows are likely to bind. Without a coarse grid (small grids, or a coarse program
-    infeasible) the second-order program is seeded from the velocity bounds and the first
-    third-order program from the second-order solution. Seeds change how fast a program is
-    solved, never its optimum.
+    an eighth of the rows). Two guesses come from each coarse solution: its values,
+    interpolated to the fine grid, seed the fine rows that are nearly binding there; and the
+    rows that bind on the coarse grid seed the fine rows of the same limit (label) within
+    ``coarse_factor`` fine grid points, since the fine optimum binds the same limit over
+    about the same stretch of path. Only the rows that bind go into the working set costs
+    little: a working set of the binding rows alone solved the Franka program (7) in a
+    fifth of the time of one with twice as many rows. Without a coarse grid (small grids,
+    or a coarse program infeasible) the second-order program is seeded from the velocity
+    bounds and the first third-order program from the second-order solution. Seeds change
+    how fast a program is solved, never its optimum.
     """
 
     def __init__(self, model: GridModel, boundary: ParameterBoundary,
@@ -162,10 +173,13 @@ class _Seeds:
         self.margin = options.coarse_margin
         self.second: Optional[np.ndarray] = None
         self.third: Optional[np.ndarray] = None
+        self._binding: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self.window = int(options.coarse_factor)
         factor = int(options.coarse_factor)
         if factor < 2 or model.points < 40 * factor:
             return
         coarse = model.coarsened(factor)
+        fine_node = model.coarse_nodes(factor)
         runner = _Runner(coarse, options)
         lp = second_order_lp(coarse, boundary)
         bar = runner.run('coarse (6)', lp, _velocity_guess(coarse))
@@ -176,6 +190,7 @@ class _Seeds:
         coarse_middle = 0.5 * (coarse.s[:-1] + coarse.s[1:])
         self.second = np.concatenate([np.interp(model.s, coarse.s, bar.x[:points]),
                                       np.interp(middle, coarse_middle, bar.x[points:])])
+        self._binding[2] = _binding_rows(lp, bar.x, fine_node)
         if mode is None:
             return
         lp = third_order_lp(coarse, boundary, bar.x[:points], mode=mode)
@@ -183,18 +198,44 @@ class _Seeds:
         if tilde.optimal:
             self.third = np.concatenate([np.interp(model.s, coarse.s, tilde.x[:points]),
                                          np.interp(model.s, coarse.s, tilde.x[points:])])
+            self._binding[3] = _binding_rows(lp, tilde.x, fine_node)
 
-    def for_second(self) -> tuple[np.ndarray, Optional[float]]:
-        """Return the seed point and margin for program (6)."""
+    def rows(self, lp: LinearProgram) -> Optional[np.ndarray]:
+        """Return the mask of the rows of ``lp`` whose limit binds nearby on the coarse grid."""
+        binding = self._binding.get(lp.order)
+        if binding is None:
+            return None
+        labels, nodes = binding
+        points = self.model.points
+        # mark[label, node] counts the coarse binding rows of that label within the window
+        mark = np.zeros((len(lp.labels), points + 1), dtype=np.int32)
+        np.add.at(mark, (labels, np.clip(nodes - self.window, 0, points)), 1)
+        np.add.at(mark, (labels, np.clip(nodes + self.window + 1, 0, points)), -1)
+        near = np.cumsum(mark, axis=1) > 0
+        inequality = lp.row_label >= 0
+        return inequality & near[np.maximum(lp.row_label, 0), lp.row_node]
+
+    def for_second(self, lp: LinearProgram
+                   ) -> tuple[np.ndarray, Optional[float], Optional[np.ndarray]]:
+        """Return the seed point, margin and rows for program (6)."""
         if self.second is not None:
-            return self.second, self.margin
-        return _velocity_guess(self.model), None
+            return self.second, self.margin, self.rows(lp)
+        return _velocity_guess(self.model), None, None
 
-    def for_third(self, second: LpSolution) -> tuple[np.ndarray, Optional[float]]:
-        """Return the seed point and margin for the first third-order program."""
+    def for_third(self, second: LpSolution, lp: LinearProgram
+                  ) -> tuple[np.ndarray, Optional[float], Optional[np.ndarray]]:
+        """Return the seed point, margin and rows for the first third-order program."""
         if self.third is not None:
-            return self.third, self.margin
-        return _third_guess(self.model, second), None
+            return self.third, self.margin, self.rows(lp)
+        return _third_guess(self.model, second), None, None
+
+
+def _binding_rows(lp: LinearProgram, x: np.ndarray, fine_node: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Return the labels and fine grid points of the inequality rows of ``lp`` binding at x."""
+    slack = lp.row_upper - lp.matrix @ x
+    binding = (lp.row_label >= 0) & (slack <= _BINDING * np.maximum(1.0, np.abs(lp.row_upper)))
+    return lp.row_label[binding], fine_node[lp.row_node[binding]]
 
 
 def _velocity_guess(model: GridModel) -> np.ndarray:
@@ -206,7 +247,7 @@ def _velocity_guess(model: GridModel) -> np.ndarray:
 def _second(runner: _Runner, seeds: _Seeds, boundary: ParameterBoundary, name: str):
     """Solve (6); return (lp, solution)."""
     lp = second_order_lp(runner.model, boundary)
-    return lp, runner.run(name, lp, *seeds.for_second())
+    return lp, runner.run(name, lp, *seeds.for_second(lp))
 
 
 def _third_guess(model: GridModel, second: LpSolution) -> np.ndarray:
@@ -242,7 +283,7 @@ def solve_lp_baseline(model: GridModel, boundary: ParameterBoundary,
         return runner.fail('lp', 'second-order program (6)', lp, result)
     a_bar = result.x[:model.points]
     lp = third_order_lp(model, boundary, a_bar, mode='substitution')
-    result12 = runner.run('(12)', lp, *seeds.for_third(result))
+    result12 = runner.run('(12)', lp, *seeds.for_third(result, lp))
     if not result12.optimal:
         return runner.fail('lp', 'baseline program (12)', lp, result12)
     a, b = _split_third(model, result12.x)
@@ -314,7 +355,7 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
         return runner.fail('tlp', 'second-order program (6)', lp6, bar)
     objectives = {'J_bar': bar.objective}
     lp7 = third_order_lp(model, boundary, _with_reference(bar.x[:model.points], reference))
-    tilde = runner.run('(7)', lp7, *seeds.for_third(bar))
+    tilde = runner.run('(7)', lp7, *seeds.for_third(bar, lp7))
     if tilde.optimal:
         objectives['J_tilde'] = tilde.objective
         a_tilde, _ = _split_third(model, tilde.x)
@@ -334,7 +375,7 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
     if not bar0.optimal:
         return runner.fail('tlp', 'second-order program (6) at rest', lp6, bar0, 0, ilm_steps)
     lp7 = third_order_lp(model, rest, bar0.x[:model.points])
-    tilde0 = runner.run('(7) at rest', lp7, *seeds.for_third(bar0))
+    tilde0 = runner.run('(7) at rest', lp7, *seeds.for_third(bar0, lp7))
     if not tilde0.optimal:
         return runner.fail('tlp', 'program (7) at rest', lp7, tilde0, 0, ilm_steps)
     lp10 = third_order_lp(model, rest, _split_third(model, tilde0.x)[0])
