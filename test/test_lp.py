@@ -485,3 +485,35 @@ def test_time_limit_applies_to_each_program_not_to_the_thread():
     while _highs().getRunTime() < 1.5:
         assert plan(problem, options).feasible
     assert plan(problem, options).feasible
+
+
+def _dominated_by_pairs(v0: np.ndarray, v1: np.ndarray, member: np.ndarray) -> np.ndarray:
+    """Reference: j is dominated by a member i != j with v0_i <= v0_j, v1_i <= v1_j (ties: i < j)."""
+    k = v0.shape[1]
+    le = (v0[:, :, None] <= v0[:, None, :]) & (v1[:, :, None] <= v1[:, None, :])
+    strict = (v0[:, :, None] < v0[:, None, :]) | (v1[:, :, None] < v1[:, None, :])
+    earlier = np.arange(k)[:, None] < np.arange(k)[None, :]
+    dominates = le & (strict | earlier) & member[:, :, None] & ~np.eye(k, dtype=bool)
+    return member & dominates.any(axis=1)
+
+
+def test_activity_matches_the_pairwise_dominance_test_with_ties():
+    """The sorted dominance test drops exactly the rows a comparison of all pairs drops."""
+    rng = np.random.default_rng(5)
+    points, rows = 200, 9
+    # few distinct values, so that equal ends and identical lines are common
+    n = rng.integers(-2, 3, size=(points, rows)).astype(float)
+    m = rng.choice([-2.0, -1.0, 1.0, 2.0], size=(points, rows))
+    g = rng.integers(0, 4, size=(points, rows)).astype(float)
+    a_max = rng.choice([0.5, 1.0, np.inf], size=points)
+    _, keep = second_order_activity(n, m, g, a_max)
+    a_end = np.where(np.isfinite(a_max), a_max, 0.0)[:, None]
+    expected = np.ones((points, rows), dtype=bool)
+    for side in (1.0, -1.0):
+        member = np.sign(m) == side
+        v0 = np.where(member, side * g / m, np.inf)
+        end = np.where(np.isfinite(a_max)[:, None], (g - n * a_end) / m, -n / m)
+        v1 = np.where(member, side * end, np.inf)
+        expected &= ~_dominated_by_pairs(v0, v1, member)
+    np.testing.assert_array_equal(keep, expected)
+    assert 0 < (~keep).sum() < keep.size

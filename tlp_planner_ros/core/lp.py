@@ -291,16 +291,17 @@ def second_order_activity(n: np.ndarray, m: np.ndarray, g: np.ndarray,
         member = (np.sign(m) == side) & ~pure_a
         v0 = np.where(member, side * at0, np.inf)
         v1 = np.where(member, side * np.where(finite_end, at_end, slope), np.inf)
-        # dominated[j] if some other member i has v0_i <= v0_j and v1_i <= v1_j,
-        # ties broken by index so that one of two identical lines survives.
-        le0 = v0[:, :, None] <= v0[:, None, :]
-        le1 = v1[:, :, None] <= v1[:, None, :]
-        strict = (v0[:, :, None] < v0[:, None, :]) | (v1[:, :, None] < v1[:, None, :])
-        k = n.shape[1]
-        lower_index = np.arange(k)[:, None] < np.arange(k)[None, :]
-        dominates = le0 & le1 & (strict | lower_index) & member[:, :, None]
-        dominates &= ~np.eye(k, dtype=bool)[None, :, :]
-        keep &= ~(member & dominates.any(axis=1))
+        # dominated[j] if some other member i has v0_i <= v0_j and v1_i <= v1_j, ties
+        # broken by index so that one of two identical lines survives: in the order of
+        # (v0, v1, index) j is dominated when the smallest v1 before it is <= v1_j.
+        # O(K log K) per grid point instead of comparing all pairs.
+        order = np.lexsort((v1, v0), axis=1)
+        v1_sorted = np.take_along_axis(v1, order, axis=1)
+        before = np.minimum.accumulate(v1_sorted, axis=1)
+        before = np.concatenate([np.full((before.shape[0], 1), np.inf), before[:, :-1]], axis=1)
+        dominated = np.empty_like(member)
+        np.put_along_axis(dominated, order, before <= v1_sorted, axis=1)
+        keep &= ~(member & dominated)
     return a_max, keep
 
 
