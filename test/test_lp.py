@@ -488,7 +488,7 @@ def test_time_limit_applies_to_each_program_not_to_the_thread():
 
 
 def _dominated_by_pairs(v0: np.ndarray, v1: np.ndarray, member: np.ndarray) -> np.ndarray:
-    """Return the pairwise reference: j dominated by a member i != j, v0_i <= v0_j, v1_i <= v1_j."""
+    """Return the pairwise reference: j is dominated by a member i != j at both ends."""
     k = v0.shape[1]
     le = (v0[:, :, None] <= v0[:, None, :]) & (v1[:, :, None] <= v1[:, None, :])
     strict = (v0[:, :, None] < v0[:, None, :]) | (v1[:, :, None] < v1[:, None, :])
