@@ -230,9 +230,10 @@ def test_reference_profile_is_used_and_checked():
     SolverOptions(coarse_factor=0),  # no coarse grid: seeds from the velocity bounds
     SolverOptions(seed_basis=False),  # coarse working set only
     SolverOptions(lazy_rows=False),  # every row, no seeding at all
-], ids=['no-coarse-grid', 'no-seed-basis', 'all-rows'])
+    SolverOptions(scale_columns=False),  # HiGHS's own scaling instead of column_scale
+], ids=['no-coarse-grid', 'no-seed-basis', 'all-rows', 'highs-scaling'])
 def test_seeds_change_the_speed_never_the_optimum(solver):
-    """(6), (7) and (10) reach the same optima with and without coarse-grid seeds."""
+    """(6), (7) and (10) reach the same optima with or without seeds and column scaling."""
     problem = franka_case(400)
     seeded = plan(problem)
     other = plan(problem, PlannerOptions(solver=solver))
@@ -241,7 +242,7 @@ def test_seeds_change_the_speed_never_the_optimum(solver):
         assert seeded.objectives[name] == pytest.approx(other.objectives[name], rel=1e-7), name
     assert seeded.motion_time == pytest.approx(other.motion_time, rel=1e-5)
     # the default solves (7) from a basis guessed on the coarse grid: fewer iterations
-    if solver.coarse_factor and solver.lazy_rows:
+    if solver.coarse_factor and solver.lazy_rows and not solver.seed_basis:
         first = {record.name: record for record in seeded.solves}['(7)']
         plain = {record.name: record for record in other.solves}['(7)']
         assert first.iterations < plain.iterations
