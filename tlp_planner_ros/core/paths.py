@@ -249,10 +249,9 @@ def power_form(spline: BSpline) -> PPoly:
 def evaluate_power_form(pieces: PPoly, s: np.ndarray) -> PathSamples:
     """Return the PathSamples at ``s`` of a :func:`power_form` polynomial."""
     values = pieces(s)
-    dof = values.shape[1] // 4
-    q, dq, ddq, dddq = (values[:, order * dof:(order + 1) * dof]
-                        for order in range(4))
-    return PathSamples(s=s, q=q, dq=dq, ddq=ddq, dddq=dddq)
+    # one copy into (4, K, n), so that the chain rule works on contiguous arrays
+    values = np.ascontiguousarray(values.reshape(values.shape[0], 4, -1).transpose(1, 0, 2))
+    return PathSamples(s=s, q=values[0], dq=values[1], ddq=values[2], dddq=values[3])
 
 
 def _checked_waypoints(waypoints: ArrayLike) -> np.ndarray:
