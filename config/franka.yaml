@@ -34,6 +34,7 @@ tlp_planner:
     # Topic-driven replanning.
     replan_lead_time: 0.5               # s: the new plan starts at the first grid node after now + this
     replan_blend_time: 0.2              # s: the new path keeps the old geometry this long
+    replan_blend_attempts: 4            # an infeasible replan is retried with the blend doubled
     stream_commands: false              # publish the setpoint on command_topic
     # Inverse kinematics of Cartesian requests.
     ik:

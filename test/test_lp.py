@@ -517,3 +517,29 @@ def test_activity_matches_the_pairwise_dominance_test_with_ties():
         expected &= ~_dominated_by_pairs(v0, v1, member)
     np.testing.assert_array_equal(keep, expected)
     assert 0 < (~keep).sum() < keep.size
+
+
+def test_a_solve_error_is_retried_plainly(monkeypatch, models):
+    """A numerical failure ('Solve error', 1 in 100 replans) gets a re-solve without guesses."""
+    model = models['butterfly']
+    lp = second_order_lp(model, REST)
+    guess = np.concatenate([np.where(np.isfinite(model.a_max), model.a_max, 0.0),
+                            np.zeros(model.points - 1)])
+    seeded = {'initial_point': guess, 'seed_basis': True}
+    calls = []
+    real = lp_module._solve
+
+    def failing_once(program, options, **arguments):
+        calls.append((options.scale_columns, arguments['seed_basis']))
+        result = real(program, options, **arguments)
+        if len(calls) == 1:  # HiGHS cannot be made to fail on demand: fake its first verdict
+            return replace(result, status='Solve error', optimal=False, x=None)
+        return result
+
+    monkeypatch.setattr(lp_module, '_solve', failing_once)
+    result = solve(lp, SolverOptions(), **seeded)
+    assert result.optimal
+    assert calls == [(True, True), (False, False)]
+    reference = real(lp, SolverOptions(), warm_start=None, initial_point=None,
+                     seed_margin=None, seed_rows=None, seed_basis=False)
+    assert result.objective == pytest.approx(reference.objective, rel=SOLVER_RTOL)

@@ -66,6 +66,12 @@ CODE_NAMES = {Response.SUCCESS: 'SUCCESS', Response.INVALID_REQUEST: 'INVALID_RE
 #: A spliced trajectory must be published at least this long before its splice instant [ns].
 SPLICE_MARGIN_NS = 2_000_000
 
+
+def _deadline(splice, now_ns: int) -> float:
+    """Return the ``time.perf_counter()`` by which a plan from ``splice`` must be ready."""
+    return time.perf_counter() + (splice.t_ns - SPLICE_MARGIN_NS - now_ns) * 1e-9
+
+
 #: Executor threads of the node's main (service, topics, parameters).
 EXECUTOR_THREADS = 4
 
@@ -277,7 +283,8 @@ class PlannerNode(Node):
                         grid_points=grid, ilm_steps=config.ilm_steps,
                         oscillation_tolerance=config.oscillation_tolerance,
                         sample_rate=config.interpolation_rate,
-                        blend_time=config.replan_blend_time)
+                        blend_time=config.replan_blend_time,
+                        blend_attempts=config.replan_blend_attempts)
 
     # ------------------------------------------------------------------ service
 
@@ -480,7 +487,7 @@ class PlannerNode(Node):
                     notes.append('velocities/accelerations of the first point are ignored: '
                                  'the plan starts from the trajectory in execution')
                 planned = plan_from_splice(self._robot, splice, path.waypoints, path.goal,
-                                           settings)
+                                           settings, _deadline(splice, now_ns))
             else:
                 labels = [f'joint_path.points[{i}]' for i in range(path.waypoints.shape[0])]
                 planned = plan_waypoints(self._robot, path.waypoints, path.start, path.goal,
@@ -504,7 +511,8 @@ class PlannerNode(Node):
             waypoints = ik_waypoints(self._robot, config.end_effector_id, poses, splice.q,
                                      config.ik, config.base_placement)[1:]
             ik_time = time.perf_counter() - started
-            planned = plan_from_splice(self._robot, splice, waypoints, BoundaryState(), settings)
+            planned = plan_from_splice(self._robot, splice, waypoints, BoundaryState(), settings,
+                                       _deadline(splice, now_ns))
             planned.ik_time = ik_time
             planned.total_time += ik_time
             return planned

@@ -119,6 +119,9 @@ def parameter_specs(panda: bool = True) -> list[ParamSpec]:
         ParamSpec('replan_blend_time', 0.2,
                   'after the splice, the new path keeps the old geometry this long [s]',
                   float_range=(0.0, 10.0)),
+        ParamSpec('replan_blend_attempts', 4,
+                  'a replan that is infeasible is tried again with the blend time doubled, '
+                  'this many attempts in all', integer_range=(1, 20)),
         ParamSpec('stream_commands', False,
                   'publish the current setpoint on the command topic at interpolation_rate'),
         ParamSpec('ik.position_tolerance', 1e-5, 'IK position tolerance [m]',
@@ -185,6 +188,7 @@ class NodeConfig:
     interpolation_rate: float
     replan_lead_time: float
     replan_blend_time: float
+    replan_blend_attempts: int
     stream_commands: bool
     end_effector_frame: str
     end_effector_id: int
@@ -413,6 +417,8 @@ def build_config(values: Mapping[str, Any], robot: RobotModel) -> NodeConfig:
                                  0.0, 60.0, True),
         replan_blend_time=_number('replan_blend_time', values.get('replan_blend_time', 0.2),
                                   0.0, 10.0),
+        replan_blend_attempts=_whole('replan_blend_attempts',
+                                     values.get('replan_blend_attempts', 4), 1, 20),
         stream_commands=stream, end_effector_frame=frame, end_effector_id=frame_id,
         base_frame=base, base_placement=placement, ik=ik, topics=topics, notes=tuple(notes))
 

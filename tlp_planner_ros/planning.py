@@ -18,10 +18,11 @@ import numpy as np
 
 from .core.ik import IKOptions, solve_path
 from .core.limits import Limits
+from .core.lp import SolverOptions
 from .core.paths import SplinePath
 from .core.planner import plan, PlannerOptions, PlanResult
 from .core.problem import BoundaryState, PlanningProblem
-from .splice import drop_repeats, splice_path, SplicePoint
+from .splice import blend_passes_through, drop_repeats, splice_path, SplicePoint
 
 # warnings.catch_warnings changes process-wide state: one planning thread at a time in it.
 _WARNINGS = threading.Lock()
@@ -38,12 +39,19 @@ class Settings:
     oscillation_tolerance: float = 0.01
     sample_rate: float = 1000.0
     blend_time: float = 0.2
+    blend_attempts: int = 4
 
-    def options(self) -> PlannerOptions:
-        """Return the planner options; the grid is always given by the problem."""
+    def options(self, diagnose: bool = True) -> PlannerOptions:
+        """
+        Return the planner options; the grid is always given by the problem.
+
+        ``diagnose`` False skips the diagnosis of an infeasible plan (its message then gives
+        the solver status only).
+        """
         return PlannerOptions(method=self.method, grid_points=None, ilm_steps=self.ilm_steps,
                               sample_rate=self.sample_rate,
-                              oscillation_tolerance=self.oscillation_tolerance)
+                              oscillation_tolerance=self.oscillation_tolerance,
+                              solver=SolverOptions(diagnose=diagnose))
 
 
 @dataclass
@@ -58,6 +66,7 @@ class Planned:
     dropped: int = 0
     ik_time: float = 0.0
     total_time: float = 0.0
+    blend_time: Optional[float] = None
 
 
 def scale_factor(name: str, value: float) -> float:
@@ -105,17 +114,88 @@ def plan_waypoints(robot, waypoints: np.ndarray, start: BoundaryState, goal: Bou
 
 
 def plan_from_splice(robot, splice: SplicePoint, waypoints: np.ndarray, goal: BoundaryState,
-                     settings: Settings) -> Planned:
-    """Plan from a splice point of the motion in execution through ``waypoints``."""
+                     settings: Settings, deadline: Optional[float] = None) -> Planned:
+    """
+    Plan from a splice point of the motion in execution through ``waypoints``.
+
+    A time-optimal motion rides its limits, so its state at the splice is often one from
+    which the new path cannot be followed once it leaves the old one at the end of the blend
+    (the old plan was about to brake for the old path's next bend, and the new path bends
+    sooner or harder). The old path itself stays feasible for longer, so an infeasible plan
+    is tried again with the blend time doubled, up to ``settings.blend_attempts`` times in
+    all, as long as every waypoint that the longer blend skips lies on the old path's blend
+    (a waypoint is never given up for a plan); a note says when the blend was lengthened.
+    On the Franka example (``scripts/measure_replans.py``) this took the replans that
+    succeed from 6 to 17 of 17 at 250 grid points and from 3 to 14 of 17 at 1000. Only the
+    first attempt's failure is diagnosed (which limits, where), and only when none succeeds.
+    ``deadline`` (a ``time.perf_counter()`` value, such as the node's splice instant) stops
+    the retries when the next attempt, taking as long as the last one, would end after it.
+    """
     started = time.perf_counter()
-    spliced = splice_path(splice, waypoints, goal, settings.blend_time, settings.grid_points)
+    attempts = max(1, int(settings.blend_attempts))
+    blend = settings.blend_time
+    tried: list[float] = []
+    first_error: Optional[ValueError] = None
+    last = 0.0
+    for attempt in range(attempts):
+        if attempt and deadline is not None and time.perf_counter() + last > deadline:
+            break
+        mark = time.perf_counter()
+        try:
+            spliced = splice_path(splice, waypoints, goal, blend, settings.grid_points)
+        except ValueError:
+            if attempt == 0:
+                raise
+            break  # the blend passes every waypoint: nothing new to try
+        if attempt == 0:
+            dropped = spliced.dropped
+        elif spliced.dropped != dropped and not blend_passes_through(
+                spliced, np.asarray(waypoints)[dropped:spliced.dropped]):
+            break  # the longer blend would skip a waypoint that the old path does not visit
+        try:
+            planned = _plan_spliced(robot, splice, spliced, goal, settings, blend,
+                                    diagnose=attempts == 1)
+        except ValueError as error:
+            # the new spline is unusable (out of the joint position limits): one that leaves
+            # the old path later is another spline
+            first_error = first_error or error
+            blend = max(2.0 * blend, 0.1)
+            last = time.perf_counter() - mark
+            continue
+        last = time.perf_counter() - mark
+        tried.append(blend)
+        if planned.result.feasible:
+            if attempt:
+                planned.notes.append(
+                    f'no plan left the old path after {settings.blend_time:g} s; the new '
+                    f'path follows it for {blend:g} s (attempt {attempt + 1} of {attempts})')
+            planned.total_time = time.perf_counter() - started
+            return planned
+        if attempts == 1:
+            break
+        blend = max(2.0 * blend, 0.1)
+    if not tried:
+        raise first_error
+    if attempts > 1 and (deadline is None or time.perf_counter() + last < deadline):
+        # diagnose the first infeasible attempt for the message
+        spliced = splice_path(splice, waypoints, goal, tried[0], settings.grid_points)
+        planned = _plan_spliced(robot, splice, spliced, goal, settings, tried[0], diagnose=True)
+        if len(tried) > 1:
+            planned.notes.append('also infeasible with the path following the old one for '
+                                 + ', '.join(f'{value:g}' for value in tried[1:]) + ' s')
+    planned.total_time = time.perf_counter() - started
+    return planned
+
+
+def _plan_spliced(robot, splice: SplicePoint, spliced, goal: BoundaryState, settings: Settings,
+                  blend: float, diagnose: bool) -> Planned:
+    """Plan one attempt of :func:`plan_from_splice` along the spliced path."""
     problem = PlanningProblem(path=spliced.path, limits=settings.limits, robot=robot,
                               start=splice.start, goal=goal, grid=spliced.grid,
                               grid_points=int(spliced.grid.size), reference=spliced.reference)
-    result = plan(problem, settings.options())
+    result = plan(problem, settings.options(diagnose))
     return Planned(result=result, grid=spliced.grid, waypoints=spliced.waypoints, notes=[],
-                   splice=splice, dropped=spliced.dropped,
-                   total_time=time.perf_counter() - started)
+                   splice=splice, dropped=spliced.dropped, blend_time=blend)
 
 
 def ik_waypoints(robot, frame: int, poses: Sequence, seed: np.ndarray, options: IKOptions,

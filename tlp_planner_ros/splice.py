@@ -451,6 +451,32 @@ class SplicedPath:
     reference: Optional[np.ndarray] = None
 
 
+def blend_passes_through(spliced: SplicedPath, points: np.ndarray,
+                         tolerance: float = 10 * SAME_POSITION, samples: int = 4001) -> bool:
+    """
+    Return True if the blend (the old geometry) of ``spliced`` passes through every point.
+
+    The distance (largest joint difference) from each point to the polyline through
+    ``samples`` positions along the blend must be at most ``tolerance``.
+    """
+    points = np.atleast_2d(np.asarray(points, dtype=float))
+    if points.shape[0] == 0:
+        return True
+    end = float(spliced.grid[max(spliced.blend_nodes - 1, 0)])
+    if end <= 0.0:
+        return False
+    curve = spliced.path.evaluate(np.linspace(0.0, end, samples)).q
+    start, delta = curve[:-1], np.diff(curve, axis=0)
+    length2 = np.maximum(np.einsum('ij,ij->i', delta, delta), 1e-300)
+    for point in points:
+        t = np.clip(np.einsum('ij,j->i', delta, point) - np.einsum('ij,ij->i', delta, start),
+                    0.0, None) / length2
+        nearest = start + np.minimum(t, 1.0)[:, None] * delta
+        if np.abs(nearest - point).max(axis=1).min() > tolerance:
+            return False
+    return True
+
+
 def splice_path(splice: SplicePoint, waypoints: np.ndarray, goal: BoundaryState,
                 blend_time: float, grid_points: int) -> SplicedPath:
     """

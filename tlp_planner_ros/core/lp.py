@@ -743,7 +743,9 @@ class SolverOptions:
     basis guessed at the coarse solution (:func:`_basis_at`). Seeds change how fast the fine
     program is solved, never its optimum. ``scale_columns``: equilibrate the columns here
     (:func:`column_scale`) and switch HiGHS's own scaling off (5 % faster on the reference
-    cases); otherwise HiGHS scales.
+    cases); otherwise HiGHS scales. ``diagnose``: say which limits make an infeasible
+    program infeasible (:func:`diagnose_infeasibility`, an elastic program that can cost
+    more than the plan; off for attempts whose failure nobody reads).
     """
 
     algorithm: str = 'simplex'
@@ -757,6 +759,7 @@ class SolverOptions:
     coarse_margin: float = 1e-2
     seed_basis: bool = True
     scale_columns: bool = True
+    diagnose: bool = True
 
 
 @dataclass
@@ -911,16 +914,19 @@ def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
     joins the initial working set, and with ``seed_basis`` the simplex starts from a basis
     guessed at ``initial_point`` instead of the slack basis.
 
-    A program that HiGHS does not solve to optimality with the columns scaled here
-    (``options.scale_columns``) is solved again with HiGHS's own scaling, so that the
-    faster setting never turns a numerical difficulty into a reported infeasibility.
+    A program that HiGHS neither solves to optimality nor proves infeasible with the
+    columns scaled here (``options.scale_columns``) or from a guessed basis
+    (``seed_basis``) is solved again without either: a numerical difficulty, status
+    'Unknown' or 'Solve error', seen about once in a hundred replans from a guessed basis.
     """
     arguments = {'warm_start': warm_start, 'initial_point': initial_point,
                  'seed_margin': seed_margin, 'seed_rows': seed_rows, 'seed_basis': seed_basis}
     result = _solve(lp, options, **arguments)
-    timed_out = result.status == _highs().modelStatusToString(highspy.HighsModelStatus.kTimeLimit)
-    if result.optimal or not options.scale_columns or timed_out:
+    verdicts = (highspy.HighsModelStatus.kTimeLimit, highspy.HighsModelStatus.kInfeasible)
+    final = result.status in [_highs().modelStatusToString(status) for status in verdicts]
+    if result.optimal or final or not (options.scale_columns or seed_basis):
         return result
+    arguments['seed_basis'] = False
     again = _solve(lp, replace(options, scale_columns=False), **arguments)
     again.solve_time += result.solve_time
     again.iterations += result.iterations
@@ -1023,8 +1029,8 @@ class Violation:
     amount: float
 
 
-def diagnose_infeasibility(lp: LinearProgram, model: GridModel, worst: int = 3
-                           ) -> list[Violation]:
+def diagnose_infeasibility(lp: LinearProgram, model: GridModel, worst: int = 3,
+                           rows: Optional[np.ndarray] = None) -> list[Violation]:
     """
     Find which rows must be relaxed, and by how much, for ``lp`` to become feasible.
 
@@ -1032,12 +1038,28 @@ def diagnose_infeasibility(lp: LinearProgram, model: GridModel, worst: int = 3
     non-negative slack (the kinematic equalities, bounds on a and the boundary stay hard;
     bounds on b are freed, since they are implied by the rows being relaxed), and returns
     the rows with the largest slack, in the row's scaled units, each limit and grid point
-    once.
+    once. ``rows`` (a mask, such as the working set of the sub-program the solver proved
+    infeasible) restricts the elastic program to those rows: a fraction of the size, and
+    as informative. If the restricted program needs no relaxation (its infeasibility came
+    from the bounds on b) the whole program is diagnosed.
     """
-    matrix = lp.matrix.tocsr()
-    ineq = np.flatnonzero(lp.row_label >= 0)
+    if rows is not None:
+        found = _diagnose(lp, model, worst, np.asarray(rows, dtype=bool) | (lp.row_label < 0))
+        if found:
+            return found
+    return _diagnose(lp, model, worst, np.ones(lp.row_label.size, dtype=bool))
+
+
+def _diagnose(lp: LinearProgram, model: GridModel, worst: int, rows: np.ndarray
+              ) -> list[Violation]:
+    """Diagnose the sub-program of ``lp`` made of ``rows`` (see diagnose_infeasibility)."""
+    kept = np.flatnonzero(rows)
+    matrix = lp.matrix[kept]
+    label = lp.row_label[kept]
+    ineq_local = np.flatnonzero(label >= 0)
+    ineq = kept[ineq_local]
     num_col = matrix.shape[1]
-    slack = sp.csr_matrix((-np.ones(ineq.size), (ineq, np.arange(ineq.size))),
+    slack = sp.csr_matrix((-np.ones(ineq.size), (ineq_local, np.arange(ineq.size))),
                           shape=(matrix.shape[0], ineq.size))
     col_lower = lp.col_lower.copy()
     col_upper = lp.col_upper.copy()
@@ -1046,11 +1068,11 @@ def diagnose_infeasibility(lp: LinearProgram, model: GridModel, worst: int = 3
     col_lower[free], col_upper[free] = -INF, INF
     elastic = LinearProgram(
         cost=np.concatenate([np.zeros(num_col), -np.ones(ineq.size)]),
-        matrix=sp.hstack([matrix, slack], format='csr'), row_lower=lp.row_lower,
-        row_upper=lp.row_upper,
+        matrix=sp.hstack([matrix, slack], format='csr'), row_lower=lp.row_lower[kept],
+        row_upper=lp.row_upper[kept],
         col_lower=np.concatenate([col_lower, np.zeros(ineq.size)]),
         col_upper=np.concatenate([col_upper, np.full(ineq.size, INF)]),
-        row_label=lp.row_label, row_node=lp.row_node, row_group=lp.row_group,
+        row_label=label, row_node=lp.row_node[kept], row_group=lp.row_group[kept],
         labels=lp.labels, order=lp.order,
         structure=('elastic',))
     result = solve(elastic)

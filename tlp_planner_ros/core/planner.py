@@ -305,6 +305,20 @@ def plan(problem: PlanningProblem, options: PlannerOptions = PlannerOptions()) -
         result.message = outcome.report.message()
         result.planning_time = time.perf_counter() - started
         return result
+    stop = outcome.profile.rest_interval()
+    if stop is not None:
+        # an optimum of the linearised programs that comes to rest inside the path: the
+        # linearisation at a near-zero point (a <= 3 lambda) holds it there
+        interval, reason = stop
+        result.feasible = False
+        result.message = (
+            f'infeasible: the planned profile stops on interval {interval} (s = '
+            f'{grid[interval]:.6g} .. {grid[interval + 1]:.6g}, grid points {interval} and '
+            f'{interval + 1}): it {reason}, so the goal is never reached; the third-order '
+            'programs found no way through this stretch at positive speed (typically a very '
+            'tight bend of the path between close waypoints)')
+        result.planning_time = time.perf_counter() - started
+        return result
 
     mark = time.perf_counter()
     limits = problem.limits

@@ -20,6 +20,7 @@ described in :mod:`.lp`: x = j t^3 / 6 (mirrored at the end).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 
@@ -113,42 +114,54 @@ class Profile:
         """Constant s-dddot of a rest interval whose far end has acceleration ``b_far``."""
         return abs(b_far) ** 1.5 / np.sqrt(6.0 * self.h[index])
 
+    def rest_interval(self) -> Optional[tuple[int, str]]:
+        """
+        Return (interval, reason) for the first interval the profile cannot traverse, or None.
+
+        The profile stops there: s-dot is zero at both ends, dips to zero between grid
+        points, or a rest-end interval has zero speed at its far end. The motion would take
+        forever; the planner reports it as infeasible.
+        """
+        a0 = self.a[:-1]
+        regular = self.kind == REGULAR
+        stopped = regular & (np.sqrt(a0) + np.sqrt(self.a[1:]) <= 0.0)
+        with np.errstate(divide='ignore', invalid='ignore'):
+            vertex = np.where(self.c > 0.0, -self.b / self.c, -1.0)
+            lowest = a0 - self.b ** 2 / np.where(self.c > 0.0, self.c, 1.0)
+        dips = regular & ~stopped & (vertex > 0.0) & (vertex < self.h) & (lowest <= 0.0)
+        far = np.where(self.kind == REST_START, self.a[1:], a0)
+        rest = ~regular & (far <= 0.0)
+        for mask, reason in ((stopped, 'is at rest at both ends'),
+                             (dips, 's-dot reaches zero between its grid points'),
+                             (rest, 'has zero speed at its far end')):
+            if np.any(mask):
+                return int(np.flatnonzero(mask)[0]), reason
+        return None
+
     def interval_durations(self) -> np.ndarray:
         """
         Time to traverse each interval [s].
 
-        Raises ValueError when a(s) reaches zero inside an interval (the profile stops).
+        Raises ValueError when the profile stops (see :meth:`rest_interval`).
         """
+        stop = self.rest_interval()
+        if stop is not None:
+            bad, reason = stop
+            raise ValueError(f'profile stops on interval {bad} (s = {self.s[bad]:.6g} .. '
+                             f'{self.s[bad + 1]:.6g}): it {reason}')
         h = self.h
         a0 = self.a[:-1]
-        a1 = self.a[1:]
         v0 = np.sqrt(a0)
         tau = np.empty(h.size)
         regular = self.kind == REGULAR
-        denominator = v0 + np.sqrt(a1)
-        if np.any(regular & (denominator <= 0.0)):
-            bad = int(np.flatnonzero(regular & (denominator <= 0.0))[0])
-            raise ValueError(f'profile stops at rest on interval {bad} '
-                             f'(s = {self.s[bad]:.6g} .. {self.s[bad + 1]:.6g})')
-        # a(x) = a_i + 2 b_i x + c_i x^2 must stay positive inside the interval
-        with np.errstate(divide='ignore', invalid='ignore'):
-            vertex = np.where(self.c > 0.0, -self.b / self.c, -1.0)
-            lowest = a0 - self.b ** 2 / np.where(self.c > 0.0, self.c, 1.0)
-        dips = regular & (vertex > 0.0) & (vertex < h) & (lowest <= 0.0)
-        if np.any(dips):
-            bad = int(np.flatnonzero(dips)[0])
-            raise ValueError(f'profile stops inside interval {bad} '
-                             f'(s = {self.s[bad]:.6g} .. {self.s[bad + 1]:.6g}): s-dot reaches '
-                             'zero between grid points')
+        denominator = v0 + np.sqrt(self.a[1:])
         guess = np.where(regular, 2.0 * h / np.where(denominator > 0, denominator, 1.0), 0.0)
         tau[regular] = _solve_interval_time(h[regular], v0[regular], self.b[regular],
                                             self.c[regular], guess[regular],
                                             np.flatnonzero(regular), self.s)
-        for index in np.flatnonzero(~regular):
-            far = self.a[index + 1] if self.kind[index] == REST_START else self.a[index]
-            if far <= 0.0:
-                raise ValueError(f'profile stops at rest on interval {index}')
-            tau[index] = 3.0 * h[index] / np.sqrt(far)
+        rest = ~regular
+        far = np.where(self.kind == REST_START, self.a[1:], a0)
+        tau[rest] = 3.0 * h[rest] / np.sqrt(far[rest])
         return tau
 
     def node_times(self) -> np.ndarray:

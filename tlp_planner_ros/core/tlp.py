@@ -135,7 +135,9 @@ class _Runner:
     def fail(self, method: str, stage: str, lp: LinearProgram, result: LpSolution,
              ilm_step: Optional[int] = None, ilm_steps: int = 0) -> ProfileResult:
         """Build the failed result with a diagnosis of the infeasible program."""
-        violations = tuple(diagnose_infeasibility(lp, self.model))
+        violations = ()
+        if self.options.diagnose:
+            violations = tuple(diagnose_infeasibility(lp, self.model, rows=result.working))
         report = InfeasibilityReport(stage=stage, ilm_step=ilm_step, ilm_steps=ilm_steps,
                                      status=result.status, violations=violations)
         return ProfileResult(method=method, profile=None, report=report,
@@ -337,6 +339,45 @@ def _with_reference(lam: np.ndarray, reference: Optional[np.ndarray]) -> np.ndar
     return np.where(known, reference, lam)
 
 
+def lp7_point(model: GridModel, boundary: ParameterBoundary, bar: LpSolution,
+              reference: Optional[np.ndarray]) -> np.ndarray:
+    """Return the linearisation point of (7): a-bar, or the reference where it is known."""
+    return _with_reference(bar.x[:model.points], reference)
+
+
+def _without_stops(runner: _Runner, boundary: ParameterBoundary, lam: np.ndarray,
+                   result: LpSolution, damping: float = 0.5, attempts: int = 8
+                   ) -> LpSolution:
+    """
+    Return ``result``, or a re-linearised solution if its profile stops inside the path.
+
+    A program linearised at lambda allows a <= 3 lambda only (the jerk rows of both signs
+    need l(a; lambda) >= 0). Where the profile a of one program touches zero (far below
+    its own linearisation point, so that the jerk rows were very conservative there), the
+    next program, linearised at that a, is held at zero: the motion would stop for good.
+    Seen on replans whose new path bends soon after the blend. Then the linearisation
+    point is lowered gradually instead, lambda <- max(a, ``damping`` lambda) from the
+    point ``lam`` of the program that gave ``result``, and programs are solved until the
+    profile moves everywhere (any lambda > 0 keeps a program inside the true one, so every
+    such profile is feasible; this only trades optimality for not stopping).
+    """
+    model = runner.model
+    a, b = _split_third(model, result.x)
+    if Profile.third_order(model.s, a, b).rest_interval() is None:
+        return result
+    lam = np.asarray(lam, dtype=float)
+    for attempt in range(1, attempts + 1):
+        lam = np.maximum(a, damping * lam)
+        damped = runner.run(f'damped re-linearisation {attempt}',
+                            third_order_lp(model, boundary, lam))
+        if not damped.optimal:
+            return result
+        a, b = _split_third(model, damped.x)
+        if Profile.third_order(model.s, a, b).rest_interval() is None:
+            return damped
+    return result
+
+
 def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10,
               options: SolverOptions = SolverOptions(),
               reference: Optional[np.ndarray] = None) -> ProfileResult:
@@ -354,7 +395,7 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
     if not bar.optimal:
         return runner.fail('tlp', 'second-order program (6)', lp6, bar)
     objectives = {'J_bar': bar.objective}
-    lp7 = third_order_lp(model, boundary, _with_reference(bar.x[:model.points], reference))
+    lp7 = third_order_lp(model, boundary, lp7_point(model, boundary, bar, reference))
     tilde = runner.run('(7)', lp7, *seeds.for_third(bar, lp7))
     if tilde.optimal:
         objectives['J_tilde'] = tilde.objective
@@ -363,6 +404,8 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
         star = runner.run('(10)', lp10)
         if not star.optimal:  # cannot happen in exact arithmetic: a-tilde is feasible in (10)
             return runner.fail('tlp', 'program (10)', lp10, star)
+        star = _without_stops(runner, boundary, lp7_point(model, boundary, bar, reference),
+                              star)
         objectives['J_star'] = star.objective
         a, b = _split_third(model, star.x)
         return ProfileResult(method='tlp', profile=Profile.third_order(model.s, a, b),
@@ -393,6 +436,7 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
         if not star.optimal:
             return runner.fail('tlp', 'incremental linearisation (11)', lp11, star, step,
                                ilm_steps)
+        star = _without_stops(runner, scaled, lam, star)
         previous = _split_third(model, star.x)[0]
     objectives['J_star'] = star.objective
     a, b = _split_third(model, star.x)

@@ -1,0 +1,97 @@
+"""Replanning from a moving, limit-riding state, without ROS (planning and splice layers)."""
+
+import numpy as np
+import pytest
+
+from tlp_planner_ros.core.cases import FRANKA_WAYPOINTS
+from tlp_planner_ros.core.dynamics import panda_limits, RobotModel
+from tlp_planner_ros.core.lp import GridModel
+from tlp_planner_ros.core.planner import (build_constraints, parameter_boundary, PlannerOptions,
+                                          problem_grid)
+from tlp_planner_ros.core.problem import BoundaryState, PlanningProblem
+from tlp_planner_ros.core.tlp import solve_tlp
+from tlp_planner_ros.planning import plan_from_splice, plan_waypoints, Settings
+from tlp_planner_ros.splice import (blend_passes_through, Motion, Segment, splice_path,
+                                    splice_point)
+
+NEW_GOAL = FRANKA_WAYPOINTS[-1] + np.array([0.2, 0.0, 0.1, 0.1, -0.2, 0.1, 0.2])
+
+
+@pytest.fixture(scope='module')
+def franka_motion():
+    """Plan the Franka example at rest (250 grid points) and wrap it as the motion executing."""
+    robot = RobotModel.franka_panda()
+    settings = Settings(limits=panda_limits(robot), grid_points=250)
+    first = plan_waypoints(robot, FRANKA_WAYPOINTS, BoundaryState(), BoundaryState(), settings)
+    result = first.result
+    assert result.feasible
+    samples = result.trajectory
+    motion = Motion(point_ns=np.round(samples.t * 1e9).astype(np.int64), q=samples.q,
+                    qd=samples.qd, qdd=samples.qdd,
+                    segments=(Segment(start_ns=0, result=result, grid=first.grid),),
+                    joint_names=robot.joint_names, columns=tuple(range(robot.dof)),
+                    generation=1)
+    waypoints = FRANKA_WAYPOINTS.copy()
+    waypoints[-1] = NEW_GOAL
+    return robot, settings, result, motion, waypoints
+
+
+def _splice(franka_motion, fraction):
+    """Return the splice point at ``fraction`` of the motion."""
+    _, _, result, motion, _ = franka_motion
+    return splice_point(motion, int(fraction * result.motion_time * 1e9))
+
+
+def test_an_infeasible_replan_is_retried_with_a_longer_blend(franka_motion):
+    """From a jerk-saturated state the 0.2 s blend fails; a longer one plans, within limits."""
+    robot, settings, _, _, waypoints = franka_motion
+    splice = _splice(franka_motion, 0.1)
+    once = plan_from_splice(robot, splice, waypoints, BoundaryState(),
+                            Settings(limits=settings.limits, grid_points=250,
+                                     blend_attempts=1))
+    assert not once.result.feasible
+    assert 'jerk' in once.result.message  # diagnosed: which limit, where
+    planned = plan_from_splice(robot, splice, waypoints, BoundaryState(), settings)
+    result = planned.result
+    assert result.feasible, result.message
+    assert planned.blend_time > settings.blend_time
+    assert any('follows it for' in note for note in planned.notes), planned.notes
+    assert result.verification.within({'velocity': 1e-3, 'acceleration': 1e-2, 'jerk': 5e-2,
+                                       'torque': 1e-2}), result.verification
+    # the new plan starts in the state of the motion at the splice
+    np.testing.assert_allclose(result.trajectory.q[0], splice.q, atol=1e-9)
+    np.testing.assert_allclose(result.trajectory.qd[0], splice.qd, atol=1e-6)
+    np.testing.assert_allclose(result.trajectory.qdd[0], splice.qdd, atol=1e-4)
+    np.testing.assert_allclose(result.trajectory.q[-1], NEW_GOAL, atol=1e-9)
+
+
+def test_a_profile_held_at_rest_is_relinearised(franka_motion):
+    """(10) linearised where (7) touched zero would stop the arm; the damped points do not."""
+    robot, settings, _, _, waypoints = franka_motion
+    spliced = splice_path(_splice(franka_motion, 0.65), waypoints, BoundaryState(), 0.8, 250)
+    problem = PlanningProblem(path=spliced.path, limits=settings.limits, robot=robot,
+                              start=_splice(franka_motion, 0.65).start, goal=BoundaryState(),
+                              grid=spliced.grid, grid_points=int(spliced.grid.size),
+                              reference=spliced.reference)
+    grid = problem_grid(problem, PlannerOptions())
+    geometry = problem.path.evaluate(grid)
+    boundary = parameter_boundary(geometry, problem.start, problem.goal, 1e-6)
+    model = GridModel.build(geometry, build_constraints(problem),
+                            problem.path.evaluate(0.5 * (grid[:-1] + grid[1:])))
+    outcome = solve_tlp(model, boundary, reference=spliced.reference)
+    assert outcome.feasible
+    names = [record.name for record in outcome.solves]
+    assert any(name.startswith('damped re-linearisation') for name in names), names
+    assert outcome.profile.rest_interval() is None
+    assert np.all(outcome.profile.a[1:-1] > 0.0)
+
+
+def test_blend_passes_through_the_old_waypoints_only(franka_motion):
+    """Waypoints of the old path on the blend are passed; a point off the old path is not."""
+    _, _, _, _, waypoints = franka_motion
+    splice = _splice(franka_motion, 0.1)
+    spliced = splice_path(splice, waypoints, BoundaryState(), 1.0, 250)
+    assert spliced.dropped >= 2
+    on_blend = waypoints[1:spliced.dropped]
+    assert blend_passes_through(spliced, on_blend)
+    assert not blend_passes_through(spliced, on_blend + 0.01)
