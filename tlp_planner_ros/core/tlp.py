@@ -121,7 +121,7 @@ class _Runner:
                        initial_point=None if warm else guess,
                        seed_margin=None if warm else margin,
                        seed_rows=None if warm else rows,
-                       seed_basis=self.options.seed_basis and rows is not None)
+                       seed_basis=self.options.seed_basis and margin is not None)
         if result.optimal:
             self._last = result
         self.solves.append(SolveRecord(
@@ -432,7 +432,9 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
         if step == ilm_steps:
             lam = _with_reference(lam, reference)
         lp11 = third_order_lp(model, scaled, lam)
-        star = runner.run(f'(11) step {step}', lp11)
+        # step 1 has another shape than the programs at rest (no rest-end models): seed its
+        # working set with the rows binding at the profile at rest (36 rounds -> a few)
+        star = runner.run(f'(11) step {step}', lp11, star.x, options.coarse_margin)
         if not star.optimal:
             return runner.fail('tlp', 'incremental linearisation (11)', lp11, star, step,
                                ilm_steps)
