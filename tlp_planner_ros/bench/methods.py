@@ -41,10 +41,9 @@ def solver_options() -> SolverOptions:
     """
     Return the core's default HiGHS options, with no time limit.
 
-    The core keeps one HiGHS instance per thread, and HiGHS measures ``time_limit`` on that
-    instance's cumulative run clock: after 60 s of solving in one process every program
-    would stop at once with 'Time limit reached' (reported to the core). A benchmark
-    solves for far longer than that, so it lifts the limit; nothing else changes.
+    The core limits each program to 60 s by default (a node must answer); a benchmark
+    measures how long a program takes however long that is (the largest grids of the grid
+    sweep), so it lifts the limit; nothing else changes.
     """
     return SolverOptions(time_limit=math.inf)
 

@@ -160,9 +160,9 @@ class _Seeds:
     interpolated to the fine grid, seed the fine rows that are nearly binding there; and the
     rows that bind on the coarse grid seed the fine rows of the same limit (label) within
     ``coarse_factor`` fine grid points, since the fine optimum binds the same limit over
-    about the same stretch of path. Only the rows that bind go into the working set costs
-    little: a working set of the binding rows alone solved the Franka program (7) in a
-    fifth of the time of one with twice as many rows. Without a coarse grid (small grids,
+    about the same stretch of path. A working set close to the binding rows pays: the
+    binding rows alone solved the Franka program (7) in a fifth of the time of a working
+    set twice as large. Without a coarse grid (small grids,
     or a coarse program infeasible) the second-order program is seeded from the velocity
     bounds and the first third-order program from the second-order solution. Seeds change
     how fast a program is solved, never its optimum.
@@ -339,8 +339,8 @@ def _with_reference(lam: np.ndarray, reference: Optional[np.ndarray]) -> np.ndar
     return np.where(known, reference, lam)
 
 
-def lp7_point(model: GridModel, boundary: ParameterBoundary, bar: LpSolution,
-              reference: Optional[np.ndarray]) -> np.ndarray:
+def _first_linearisation(model: GridModel, bar: LpSolution,
+                         reference: Optional[np.ndarray]) -> np.ndarray:
     """Return the linearisation point of (7): a-bar, or the reference where it is known."""
     return _with_reference(bar.x[:model.points], reference)
 
@@ -356,10 +356,12 @@ def _without_stops(runner: _Runner, boundary: ParameterBoundary, lam: np.ndarray
     its own linearisation point, so that the jerk rows were very conservative there), the
     next program, linearised at that a, is held at zero: the motion would stop for good.
     Seen on replans whose new path bends soon after the blend. Then the linearisation
-    point is lowered gradually instead, lambda <- max(a, ``damping`` lambda) from the
-    point ``lam`` of the program that gave ``result``, and programs are solved until the
-    profile moves everywhere (any lambda > 0 keeps a program inside the true one, so every
-    such profile is feasible; this only trades optimality for not stopping).
+    point is lowered gradually instead, lambda <- max(a, ``damping`` lambda), starting from
+    ``lam``, a point above the stop (that of (7), or the second-order optimum for ILM
+    steps), and programs are solved until the profile moves everywhere (any lambda > 0
+    keeps a program inside the true one, so every such profile is feasible; this only trades
+    optimality for not stopping). After ``attempts`` programs ``result`` is returned as it
+    is, and the planner reports the stop.
     """
     model = runner.model
     a, b = _split_third(model, result.x)
@@ -395,7 +397,8 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
     if not bar.optimal:
         return runner.fail('tlp', 'second-order program (6)', lp6, bar)
     objectives = {'J_bar': bar.objective}
-    lp7 = third_order_lp(model, boundary, lp7_point(model, boundary, bar, reference))
+    lam7 = _first_linearisation(model, bar, reference)
+    lp7 = third_order_lp(model, boundary, lam7)
     tilde = runner.run('(7)', lp7, *seeds.for_third(bar, lp7))
     if tilde.optimal:
         objectives['J_tilde'] = tilde.objective
@@ -404,8 +407,9 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
         star = runner.run('(10)', lp10)
         if not star.optimal:  # cannot happen in exact arithmetic: a-tilde is feasible in (10)
             return runner.fail('tlp', 'program (10)', lp10, star)
-        star = _without_stops(runner, boundary, lp7_point(model, boundary, bar, reference),
-                              star)
+        # a stop is re-linearised from the point of (7), the program before the one that
+        # held the profile at zero
+        star = _without_stops(runner, boundary, lam7, star)
         objectives['J_star'] = star.objective
         a, b = _split_third(model, star.x)
         return ProfileResult(method='tlp', profile=Profile.third_order(model.s, a, b),
@@ -438,7 +442,7 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
         if not star.optimal:
             return runner.fail('tlp', 'incremental linearisation (11)', lp11, star, step,
                                ilm_steps)
-        star = _without_stops(runner, scaled, lam, star)
+        star = _without_stops(runner, scaled, np.maximum(lam, bar0.x[:model.points]), star)
         previous = _split_third(model, star.x)[0]
     objectives['J_star'] = star.objective
     a, b = _split_third(model, star.x)
