@@ -35,6 +35,7 @@ tlp_planner:
     replan_lead_time: 0.5               # s: the new plan starts at the first grid node after now + this
     replan_blend_time: 0.2              # s: the new path keeps the old geometry this long
     replan_blend_attempts: 4            # an infeasible replan is retried with the blend doubled
+    joint_state_timeout: 1.0            # s: an idle Cartesian request starts from a JointState at most this old
     stream_commands: false              # publish the setpoint on command_topic
     # Inverse kinematics of Cartesian requests.
     ik:

@@ -137,9 +137,19 @@ def test_cartesian_topic_starts_from_the_latest_joint_state(harness_factory):
         assert time.monotonic() < deadline, 'no joint state received'
         joint_states.publish(state)
         time.sleep(0.05)
+    # a JointState older than joint_state_timeout is not a start position
+    from rclpy.parameter import Parameter
+    assert node.set_parameters([Parameter('joint_state_timeout', value=0.05)])[0].successful
+    time.sleep(0.2)
+    harness.publish(Path, 'cartesian_path', _path(poses))
+    stale = json.loads(statuses.wait_for(lambda m: len(m) == 2)[1].data)
+    assert stale['code'] == 'INVALID_REQUEST', stale
+    assert 's old (joint_state_timeout is 0.05 s)' in stale['message'], stale['message']
+    assert trajectories.count() == 0
+    assert node.set_parameters([Parameter('joint_state_timeout', value=600.0)])[0].successful
     harness.publish(Path, 'cartesian_path', _path(poses))
     trajectory = trajectories.wait_for(lambda m: len(m) == 1)[0]
-    second = json.loads(statuses.wait_for(lambda m: len(m) == 2)[1].data)
+    second = json.loads(statuses.wait_for(lambda m: len(m) == 3)[2].data)
     assert second['success'], second
     data = arrays(trajectory)
     assert list(trajectory.joint_names) == PANDA_JOINTS

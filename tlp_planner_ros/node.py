@@ -516,18 +516,39 @@ class PlannerNode(Node):
             planned.ik_time = ik_time
             planned.total_time += ik_time
             return planned
-        seed = None
-        if self._joint_state is not None:
-            seed = self._joint_state[1]
-        elif motion is not None:
-            _, qd, qdd = motion.state_at(motion.end_ns)
-            if np.allclose(qd, 0.0) and np.allclose(qdd, 0.0):
-                seed = motion.state_at(motion.end_ns)[0]
-        if seed is None:
-            raise RequestError(
-                'cartesian_path: no start position: no trajectory is executing and no '
-                f"JointState was received on '{config.topics['joint_states_topic']}'")
+        seed = self._idle_position(config, motion, now_ns)
         return self._plan_cartesian(msg, config, settings, seed, BoundaryState(), BoundaryState())
+
+    def _idle_position(self, config: NodeConfig, motion: Optional[Motion],
+                       now_ns: int) -> np.ndarray:
+        """
+        Return where the idle arm is: the latest of a fresh JointState and the rest state.
+
+        A JointState counts if it is at most ``joint_state_timeout`` old; the end of the
+        last trajectory counts if it ends at rest. When both do, the more recent one wins
+        (a JointState from before the last trajectory ended is out of date).
+        """
+        topic = config.topics['joint_states_topic']
+        candidates = []
+        joint_state = self._joint_state
+        age = None
+        if joint_state is not None:
+            age = (now_ns - joint_state[0]) * 1e-9
+            if age <= config.joint_state_timeout:
+                candidates.append(joint_state)
+        if motion is not None:
+            q, qd, qdd = motion.state_at(motion.end_ns)
+            if np.allclose(qd, 0.0) and np.allclose(qdd, 0.0):
+                candidates.append((motion.end_ns, q))
+        if candidates:
+            return max(candidates, key=lambda candidate: candidate[0])[1]
+        if age is not None:
+            raise RequestError(
+                f"cartesian_path: no start position: the latest JointState on '{topic}' is "
+                f'{age:.3g} s old (joint_state_timeout is {config.joint_state_timeout:g} s) '
+                'and no trajectory ended at rest since')
+        raise RequestError('cartesian_path: no start position: no trajectory is executing '
+                           f"and no JointState was received on '{topic}'")
 
     def _publish(self, request: TopicRequest, planned: Planned, names, columns,
                  motion: Optional[Motion], started: float, notes: list[str]) -> None:

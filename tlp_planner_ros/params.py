@@ -122,6 +122,9 @@ def parameter_specs(panda: bool = True) -> list[ParamSpec]:
         ParamSpec('replan_blend_attempts', 4,
                   'a replan that is infeasible is tried again with the blend time doubled, '
                   'this many attempts in all', integer_range=(1, 20)),
+        ParamSpec('joint_state_timeout', 1.0,
+                  'an idle Cartesian request starts from the latest JointState only if it is '
+                  'at most this old [s]', float_range=(0.001, 3600.0)),
         ParamSpec('stream_commands', False,
                   'publish the current setpoint on the command topic at interpolation_rate'),
         ParamSpec('ik.position_tolerance', 1e-5, 'IK position tolerance [m]',
@@ -189,6 +192,7 @@ class NodeConfig:
     replan_lead_time: float
     replan_blend_time: float
     replan_blend_attempts: int
+    joint_state_timeout: float
     stream_commands: bool
     end_effector_frame: str
     end_effector_id: int
@@ -419,6 +423,8 @@ def build_config(values: Mapping[str, Any], robot: RobotModel) -> NodeConfig:
                                   0.0, 10.0),
         replan_blend_attempts=_whole('replan_blend_attempts',
                                      values.get('replan_blend_attempts', 4), 1, 20),
+        joint_state_timeout=_number('joint_state_timeout',
+                                    values.get('joint_state_timeout', 1.0), 0.0, 3600.0),
         stream_commands=stream, end_effector_frame=frame, end_effector_id=frame_id,
         base_frame=base, base_placement=placement, ik=ik, topics=topics, notes=tuple(notes))
 
