@@ -95,3 +95,16 @@ def test_blend_passes_through_the_old_waypoints_only(franka_motion):
     on_blend = waypoints[1:spliced.dropped]
     assert blend_passes_through(spliced, on_blend)
     assert not blend_passes_through(spliced, on_blend + 0.01)
+
+
+def test_retries_stop_when_cancelled_or_past_the_deadline(franka_motion):
+    """A superseded request (or a passed deadline) gets no further attempt and no diagnosis."""
+    import time
+    robot, settings, _, _, waypoints = franka_motion
+    splice = _splice(franka_motion, 0.1)
+    for kwargs in ({'cancelled': lambda: True}, {'deadline': time.perf_counter()}):
+        planned = plan_from_splice(robot, splice, waypoints, BoundaryState(), settings,
+                                   **kwargs)
+        assert not planned.result.feasible
+        assert planned.blend_time == settings.blend_time  # the first attempt only
+        assert '(solver status: Infeasible)' in planned.result.message, kwargs

@@ -414,6 +414,10 @@ class PlannerNode(Node):
             self._status(superseded, False, SUPERSEDED,
                          f'superseded by request {request.generation} before it was planned')
 
+    def _superseded(self, request: TopicRequest):
+        """Return a callable telling whether a newer topic request arrived after ``request``."""
+        return lambda: request.generation != self._generation
+
     def _on_joint_state(self, msg: JointState) -> None:
         """Keep the latest joint positions (model order) for idle Cartesian requests."""
         try:
@@ -487,7 +491,8 @@ class PlannerNode(Node):
                     notes.append('velocities/accelerations of the first point are ignored: '
                                  'the plan starts from the trajectory in execution')
                 planned = plan_from_splice(self._robot, splice, path.waypoints, path.goal,
-                                           settings, _deadline(splice, now_ns))
+                                           settings, _deadline(splice, now_ns),
+                                           self._superseded(request))
             else:
                 labels = [f'joint_path.points[{i}]' for i in range(path.waypoints.shape[0])]
                 planned = plan_waypoints(self._robot, path.waypoints, path.start, path.goal,
@@ -496,13 +501,15 @@ class PlannerNode(Node):
             names, columns = tuple(model_names), tuple(range(len(model_names)))
             if motion is not None and splice is not None:
                 names, columns = motion.joint_names, motion.columns
-            planned = self._plan_cartesian_topic(request.msg, config, settings, motion,
+            planned = self._plan_cartesian_topic(request, config, settings, motion,
                                                  splice, now_ns)
         return planned, names, columns, notes + planned.notes
 
-    def _plan_cartesian_topic(self, msg, config: NodeConfig, settings: Settings,
-                              motion: Optional[Motion], splice, now_ns: int) -> Planned:
+    def _plan_cartesian_topic(self, request: TopicRequest, config: NodeConfig,
+                              settings: Settings, motion: Optional[Motion], splice,
+                              now_ns: int) -> Planned:
         """Plan a Cartesian topic request: from the splice, else from the arm's known position."""
+        msg = request.msg
         if splice is not None:
             if config.end_effector_id < 0:
                 raise RequestError('end_effector_frame is not set: Cartesian requests need it')
@@ -512,7 +519,7 @@ class PlannerNode(Node):
                                      config.ik, config.base_placement)[1:]
             ik_time = time.perf_counter() - started
             planned = plan_from_splice(self._robot, splice, waypoints, BoundaryState(), settings,
-                                       _deadline(splice, now_ns))
+                                       _deadline(splice, now_ns), self._superseded(request))
             planned.ik_time = ik_time
             planned.total_time += ik_time
             return planned

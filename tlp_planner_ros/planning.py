@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 import threading
 import time
-from typing import Optional, Sequence
+from typing import Callable, Optional, Sequence
 import warnings
 
 import numpy as np
@@ -114,7 +114,8 @@ def plan_waypoints(robot, waypoints: np.ndarray, start: BoundaryState, goal: Bou
 
 
 def plan_from_splice(robot, splice: SplicePoint, waypoints: np.ndarray, goal: BoundaryState,
-                     settings: Settings, deadline: Optional[float] = None) -> Planned:
+                     settings: Settings, deadline: Optional[float] = None,
+                     cancelled: Optional[Callable[[], bool]] = None) -> Planned:
     """
     Plan from a splice point of the motion in execution through ``waypoints``.
 
@@ -129,7 +130,8 @@ def plan_from_splice(robot, splice: SplicePoint, waypoints: np.ndarray, goal: Bo
     succeed from 6 to 17 of 17 at 250 grid points and from 3 to 14 of 17 at 1000. Only the
     first attempt's failure is diagnosed (which limits, where), and only when none succeeds.
     ``deadline`` (a ``time.perf_counter()`` value, such as the node's splice instant) stops
-    the retries when the next attempt, taking as long as the last one, would end after it.
+    the retries when the next attempt, taking as long as the last one, would end after it;
+    ``cancelled`` (the node: a newer request arrived) stops them before the next attempt.
     """
     started = time.perf_counter()
     attempts = max(1, int(settings.blend_attempts))
@@ -138,7 +140,8 @@ def plan_from_splice(robot, splice: SplicePoint, waypoints: np.ndarray, goal: Bo
     first_error: Optional[ValueError] = None
     last = 0.0
     for attempt in range(attempts):
-        if attempt and deadline is not None and time.perf_counter() + last > deadline:
+        if attempt and ((deadline is not None and time.perf_counter() + last > deadline)
+                        or (cancelled is not None and cancelled())):
             break
         mark = time.perf_counter()
         try:
@@ -176,7 +179,8 @@ def plan_from_splice(robot, splice: SplicePoint, waypoints: np.ndarray, goal: Bo
         blend = max(2.0 * blend, 0.1)
     if not tried:
         raise first_error
-    if attempts > 1 and (deadline is None or time.perf_counter() + last < deadline):
+    if (attempts > 1 and (deadline is None or time.perf_counter() + last < deadline)
+            and not (cancelled is not None and cancelled())):
         # diagnose the first infeasible attempt for the message
         spliced = splice_path(splice, waypoints, goal, tried[0], settings.grid_points)
         planned = _plan_spliced(robot, splice, spliced, goal, settings, tried[0], diagnose=True)
