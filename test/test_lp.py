@@ -381,12 +381,16 @@ def test_diagnosis_names_an_impossible_limit_inside_the_path():
         Limits.symmetric(1, velocity=1.0, acceleration=2.0)) + [Impossible()])
     # (6) imposes the row at both intervals next to the point, (7) once; reported once
     for lp in (second_order_lp(model, REST), third_order_lp(model, REST, np.ones(21))):
-        assert not solve(lp).optimal
-        found = diagnose_infeasibility(lp, model)
-        assert [(v.label, v.node) for v in found] == [('holding torque', node)]
-        for violation in found:
-            assert violation.s == pytest.approx(0.35, abs=1e-15)
-            assert violation.amount == pytest.approx(1.0, rel=1e-9)
+        result = solve(lp)
+        assert not result.optimal
+        # the whole program, and the sub-program the lazy solve proved infeasible
+        for rows in (None, result.working):
+            found = diagnose_infeasibility(lp, model, rows=rows)
+            assert [(v.label, v.node) for v in found] == [('holding torque', node)]
+            for violation in found:
+                assert violation.s == pytest.approx(0.35, abs=1e-15)
+                assert violation.amount == pytest.approx(1.0, rel=1e-9)
+        assert result.working.sum() < lp.row_label.size
 
 
 def test_diagnosis_names_the_acceleration_limit_of_a_stop_that_is_too_short():
