@@ -388,7 +388,7 @@ def second_order_lp(model: GridModel, boundary: ParameterBoundary) -> LinearProg
     node_of = np.concatenate([node_of, node_s])
     group = np.concatenate([group, group_s + 3 * nodes.size + upper_m.size])
     upper = np.concatenate([upper, upper_s])
-    matrix = sp.csc_matrix((np.concatenate([eq_vals, vals]),
+    matrix = sp.csr_matrix((np.concatenate([eq_vals, vals]),
                             (np.concatenate([eq_rows, rows]), np.concatenate([eq_cols, cols]))),
                            shape=(intervals + upper.size, num_col))
     col_lower = np.concatenate([
@@ -482,7 +482,7 @@ def third_order_lp(model: GridModel, boundary: ParameterBoundary, linearisation:
         model, nodes, ivals, lam, mode, rest_start, rest_goal,
         start_row=last + upper2.size, points=points)
 
-    matrix = sp.csc_matrix(
+    matrix = sp.csr_matrix(
         (np.concatenate([eq_vals, vals2, vals3]),
          (np.concatenate([eq_rows, rows2, rows3]), np.concatenate([eq_cols, cols2, cols3]))),
         shape=(last + upper2.size + upper3.size, num_col))
@@ -653,7 +653,7 @@ def _scale_rows(matrix: sp.spmatrix, row_lower: np.ndarray, row_upper: np.ndarra
 
     Rows linearised near zero velocity are then as well scaled as the others.
     """
-    csr = matrix.tocsr()
+    csr = sp.csr_matrix(matrix)  # no copy for a CSR matrix (the programs build one)
     csr.sum_duplicates()
     csr.eliminate_zeros()
     scale = np.ones(csr.shape[0])
@@ -664,12 +664,12 @@ def _scale_rows(matrix: sp.spmatrix, row_lower: np.ndarray, row_upper: np.ndarra
     mask = np.zeros(csr.shape[0], dtype=bool)
     mask[first:] = row_max[first:] > 0.0
     scale[mask] = 1.0 / row_max[mask]
-    csr = sp.diags(scale) @ csr
+    csr.data *= np.repeat(scale, counts)
     finite_up = np.isfinite(row_upper) & (row_upper < INF)
     row_upper[finite_up] *= scale[finite_up]
     finite_lo = np.isfinite(row_lower) & (row_lower > -INF)
     row_lower[finite_lo] *= scale[finite_lo]
-    return sp.csr_matrix(csr)
+    return csr
 
 
 def _finite_or_inf(values: np.ndarray) -> np.ndarray:
