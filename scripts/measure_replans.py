@@ -8,8 +8,9 @@ Plans the bundled Franka example (config/examples/franka_moving_start.yaml waypo
 rest), then at ``--instants`` instants spread over its motion replans exactly as the node's
 topic replanning does (``planning.plan_from_splice``: the first grid node after the
 instant, the old path's geometry for the blend time, then a septic spline through the
-remaining waypoints with a new last waypoint), and prints one JSON document with the
-outcome of every replan and the success counts per grid size.
+remaining waypoints with a new last waypoint; an infeasible replan is retried with a longer
+blend, ``Settings.blend_attempts``), and prints one JSON document with the outcome of every
+replan (with the blend time used) and the success counts per grid size.
 """
 
 import argparse
@@ -58,14 +59,21 @@ def main() -> None:
                                              settings)
                 outcome = {'feasible': replanned.result.feasible,
                            'message': replanned.result.message,
-                           'ilm_steps': replanned.result.ilm_steps}
+                           'ilm_steps': replanned.result.ilm_steps,
+                           'blend_time': replanned.blend_time,
+                           'notes': replanned.notes}
             except ValueError as error:
-                outcome = {'feasible': False, 'message': f'invalid: {error}', 'ilm_steps': 0}
+                outcome = {'feasible': False, 'message': f'invalid: {error}', 'ilm_steps': 0,
+                           'blend_time': None, 'notes': []}
             outcome.update(fraction=round(float(fraction), 3),
                            seconds=round(time.perf_counter() - started, 3))
             outcomes.append(outcome)
+        first_attempt = [o for o in outcomes if o['feasible'] and not o['notes']]
         report['grids'][str(grid_points)] = {
-            'succeeded': sum(o['feasible'] for o in outcomes), 'outcomes': outcomes}
+            'succeeded': sum(o['feasible'] for o in outcomes),
+            'succeeded_first_attempt': len(first_attempt),
+            'median_seconds': float(np.median([o['seconds'] for o in outcomes])),
+            'outcomes': outcomes}
     print(json.dumps(report, indent=2))
 
 
