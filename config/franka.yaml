@@ -33,6 +33,7 @@ tlp_planner:
     interpolation_rate: 1000.0          # Hz: trajectory samples and the command stream
     # Topic-driven replanning.
     replan_lead_time: 0.5               # s: the new plan starts at the first grid node after now + this
+    replan_grid_points: 250             # grid of a replan from the moving state (0: grid_points), so that it is ready in time
     replan_blend_time: 0.2              # s: the new path keeps the old geometry this long
     replan_blend_attempts: 4            # an infeasible replan is retried with the blend doubled
     joint_state_timeout: 1.0            # s: an idle Cartesian request starts from a JointState at most this old

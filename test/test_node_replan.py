@@ -66,6 +66,7 @@ def test_replan_mid_trajectory_is_continuous_at_the_splice(replanner):
     second = trajectories.wait_for(lambda m: len(m) >= 2)[1]
     status = _wait_status(statuses, 2)[1]
     assert status['success'], status
+    assert status['grid_points'] == 250  # replan_grid_points, not grid_points (200)
     splice = status['splice_ns']
     assert splice >= sent_ns + 300_000_000  # at or after now + replan_lead_time
     assert node.motion.segments[-1].start_ns == splice

@@ -127,6 +127,9 @@ def test_scaling_slows_down_and_parameters_change_at_run_time(planner):
     ('urdf_path', '/tmp/robot.urdf', 'read-only'),
     ('joint_limits_file', '/no/such/file.yaml', 'no such file'),
     ('oscillation_tolerance', 1.0, 'oscillation_tolerance'),
+    ('replan_grid_points', 3, 'expected 0 or'),
+    ('replan_grid_points', 30000, 'max_grid_points (20000)'),
+    ('joint_state_timeout', 0.0, 'joint_state_timeout'),
 ])
 def test_invalid_parameter_changes_are_rejected_with_the_reason(planner, name, value, reason):
     """The node keeps its configuration and tells why."""

@@ -456,10 +456,12 @@ class PlannerNode(Node):
         """Plan one topic request (from the splice if a trajectory is executing) and publish."""
         config = self._config
         started = time.perf_counter()
-        settings = self._settings(config)
         now_ns = self.get_clock().now().nanoseconds
         motion = self._motion
         splice = splice_point(motion, now_ns + int(round(config.replan_lead_time * 1e9)))
+        # a replan from the moving state must be ready before the splice: its own grid
+        settings = self._settings(config, grid_points=config.replan_grid_points
+                                  if splice is not None else 0)
         try:
             planned, names, columns, notes = self._plan_topic_request(request, config,
                                                                       settings, motion,

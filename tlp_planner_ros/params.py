@@ -116,6 +116,11 @@ def parameter_specs(panda: bool = True) -> list[ParamSpec]:
         ParamSpec('replan_lead_time', 0.5,
                   'a topic replan starts at the first grid node after now + this [s]',
                   float_range=(0.001, 60.0)),
+        ParamSpec('replan_grid_points', 250,
+                  'grid points of a topic replan from the moving state, so that it is ready '
+                  'before the splice (0: grid_points)',
+                  integer_range=(0, MAX_GRID_POINTS), constraints='0 or >= '
+                  f'{MIN_GRID_POINTS}, <= max_grid_points'),
         ParamSpec('replan_blend_time', 0.2,
                   'after the splice, the new path keeps the old geometry this long [s]',
                   float_range=(0.0, 10.0)),
@@ -190,6 +195,7 @@ class NodeConfig:
     oscillation_tolerance: float
     interpolation_rate: float
     replan_lead_time: float
+    replan_grid_points: int
     replan_blend_time: float
     replan_blend_attempts: int
     joint_state_timeout: float
@@ -370,6 +376,11 @@ def build_config(values: Mapping[str, Any], robot: RobotModel) -> NodeConfig:
                   MAX_GRID_POINTS)
     if grid > max_grid:
         raise ValueError(f'grid_points: {grid} is more than max_grid_points ({max_grid})')
+    replan_grid = _whole('replan_grid_points', values.get('replan_grid_points', 250), 0,
+                         MAX_GRID_POINTS)
+    if replan_grid and not MIN_GRID_POINTS <= replan_grid <= max_grid:
+        raise ValueError(f'replan_grid_points: expected 0 or {MIN_GRID_POINTS} .. '
+                         f'max_grid_points ({max_grid}), got {replan_grid}')
     frame = str(values.get('end_effector_frame', '') or '')
     if frame:
         try:
@@ -419,6 +430,7 @@ def build_config(values: Mapping[str, Any], robot: RobotModel) -> NodeConfig:
                                    MAX_INTERPOLATION_RATE),
         replan_lead_time=_number('replan_lead_time', values.get('replan_lead_time', 0.5),
                                  0.0, 60.0, True),
+        replan_grid_points=replan_grid,
         replan_blend_time=_number('replan_blend_time', values.get('replan_blend_time', 0.2),
                                   0.0, 10.0),
         replan_blend_attempts=_whole('replan_blend_attempts',
