@@ -801,24 +801,23 @@ def column_scale(lp: LinearProgram) -> np.ndarray:
 
 def _pass(highs: highspy.Highs, lp: LinearProgram, rows: np.ndarray,
           scale: np.ndarray) -> None:
-    """Load the columns of ``lp`` (as y = x / scale) and a subset of its rows into HiGHS."""
+    """
+    Load the columns of ``lp`` (as y = x / scale) and a subset of its rows into HiGHS.
+
+    Through the array overload of ``passModel``: filling a ``HighsLp`` attribute by
+    attribute converts every array to a list (17 ms for the 36 634 rows of a 7-axis (7),
+    1.3 ms this way).
+    """
     matrix = sp.csr_matrix(lp.matrix if rows.all() else lp.matrix[rows])
-    model = highspy.HighsLp()
-    model.num_col_ = int(matrix.shape[1])
-    model.num_row_ = int(matrix.shape[0])
-    model.sense_ = highspy.ObjSense.kMaximize
-    model.col_cost_ = lp.cost * scale
-    model.col_lower_ = np.where(lp.col_lower > -INF, lp.col_lower / scale, -INF)
-    model.col_upper_ = np.where(lp.col_upper < INF, lp.col_upper / scale, INF)
-    model.row_lower_ = lp.row_lower[rows]
-    model.row_upper_ = lp.row_upper[rows]
-    model.a_matrix_.format_ = highspy.MatrixFormat.kRowwise
-    model.a_matrix_.num_col_ = model.num_col_
-    model.a_matrix_.num_row_ = model.num_row_
-    model.a_matrix_.start_ = matrix.indptr.astype(np.int32)
-    model.a_matrix_.index_ = matrix.indices.astype(np.int32)
-    model.a_matrix_.value_ = matrix.data * scale[matrix.indices]
-    highs.passModel(model)
+    highs.passModel(
+        int(matrix.shape[1]), int(matrix.shape[0]), int(matrix.nnz),
+        int(highspy.MatrixFormat.kRowwise), int(highspy.ObjSense.kMaximize), 0.0,
+        lp.cost * scale, np.where(lp.col_lower > -INF, lp.col_lower / scale, -INF),
+        np.where(lp.col_upper < INF, lp.col_upper / scale, INF),
+        np.ascontiguousarray(lp.row_lower[rows]), np.ascontiguousarray(lp.row_upper[rows]),
+        matrix.indptr.astype(np.int32), matrix.indices.astype(np.int32),
+        matrix.data * scale[matrix.indices],
+        np.zeros(matrix.shape[1], dtype=np.int32))  # every column continuous
 
 
 _STATUS = np.array([highspy.HighsBasisStatus.kLower, highspy.HighsBasisStatus.kBasic,
