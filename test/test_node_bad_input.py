@@ -147,7 +147,8 @@ TOPIC_CASES = [
 
 def test_topic_bad_input_keeps_the_trajectory_in_execution(harness_factory):
     """Each bad message: an error on ~/status, nothing published, the motion unchanged."""
-    harness = harness_factory({'grid_points': 150, 'limits.velocity': 0.3})
+    harness = harness_factory({'grid_points': 150, 'replan_grid_points': 150,
+                               'limits.velocity': 0.3})
     from conftest import Collector
     statuses = Collector()
     trajectories = Collector()

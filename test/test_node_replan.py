@@ -17,8 +17,8 @@ Q2 = Q1 + np.array([0.2, 0.0, 0.1, 0.1, -0.2, 0.1, 0.2])
 
 # Slow, long motions (about 4 s at 0.4 rad/s) with small grids, so that replans are quick
 # and land mid-motion.
-OVERRIDES = {'grid_points': 200, 'limits.velocity': 0.4, 'replan_lead_time': 0.3,
-             'replan_blend_time': 0.2}
+OVERRIDES = {'grid_points': 200, 'replan_grid_points': 180, 'limits.velocity': 0.4,
+             'replan_lead_time': 0.3, 'replan_blend_time': 0.2}
 
 
 def _statuses(collector):
@@ -66,7 +66,7 @@ def test_replan_mid_trajectory_is_continuous_at_the_splice(replanner):
     second = trajectories.wait_for(lambda m: len(m) >= 2)[1]
     status = _wait_status(statuses, 2)[1]
     assert status['success'], status
-    assert status['grid_points'] == 250  # replan_grid_points, not grid_points (200)
+    assert status['grid_points'] == 180  # replan_grid_points, not grid_points (200)
     splice = status['splice_ns']
     assert splice >= sent_ns + 300_000_000  # at or after now + replan_lead_time
     assert node.motion.segments[-1].start_ns == splice

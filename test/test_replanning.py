@@ -108,3 +108,33 @@ def test_retries_stop_when_cancelled_or_past_the_deadline(franka_motion):
         assert not planned.result.feasible
         assert planned.blend_time == settings.blend_time  # the first attempt only
         assert '(solver status: Infeasible)' in planned.result.message, kwargs
+
+
+def test_a_path_infeasible_without_jerk_is_not_retried(franka_motion):
+    """A waypoint whose gravity torque exceeds the limits fails (6): no longer blend helps."""
+    robot, settings, _, _, waypoints = franka_motion
+    heavy = np.array([0.0, 1.0, 0.0, -0.8, 0.0, 1.5, 0.3])  # 54 N m at rest, limit 25
+    planned = plan_from_splice(robot, _splice(franka_motion, 0.1),
+                               np.vstack([waypoints[:2], heavy, waypoints[-1:]]), BoundaryState(),
+                               settings)
+    result = planned.result
+    assert not result.feasible
+    assert result.report.second_order, result.message
+    assert planned.blend_time == settings.blend_time and not planned.notes
+    assert 'torque' in result.message  # diagnosed
+
+
+def test_a_waypoint_off_the_old_path_is_never_skipped(franka_motion):
+    """(Q, X, Q) with X - Q passing through the arm: the projection would skip X; it is kept."""
+    _, _, _, _, waypoints = franka_motion
+    splice = _splice(franka_motion, 0.1)
+    join = splice_path(splice, waypoints, BoundaryState(), 0.2, 250).join
+    ahead = waypoints[3]
+    away = 2.0 * join - ahead  # the segment away -> ahead has the arm's position at its middle
+    spliced = splice_path(splice, np.vstack([ahead, away, ahead]), BoundaryState(), 0.2, 250)
+    assert spliced.dropped == 1  # only the first point, the sender's view of the start
+    np.testing.assert_allclose(spliced.waypoints[1], away)
+    np.testing.assert_allclose(spliced.waypoints[-1], ahead)
+    # a resent path half way: the waypoints the old path went through are skipped as before
+    resent = splice_path(_splice(franka_motion, 0.5), waypoints, BoundaryState(), 0.2, 250)
+    assert resent.dropped >= 2

@@ -128,7 +128,8 @@ def plan_from_splice(robot, splice: SplicePoint, waypoints: np.ndarray, goal: Bo
     (a waypoint is never given up for a plan); a note says when the blend was lengthened.
     On the Franka example (``scripts/measure_replans.py``) this took the replans that
     succeed from 6 to 17 of 17 at 250 grid points and from 3 to 14 of 17 at 1000. Only the
-    first attempt's failure is diagnosed (which limits, where), and only when none succeeds.
+    first attempt's failure is diagnosed (which limits, where), and only when none succeeds;
+    a path infeasible even without its jerk limit (program (6)) is not retried.
     ``deadline`` (a ``time.perf_counter()`` value, such as the node's splice instant) stops
     the retries when the next attempt, taking as long as the last one, would end after it;
     ``cancelled`` (the node: a newer request arrived) stops them before the next attempt.
@@ -174,7 +175,10 @@ def plan_from_splice(robot, splice: SplicePoint, waypoints: np.ndarray, goal: Bo
                     f'path follows it for {blend:g} s (attempt {attempt + 1} of {attempts})')
             planned.total_time = time.perf_counter() - started
             return planned
-        if attempts == 1:
+        report = planned.result.report
+        if attempts == 1 or (report is not None and report.second_order):
+            # the new path is infeasible even without a jerk limit (a torque the arm cannot
+            # hold at some waypoint): a longer blend that still visits it cannot help
             break
         blend = max(2.0 * blend, 0.1)
     if not tried:

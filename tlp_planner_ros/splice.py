@@ -34,6 +34,10 @@ from .core.problem import BoundaryState
 #: Waypoints closer than this (largest joint difference, rad) to the start are dropped.
 SAME_POSITION = 1e-6
 
+#: A waypoint this close (largest joint difference, rad) to where the arm has been counts as
+#: visited: it may be skipped by a replan (a resent path, a longer blend).
+VISITED = 1e-3
+
 #: Fewest grid points given to the new stretch of a spliced path.
 MIN_NEW_GRID_POINTS = 16
 
@@ -451,14 +455,29 @@ class SplicedPath:
     reference: Optional[np.ndarray] = None
 
 
-def blend_passes_through(spliced: SplicedPath, points: np.ndarray,
-                         tolerance: float = 10 * SAME_POSITION, samples: int = 4001) -> bool:
+def visited(curve: np.ndarray, points: np.ndarray, tolerance: float = VISITED) -> np.ndarray:
     """
-    Return True if the blend (the old geometry) of ``spliced`` passes through every point.
+    Return, per point, whether the polyline through ``curve`` (K, n) passes within tolerance.
 
-    The distance (largest joint difference) from each point to the polyline through
-    ``samples`` positions along the blend must be at most ``tolerance``.
+    The distance is the largest joint difference to the nearest point of the polyline.
     """
+    points = np.atleast_2d(np.asarray(points, dtype=float))
+    if curve.shape[0] < 2:
+        return np.array([np.abs(curve[0] - point).max() <= tolerance for point in points])
+    start, delta = curve[:-1], np.diff(curve, axis=0)
+    length2 = np.maximum(np.einsum('ij,ij->i', delta, delta), 1e-300)
+    offset = np.einsum('ij,ij->i', delta, start)
+    found = np.zeros(points.shape[0], dtype=bool)
+    for index, point in enumerate(points):
+        t = np.clip((delta @ point - offset) / length2, 0.0, 1.0)
+        nearest = start + t[:, None] * delta
+        found[index] = np.abs(nearest - point).max(axis=1).min() <= tolerance
+    return found
+
+
+def blend_passes_through(spliced: SplicedPath, points: np.ndarray,
+                         tolerance: float = VISITED, samples: int = 4001) -> bool:
+    """Return True if the blend (the old geometry) of ``spliced`` passes through every point."""
     points = np.atleast_2d(np.asarray(points, dtype=float))
     if points.shape[0] == 0:
         return True
@@ -466,15 +485,7 @@ def blend_passes_through(spliced: SplicedPath, points: np.ndarray,
     if end <= 0.0:
         return False
     curve = spliced.path.evaluate(np.linspace(0.0, end, samples)).q
-    start, delta = curve[:-1], np.diff(curve, axis=0)
-    length2 = np.maximum(np.einsum('ij,ij->i', delta, delta), 1e-300)
-    for point in points:
-        t = np.clip(np.einsum('ij,j->i', delta, point) - np.einsum('ij,ij->i', delta, start),
-                    0.0, None) / length2
-        nearest = start + np.minimum(t, 1.0)[:, None] * delta
-        if np.abs(nearest - point).max(axis=1).min() > tolerance:
-            return False
-    return True
+    return bool(np.all(visited(curve, points, tolerance)))
 
 
 def splice_path(splice: SplicePoint, waypoints: np.ndarray, goal: BoundaryState,
@@ -485,8 +496,10 @@ def splice_path(splice: SplicePoint, waypoints: np.ndarray, goal: BoundaryState,
     The path follows the old plan's path from the splice to the first grid node reached
     ``blend_time`` seconds later (old timing; at most to the old path's end), on the old grid
     nodes, then a :class:`SepticSpline` continuing it to third order through the waypoints
-    that position has not passed yet (:func:`remaining_waypoints`). About ``grid_points`` grid
-    points in all (at least :data:`MIN_NEW_GRID_POINTS` on the new stretch).
+    that position has not passed yet (:func:`remaining_waypoints`; besides the first, only
+    waypoints the old path has been through, :func:`visited`, count as passed). About
+    ``grid_points`` grid points in all (at least :data:`MIN_NEW_GRID_POINTS` on the new
+    stretch).
     """
     segment = splice.segment
     old = PiecewisePath.of(segment.path)
@@ -501,6 +514,15 @@ def splice_path(splice: SplicePoint, waypoints: np.ndarray, goal: BoundaryState,
     s_join = float(grid[join_node]) if join_node > splice.node else splice.s
     at_join = old.evaluate(np.array([s_join]))
     rest, dropped = remaining_waypoints(waypoints, at_join.q[0])
+    if dropped > 1:
+        # the first point may be the sender's stale view of the start; any other waypoint is
+        # skipped only if the arm has really been there (on the old path up to the join):
+        # the projection alone skips waypoints of a path that comes back (Q1, X, Q1)
+        executed = old.evaluate(np.linspace(old.domain[0], s_join, 4001)).q
+        on_path = visited(executed, waypoints[1:dropped])
+        if not np.all(on_path):
+            dropped = 1 + int(np.flatnonzero(~on_path)[0])
+            rest = np.asarray(waypoints, dtype=float)[dropped:]
     if rest.shape[0] == 0:
         raise ValueError('waypoints: every waypoint is at or behind where the arm is '
                          'when the new path leaves the old one; nothing left to plan')

@@ -42,6 +42,11 @@ class InfeasibilityReport:
     status: str
     violations: tuple[Violation, ...]
 
+    @property
+    def second_order(self) -> bool:
+        """Return True if the second-order program (6) failed: no profile, jerk or not."""
+        return self.stage.startswith('second-order program')
+
     def message(self) -> str:
         """
         Return one readable sentence for users: stage, step, limits, where along the path.
