@@ -22,6 +22,7 @@ from .core.dynamics import PANDA_CASE_TORQUE, RobotModel
 from .core.ik import IKOptions
 from .core.limits import Limits
 from .core.planner import MAX_GRID_POINTS, METHODS, MIN_GRID_POINTS
+from .core.request import read_yaml
 
 #: The limit kinds that are node parameters ``limits.<kind>``.
 LIMIT_KINDS = ('velocity', 'acceleration', 'jerk', 'torque')
@@ -237,14 +238,8 @@ def _limit_value(name: str, value: Any, dof: int) -> Any:
 
 def _moveit_block(path: str, joint_names: Sequence[str]) -> tuple[dict, list[str]]:
     """Read the ``joint_limits`` block of a MoveIt file, restricted to the planned joints."""
-    import yaml
     file = FilePath(path)
-    if not file.is_file():
-        raise ValueError(f'joint_limits_file: no such file {path}')
-    try:
-        data = yaml.safe_load(file.read_text()) or {}
-    except yaml.YAMLError as error:
-        raise ValueError(f'joint_limits_file: {file.name} is not valid YAML: {error}') from None
+    data = read_yaml(file, 'joint_limits_file', shown=path) or {}
     if not isinstance(data, Mapping) or not isinstance(data.get('joint_limits'), Mapping):
         raise ValueError(f'joint_limits_file: {file.name} has no joint_limits mapping '
                          '(MoveIt joint_limits.yaml format)')

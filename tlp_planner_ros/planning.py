@@ -45,8 +45,8 @@ class Settings:
         """
         Return the planner options; the grid is always given by the problem.
 
-        ``diagnose`` False skips the diagnosis of an infeasible plan (its message then gives
-        the solver status only).
+        ``diagnose`` False leaves the diagnosis of an infeasible plan pending (its message
+        gives the solver status only until ``InfeasibilityReport.diagnosed``).
         """
         return PlannerOptions(method=self.method, grid_points=None, ilm_steps=self.ilm_steps,
                               sample_rate=self.sample_rate,
@@ -128,8 +128,9 @@ def plan_from_splice(robot, splice: SplicePoint, waypoints: np.ndarray, goal: Bo
     (a waypoint is never given up for a plan); a note says when the blend was lengthened.
     On the Franka example (``scripts/measure_replans.py``) this took the replans that
     succeed from 6 to 17 of 17 at 250 grid points and from 3 to 14 of 17 at 1000. Only the
-    first attempt's failure is diagnosed (which limits, where), and only when none succeeds;
-    a path infeasible even without its jerk limit (program (6)) is not retried.
+    first attempt's failure is diagnosed (which limits, where), after the attempts and only
+    when none succeeds (its diagnosis is left pending until then); a path infeasible even
+    without its jerk limit (program (6)) is not retried.
     ``deadline`` (a ``time.perf_counter()`` value, such as the node's splice instant) stops
     the retries when the next attempt, taking as long as the last one, would end after it;
     ``cancelled`` (the node: a newer request arrived) stops them before the next attempt.
@@ -138,6 +139,7 @@ def plan_from_splice(robot, splice: SplicePoint, waypoints: np.ndarray, goal: Bo
     attempts = max(1, int(settings.blend_attempts))
     blend = settings.blend_time
     tried: list[float] = []
+    first: Optional[Planned] = None
     first_error: Optional[ValueError] = None
     last = 0.0
     for attempt in range(attempts):
@@ -157,8 +159,7 @@ def plan_from_splice(robot, splice: SplicePoint, waypoints: np.ndarray, goal: Bo
                 spliced, np.asarray(waypoints)[dropped:spliced.dropped]):
             break  # the longer blend would skip a waypoint that the old path does not visit
         try:
-            planned = _plan_spliced(robot, splice, spliced, goal, settings, blend,
-                                    diagnose=attempts == 1)
+            planned = _plan_spliced(robot, splice, spliced, goal, settings, blend)
         except ValueError as error:
             # the new spline is unusable (out of the joint position limits): one that leaves
             # the old path later is another spline
@@ -168,6 +169,7 @@ def plan_from_splice(robot, splice: SplicePoint, waypoints: np.ndarray, goal: Bo
             continue
         last = time.perf_counter() - mark
         tried.append(blend)
+        first = first or planned
         if planned.result.feasible:
             if attempt:
                 planned.notes.append(
@@ -181,27 +183,29 @@ def plan_from_splice(robot, splice: SplicePoint, waypoints: np.ndarray, goal: Bo
             # hold at some waypoint): a longer blend that still visits it cannot help
             break
         blend = max(2.0 * blend, 0.1)
-    if not tried:
+    if first is None:
         raise first_error
-    if (attempts > 1 and (deadline is None or time.perf_counter() + last < deadline)
-            and not (cancelled is not None and cancelled())):
-        # diagnose the first infeasible attempt for the message
-        spliced = splice_path(splice, waypoints, goal, tried[0], settings.grid_points)
-        planned = _plan_spliced(robot, splice, spliced, goal, settings, tried[0], diagnose=True)
-        if len(tried) > 1:
-            planned.notes.append('also infeasible with the path following the old one for '
-                                 + ', '.join(f'{value:g}' for value in tried[1:]) + ' s')
-    planned.total_time = time.perf_counter() - started
-    return planned
+    result = first.result
+    in_time = deadline is None or time.perf_counter() + last < deadline
+    if result.report is not None and (attempts == 1 or (
+            in_time and not (cancelled is not None and cancelled()))):
+        # the first attempt's diagnosis, left pending while retries might still succeed
+        result.report = result.report.diagnosed()
+        result.message = result.report.message()
+    if len(tried) > 1:
+        first.notes.append('also infeasible with the path following the old one for '
+                           + ', '.join(f'{value:g}' for value in tried[1:]) + ' s')
+    first.total_time = time.perf_counter() - started
+    return first
 
 
 def _plan_spliced(robot, splice: SplicePoint, spliced, goal: BoundaryState, settings: Settings,
-                  blend: float, diagnose: bool) -> Planned:
-    """Plan one attempt of :func:`plan_from_splice` along the spliced path."""
+                  blend: float) -> Planned:
+    """Plan one attempt of :func:`plan_from_splice` along the spliced path, undiagnosed."""
     problem = PlanningProblem(path=spliced.path, limits=settings.limits, robot=robot,
                               start=splice.start, goal=goal, grid=spliced.grid,
                               grid_points=int(spliced.grid.size), reference=spliced.reference)
-    result = plan(problem, settings.options(diagnose))
+    result = plan(problem, settings.options(diagnose=False))
     return Planned(result=result, grid=spliced.grid, waypoints=spliced.waypoints, notes=[],
                    splice=splice, dropped=spliced.dropped, blend_time=blend)
 

@@ -745,7 +745,8 @@ class SolverOptions:
     (:func:`column_scale`) and switch HiGHS's own scaling off (5 % faster on the reference
     cases); otherwise HiGHS scales. ``diagnose``: say which limits make an infeasible
     program infeasible (:func:`diagnose_infeasibility`, an elastic program that can cost
-    more than the plan; off for attempts whose failure nobody reads).
+    more than the plan); off, the diagnosis is left pending in the report
+    (``InfeasibilityReport.diagnosed``) for a caller that may not need it.
     """
 
     algorithm: str = 'simplex'
@@ -976,7 +977,6 @@ def _solve(lp: LinearProgram, options: SolverOptions, warm_start: Optional[LpSol
         highs.setBasis(warm_start.basis)
     elif seed_basis and initial_point is not None:
         highs.setBasis(_basis_at(lp, working, initial_point))
-    csr = lp.matrix
     iterations = 0
     rounds = 0
     while True:
@@ -989,7 +989,7 @@ def _solve(lp: LinearProgram, options: SolverOptions, warm_start: Optional[LpSol
         if not optimal or not options.lazy_rows or rounds > options.max_rounds:
             break
         x = np.array(highs.getSolution().col_value) * col_scale
-        activity = csr @ x
+        activity = lp.matrix @ x
         scale = options.row_tolerance * np.maximum(1.0, np.abs(lp.row_upper))
         excess = activity - lp.row_upper
         violated = _most_violated(lp, np.flatnonzero(~working & (excess > scale)), excess)

@@ -71,13 +71,24 @@ def load_request(path: str) -> tuple[PlanningProblem, PlannerOptions]:
     return problem_from_mapping(read_mapping(file), file.parent)
 
 
+def read_yaml(file: FilePath, field: str, shown: Optional[str] = None) -> Any:
+    """
+    Return the document of a YAML file; ValueError naming ``field`` if it is missing or bad.
+
+    ``shown`` is how the missing file is named (default: ``file``).
+    """
+    import yaml
+    if not file.is_file():
+        raise ValueError(f'{field}: no such file {shown or file}')
+    try:
+        return yaml.safe_load(file.read_text())
+    except yaml.YAMLError as error:
+        raise ValueError(f'{field}: {file.name} is not valid YAML: {error}') from error
+
+
 def read_mapping(file: FilePath) -> Mapping[str, Any]:
     """Return the mapping of request keys in a YAML file; ValueError saying what is wrong."""
-    import yaml
-    try:
-        data = yaml.safe_load(file.read_text())
-    except yaml.YAMLError as error:
-        raise ValueError(f'request: {file.name} is not valid YAML: {error}') from error
+    data = read_yaml(file, 'request')
     if not isinstance(data, Mapping):
         raise ValueError(f'request: {file.name} must hold a mapping of request keys')
     return data
@@ -132,13 +143,7 @@ def load_robot(spec: Any, base: FilePath):
 
 def node_config_limits(path: FilePath) -> Mapping[str, Any]:
     """Return the ``limits`` parameters of the first node in a ROS 2 parameter file."""
-    import yaml
-    if not path.is_file():
-        raise ValueError(f'config: no such file {path}')
-    try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except yaml.YAMLError as error:
-        raise ValueError(f'config: {path.name} is not valid YAML: {error}') from error
+    data = read_yaml(path, 'config') or {}
     for node in data.values() if isinstance(data, Mapping) else ():
         if isinstance(node, Mapping) and isinstance(node.get('ros__parameters'), Mapping):
             return node['ros__parameters'].get('limits') or {}

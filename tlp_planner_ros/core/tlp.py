@@ -18,8 +18,8 @@ which limit could not be met, where along the path, and at which step.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Optional
+from dataclasses import dataclass, field, replace
+from typing import Callable, Optional
 
 import numpy as np
 
@@ -41,6 +41,15 @@ class InfeasibilityReport:
     ilm_steps: int
     status: str
     violations: tuple[Violation, ...]
+    # the diagnosis not run yet (SolverOptions.diagnose off), for diagnosed()
+    pending: Optional[Callable[[], list[Violation]]] = field(
+        default=None, repr=False, compare=False)
+
+    def diagnosed(self) -> 'InfeasibilityReport':
+        """Return the report with its diagnosis run, if it was left pending."""
+        if self.pending is None:
+            return self
+        return replace(self, violations=tuple(self.pending()), pending=None)
 
     @property
     def second_order(self) -> bool:
@@ -139,12 +148,16 @@ class _Runner:
 
     def fail(self, method: str, stage: str, lp: LinearProgram, result: LpSolution,
              ilm_step: Optional[int] = None, ilm_steps: int = 0) -> ProfileResult:
-        """Build the failed result with a diagnosis of the infeasible program."""
-        violations = ()
-        if self.options.diagnose:
-            violations = tuple(diagnose_infeasibility(lp, self.model, rows=result.working))
+        """Build the failed result with a diagnosis of the infeasible program (or pending)."""
+        model, working = self.model, result.working
+
+        def diagnosis() -> list[Violation]:
+            return diagnose_infeasibility(lp, model, rows=working)
+
         report = InfeasibilityReport(stage=stage, ilm_step=ilm_step, ilm_steps=ilm_steps,
-                                     status=result.status, violations=violations)
+                                     status=result.status, violations=(), pending=diagnosis)
+        if self.options.diagnose:
+            report = report.diagnosed()
         return ProfileResult(method=method, profile=None, report=report,
                              ilm_steps=ilm_steps if ilm_step is not None else 0,
                              solves=self.solves)
@@ -181,8 +194,8 @@ class _Seeds:
         self.second: Optional[np.ndarray] = None
         self.third: Optional[np.ndarray] = None
         self._binding: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-        self.window = int(options.coarse_factor)
         factor = int(options.coarse_factor)
+        self.window = factor  # fine grid points around a coarse binding row
         if factor < 2 or model.points < 40 * factor:
             return
         coarse = model.coarsened(factor)
