@@ -238,12 +238,16 @@ def power_form(spline: BSpline) -> PPoly:
     degree = int(spline.k)
     taylor = np.stack([spline(breaks[:-1], nu=order) / math.factorial(order)
                        for order in range(degree, -1, -1)])
-    value = PPoly(taylor, breaks)
+    return stacked_derivatives(PPoly(taylor, breaks))
+
+
+def stacked_derivatives(value: PPoly) -> PPoly:
+    """Return the columns of ``value`` and of its first three derivatives side by side."""
     blocks = [value.c]
     for order in (1, 2, 3):
         c = value.derivative(order).c
         blocks.append(np.concatenate([np.zeros((order,) + c.shape[1:]), c]))
-    return PPoly(np.concatenate(blocks, axis=2), breaks)
+    return PPoly(np.concatenate(blocks, axis=2), value.x)
 
 
 def evaluate_power_form(pieces: PPoly, s: np.ndarray) -> PathSamples:
@@ -423,19 +427,21 @@ class SampledPath(Path):
                              'grid point)')
         self._grid = grid
         self._arrays = arrays
-        self._degree = degree
-        self._coefficients = self._fit(grid, arrays, degree)
+        self._pieces = self._fit(grid, arrays, degree)
 
     @staticmethod
-    def _fit(grid: np.ndarray, arrays: dict, degree: int) -> np.ndarray:
-        """Monomial coefficients per interval in the local variable, (degree + 1, N - 1, n)."""
+    def _fit(grid: np.ndarray, arrays: dict, degree: int) -> PPoly:
+        """Return the Hermite interpolant and its derivatives as one :func:`power_form`."""
         orders = (degree + 1) // 2
         h = np.diff(grid)[:, None]
         rhs = []
         for side in (slice(None, -1), slice(1, None)):
             for k, name in enumerate(SampledPath.FIELDS[:orders]):
                 rhs.append(arrays[name][side] * h ** k)
-        return np.einsum('ij,jkl->ikl', _hermite_matrix(degree), np.stack(rhs))
+        # monomials of x = (s - s_i) / h on each interval, (degree + 1, N - 1, n), lowest first
+        local = np.einsum('ij,jkl->ikl', _hermite_matrix(degree), np.stack(rhs))
+        powers = np.arange(degree, -1, -1)[:, None, None]
+        return stacked_derivatives(PPoly(local[::-1] / h[None] ** powers, grid))
 
     @property
     def dof(self) -> int:
@@ -464,20 +470,7 @@ class SampledPath(Path):
         if s.shape == self._grid.shape and np.array_equal(s, self._grid):
             return PathSamples(s=self._grid.copy(),
                                **{name: self._arrays[name].copy() for name in self.FIELDS})
-        s = _check_parameter(s, self.domain)
-        index = np.clip(np.searchsorted(self._grid, s, side='right') - 1, 0,
-                        self._grid.size - 2)
-        h = (self._grid[index + 1] - self._grid[index])[:, None]
-        x = ((s - self._grid[index]) / h[:, 0])[:, None]
-        coefficients = self._coefficients[:, index, :]
-        values = []
-        for order in range(4):
-            total = np.zeros((s.size, self.dof))
-            for j in range(self._degree, order - 1, -1):
-                factor = float(np.prod(np.arange(j - order + 1, j + 1)))
-                total = total * x + factor * coefficients[j]
-            values.append(total / h ** order)
-        return PathSamples(s=s, q=values[0], dq=values[1], ddq=values[2], dddq=values[3])
+        return evaluate_power_form(self._pieces, _check_parameter(s, self.domain))
 
 
 def random_spline_path(seed: Union[int, np.random.Generator], waypoints: int = 50,
