@@ -330,6 +330,13 @@ class LinearProgram:
     order: int
     structure: tuple
 
+    @property
+    def column_node(self) -> np.ndarray:
+        """Return the grid point of each column (an interval's left end for b per interval)."""
+        points = int(self.structure[1])
+        column = np.arange(self.cost.size)
+        return np.where(column < points, column, column - points)
+
 
 def rest_jerk_bound(model: GridModel, node: int, h: float) -> float:
     """
@@ -829,12 +836,16 @@ def _basis_at(lp: LinearProgram, rows: np.ndarray, point: np.ndarray) -> highspy
     """
     Return a basis of the sub-program ``rows`` of ``lp`` guessed from a point near its optimum.
 
-    A vertex has as many rows and bounds binding as there are columns: the equalities, then
-    the inequality rows and column bounds closest to binding at ``point`` (slack relative to
-    the size of the row's terms) fill the rest; everything else is basic. The guess need not
-    be feasible or even nonsingular (HiGHS repairs a singular basis); it only spares the
-    simplex the iterations that would move it there from the slack basis (half of them on
-    the Franka program (7) seeded from the coarse grid).
+    A vertex has as many rows and bounds binding as there are columns: the equalities, the
+    fixed columns, and one more per grid point, near enough (each grid point adds two
+    columns and one kinematic equality). So the guess takes, at every grid point, the
+    inequality row or column bound closest to binding at ``point`` (slack relative to the
+    size of the row's terms) and fills or trims to the count by slack; everything else is
+    basic. Ranking all rows together instead put two binding rows at one grid point and none
+    at the next on half of the path (a singular guess: rank 1 662 of 1 996 on the
+    butterfly), which HiGHS repaired into a start worse than the slack basis. The guess
+    need not be feasible; it only spares the simplex the iterations that would move it there
+    (on the Franka case (6) 2 100 -> 300 iterations, (7) 1 700 -> 600).
     """
     matrix = lp.matrix[rows]
     upper = lp.row_upper[rows]
@@ -846,17 +857,26 @@ def _basis_at(lp: LinearProgram, rows: np.ndarray, point: np.ndarray) -> highspy
                         / np.maximum(np.abs(col_upper), 1e-300), np.inf)
     low_slack = np.where(col_lower > -INF, (point - col_lower)
                          / np.maximum(np.abs(col_lower), 1e-300), np.inf)
-    col_slack = np.minimum(up_slack, low_slack)
-    col_slack[col_upper == col_lower] = -np.inf  # fixed columns are always nonbasic
-    columns = point.size
-    binding = np.argsort(np.concatenate([row_slack, col_slack]), kind='stable')
-    binding = binding[:columns - int(equality.sum())]
-    row_status = np.ones(matrix.shape[0], dtype=int)  # basic
+    fixed = col_upper == col_lower  # always nonbasic
+    count = matrix.shape[0]
+    slack = np.concatenate([row_slack, np.where(fixed, np.inf, np.minimum(up_slack,
+                                                                          low_slack))])
+    node = np.concatenate([lp.row_node[rows], lp.column_node])
+    candidates = np.flatnonzero(np.isfinite(slack))
+    by_node = candidates[np.lexsort((slack[candidates], node[candidates]))]
+    _, first = np.unique(node[by_node], return_index=True)
+    chosen = by_node[first]
+    others = np.setdiff1d(candidates, chosen, assume_unique=True)
+    ranked = np.concatenate([chosen[np.argsort(slack[chosen], kind='stable')],
+                             others[np.argsort(slack[others], kind='stable')]])
+    chosen = ranked[:point.size - int(equality.sum()) - int(fixed.sum())]
+    row_status = np.ones(count, dtype=int)  # basic
     row_status[equality] = 0
-    row_status[binding[binding < matrix.shape[0]]] = 2
-    col_status = np.ones(columns, dtype=int)
-    bound = binding[binding >= matrix.shape[0]] - matrix.shape[0]
+    row_status[chosen[chosen < count]] = 2
+    col_status = np.ones(point.size, dtype=int)
+    bound = chosen[chosen >= count] - count
     col_status[bound] = np.where(up_slack[bound] <= low_slack[bound], 2, 0)
+    col_status[fixed] = 0
     basis = highspy.HighsBasis()
     basis.col_status = list(_STATUS[col_status])
     basis.row_status = list(_STATUS[row_status])
