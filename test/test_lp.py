@@ -9,6 +9,7 @@ HiGHS's feasibility tolerance allows (see SOLVER_RTOL).
 
 from dataclasses import replace
 
+import highspy
 import numpy as np
 import pytest
 
@@ -547,3 +548,28 @@ def test_a_solve_error_is_retried_plainly(monkeypatch, models):
     reference = real(lp, SolverOptions(), warm_start=None, initial_point=None,
                      seed_margin=None, seed_rows=None, seed_basis=False)
     assert result.objective == pytest.approx(reference.objective, rel=SOLVER_RTOL)
+
+
+@pytest.mark.parametrize('program', ('(6)', '(7)'))
+@pytest.mark.parametrize('case', CASES)
+def test_guessed_basis_is_nearly_nonsingular_near_the_optimum(programs, case, program):
+    """
+    Guess a basis at the optimum perturbed by 5 %: its basis matrix has (nearly) full rank.
+
+    Ranking all rows and bounds together put two binding rows at one grid point and none at
+    the next; those guesses lost 3-17 % of the rank here (HiGHS then replaces the dependent
+    columns by slacks) and started the simplex no better than the slack basis.
+    """
+    lp = programs[case][program]
+    optimum = solve(lp, LAZY)
+    point = optimum.x * (1.0 + 0.05 * np.random.default_rng(0).standard_normal(lp.cost.size))
+    rows = np.ones(lp.matrix.shape[0], dtype=bool)
+    basis = lp_module._basis_at(lp, rows, point)
+    basic = highspy.HighsBasisStatus.kBasic
+    nonbasic_rows = np.array([status != basic for status in basis.row_status])
+    basic_columns = np.array([status == basic for status in basis.col_status])
+    matrix = lp.matrix[nonbasic_rows][:, basic_columns].toarray()
+    assert matrix.shape[0] == matrix.shape[1]
+    assert np.linalg.matrix_rank(matrix) >= 0.99 * matrix.shape[0]
+    seeded = solve(lp, LAZY, initial_point=point, seed_margin=1e-2, seed_basis=True)
+    assert seeded.objective == pytest.approx(optimum.objective, rel=SOLVER_RTOL)
