@@ -81,10 +81,17 @@ class Verification:
 
 def _peak(values: np.ndarray, upper: np.ndarray, lower: np.ndarray,
           times: np.ndarray) -> Peak:
-    """Largest sign-aware ratio of ``values`` (K, n) to the bounds, and where it is."""
-    with np.errstate(divide='ignore', invalid='ignore'):
-        ratio = np.where(values >= 0.0, values / upper, values / lower)
-    ratio = np.where(np.isfinite(values), ratio, np.inf)
+    """
+    Largest sign-aware ratio of ``values`` (K, n) to the bounds, and where it is.
+
+    Upper bounds are positive and lower bounds negative (``Limits`` checks), so the ratio to
+    the bound on a value's side is the larger of the two ratios; NaN counts as infinite.
+    """
+    with np.errstate(invalid='ignore'):
+        ratio = np.maximum(values * (1.0 / upper), values * (1.0 / lower))
+    unknown = np.isnan(ratio)
+    if unknown.any():
+        ratio[unknown] = np.inf
     flat = int(np.argmax(ratio))
     k, axis = np.unravel_index(flat, ratio.shape)
     value = float(values[k, axis])
