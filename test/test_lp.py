@@ -439,7 +439,7 @@ def test_row_scaling_divides_each_row_by_its_largest_coefficient(monkeypatch, mo
 
     scaled = build()
     raw = _unscaled(monkeypatch, build)
-    raw_rows = raw.matrix.tocsr()
+    raw_rows = raw.matrix.tocsr(copy=True)  # programs share their index arrays
     raw_rows.eliminate_zeros()
     largest = abs(raw_rows).max(axis=1).toarray().ravel()
     equality = raw.row_label < 0
@@ -573,3 +573,24 @@ def test_guessed_basis_is_nearly_nonsingular_near_the_optimum(programs, case, pr
     assert np.linalg.matrix_rank(matrix) >= 0.99 * matrix.shape[0]
     seeded = solve(lp, LAZY, initial_point=point, seed_margin=1e-2, seed_basis=True)
     assert seeded.objective == pytest.approx(optimum.objective, rel=SOLVER_RTOL)
+
+
+@pytest.mark.parametrize('case', CASES)
+def test_programs_from_a_reused_template_equal_fresh_ones(models, case):
+    """Build programs one after another on one model: each equals one built from scratch."""
+    model = models[case]
+    a_max = np.where(np.isfinite(model.a_max), model.a_max, 1.0)
+    boundaries = (REST, ParameterBoundary(0.2 * a_max[0], -0.1, 0.0, 0.0),
+                  ParameterBoundary(0.0, 0.0, 0.3 * a_max[-1], 0.05))
+    for step, (boundary, mode) in enumerate([(b, m) for b in boundaries
+                                             for m in ('tangent', 'substitution')] * 2):
+        linearisation = a_max * (0.3 + 0.1 * step)
+        reused = third_order_lp(model, boundary, linearisation, mode=mode)
+        fresh = third_order_lp(replace(model), boundary, linearisation, mode=mode)
+        assert abs(reused.matrix - fresh.matrix).max() == 0.0
+        assert reused.matrix.nnz == fresh.matrix.nnz
+        for name in ('row_lower', 'row_upper', 'col_lower', 'col_upper', 'cost', 'row_label',
+                     'row_node', 'row_group'):
+            np.testing.assert_array_equal(getattr(reused, name), getattr(fresh, name))
+        assert reused.structure == fresh.structure and reused.labels == fresh.labels
+    assert len(model.templates) >= len(boundaries)

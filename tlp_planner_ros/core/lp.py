@@ -27,7 +27,7 @@ j = b_1^(3/2) / sqrt(6 h_0), a simple bound on b_1. All of this stays linear.
 from __future__ import annotations
 
 import contextlib
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 import os
 import threading
 import time
@@ -127,6 +127,8 @@ class GridModel:
     m_mid: Optional[np.ndarray] = None
     g_mid: Optional[np.ndarray] = None
     mid_active: Optional[np.ndarray] = None
+    #: third-order program templates by kind of boundary (filled by :func:`third_order_lp`)
+    templates: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
     def points(self) -> int:
@@ -427,6 +429,9 @@ def third_order_lp(model: GridModel, boundary: ParameterBoundary, linearisation:
     ``linearisation`` (N+1,) holds the point lambda at which a^(-1/2) is linearised in each
     third-order row: a-bar for (7) and (12), a-tilde for (10), a*_{p-1} for ILM step p.
     Where a is fixed by the boundary, the fixed value is used (the row is then exact).
+    Only the a coefficients and the bounds of the third-order rows depend on lambda: the
+    rest is assembled once per model and kind of boundary (:class:`_ThirdOrderTemplate`)
+    and reused by every later program (on the random 7-axis case 6.3 -> 1.6 ms a program).
     """
     if mode not in ('tangent', 'substitution'):
         raise ValueError(f"mode: expected 'tangent' or 'substitution', got {mode!r}")
@@ -436,63 +441,20 @@ def third_order_lp(model: GridModel, boundary: ParameterBoundary, linearisation:
     num_col = 2 * points
     rest_start = boundary.start_at_rest
     rest_goal = boundary.goal_at_rest
-    # kinematics a_{i+1} - a_i - h_i (b_i + b_{i+1}) = 0, with the rest-end models
-    i = np.arange(last)
-    eq_rows = np.repeat(i, 4)
-    eq_cols = np.column_stack([i + 1, i, points + i, points + i + 1]).ravel()
-    eq_vals = np.column_stack([np.ones(last), -np.ones(last), -h, -h])
-    if rest_start:  # a_1 - 1.5 h_0 b_1 = 0
-        eq_vals[0] = (1.0, 0.0, 0.0, -1.5 * h[0])
-    if rest_goal:  # a_{N-1} + 1.5 h_{N-1} b_{N-1} = 0  (rows scaled by -1 kept as is)
-        eq_vals[last - 1] = (0.0, 1.0, 1.5 * h[last - 1], 0.0)
-    eq_vals = eq_vals.ravel()
+    key = (rest_start, rest_goal, boundary.a_start == 0.0, boundary.a_goal == 0.0)
+    template = model.templates.get(key)
+    if template is None:
+        template = model.templates[key] = _ThirdOrderTemplate.build(model, *key)
 
-    # a and b are both fixed at the ends: their second-order rows are constants, checked
-    # with the boundary states before any program is built (boundary.check_within_limits)
-    inner = np.arange(1, last)
-    second = _second_order_block(model, inner, a_col=inner, b_col=points + inner,
-                                 start_row=last)
-    rows2, cols2, vals2, upper2, label2, node2, group2 = second
-    rest_interval = np.zeros(last, dtype=bool)
-    rest_interval[0] |= rest_start
-    rest_interval[-1] |= rest_goal  # a is monotone on a rest interval: ends suffice
-    rows_m, cols_m, vals_m, upper_m, node_m = _midpoint_block(
-        model, last + upper2.size, (0.75, 0.25), points, rest_interval)
-    rows2 = np.concatenate([rows2, rows_m])
-    cols2 = np.concatenate([cols2, cols_m])
-    vals2 = np.concatenate([vals2, vals_m])
-    upper2 = np.concatenate([upper2, upper_m])
-    label2 = np.concatenate([label2, np.full(upper_m.size, len(model.second_labels))])
-    node2 = np.concatenate([node2, node_m])
-    group2 = np.concatenate([group2, 3 * points + np.arange(upper_m.size)])
-    rows_s, cols_s, vals_s, upper_s, label_s, node_s, group_s = _midpoint_second_block(
-        model, last + upper2.size, 3, points, rest_interval)
-    rows2 = np.concatenate([rows2, rows_s])
-    cols2 = np.concatenate([cols2, cols_s])
-    vals2 = np.concatenate([vals2, vals_s])
-    upper2 = np.concatenate([upper2, upper_s])
-    label2 = np.concatenate([label2, label_s])
-    node2 = np.concatenate([node2, node_s])
-    group2 = np.concatenate([group2, group_s + 3 * points + upper_m.size])
-
-    lam = _linearisation_point(linearisation, boundary, last)
-    # third-order rows at both ends of every interval: c is constant on an interval but
-    # a and b are not, and with large q'' (tight curves) the jerk changes a lot across it.
-    nodes = np.concatenate([np.arange(last), np.arange(1, points)])
-    ivals = np.concatenate([np.arange(last), np.arange(last)])
-    skip = np.zeros(nodes.size, dtype=bool)
-    # where a is fixed at zero the physical jerk s-dot (...) is zero or handled by the bound
-    skip |= (nodes == 0) & (boundary.a_start == 0.0)
-    skip |= (nodes == last) & (boundary.a_goal == 0.0)
-    nodes, ivals = nodes[~skip], ivals[~skip]
-    rows3, cols3, vals3, upper3, label3, node3, group3 = _third_order_block(
-        model, nodes, ivals, lam, mode, rest_start, rest_goal,
-        start_row=last + upper2.size, points=points)
-
-    matrix = sp.csr_matrix(
-        (np.concatenate([eq_vals, vals2, vals3]),
-         (np.concatenate([eq_rows, rows2, rows3]), np.concatenate([eq_cols, cols2, cols3]))),
-        shape=(last + upper2.size + upper3.size, num_col))
+    lam = _linearisation_point(linearisation, boundary, last)[template.third_node]
+    if mode == 'tangent':
+        coef_a = template.third_r + 0.5 * template.third_f * lam ** -1.5
+        upper3 = 1.5 * template.third_f * lam ** -0.5
+    else:
+        coef_a = template.third_r
+        upper3 = template.third_f * lam ** -0.5
+    data = template.matrix.data.copy()
+    data[template.a_position] = coef_a
     col_lower = np.concatenate([np.zeros(points), model.b_lower])
     col_upper = np.concatenate([_finite_or_inf(model.a_max), model.b_upper])
     col_lower[0] = col_upper[0] = boundary.a_start
@@ -506,23 +468,152 @@ def third_order_lp(model: GridModel, boundary: ParameterBoundary, linearisation:
         col_lower[points + last - 1] = max(col_lower[points + last - 1],
                                            -rest_jerk_bound(model, last, h[last - 1]))
         col_upper[points + last - 1] = min(col_upper[points + last - 1], 0.0)
-    cost = np.zeros(num_col)
-    cost[:points] = _trapezoid_weights(h)
-    n_ineq = upper2.size + upper3.size
-    row_lower = np.concatenate([np.zeros(last), np.full(n_ineq, -INF)])
-    row_upper = np.concatenate([np.zeros(last), upper2, upper3])
-    offset = len(model.second_labels) + 1
+    row_lower = np.concatenate([np.zeros(last), np.full(template.inequalities, -INF)])
+    row_upper = np.concatenate([template.upper, upper3])
+    if np.all(coef_a != 0.0):
+        # the index arrays of the template, and each row's largest coefficient without a
+        # search: the template knows all but a's
+        matrix = sp.csr_matrix((data, template.matrix.indices, template.matrix.indptr),
+                               shape=template.matrix.shape)
+        matrix.has_canonical_format = True
+        row_max = template.row_max.copy()
+        first = row_max.size - coef_a.size  # the third-order rows come last
+        row_max[first:] = np.maximum(row_max[first:], np.abs(coef_a))
+    else:  # an a coefficient exactly zero: an entry to drop, in index arrays of its own
+        matrix = sp.csr_matrix((data, template.matrix.indices.copy(),
+                                template.matrix.indptr.copy()), shape=template.matrix.shape)
+        row_max = None
+    matrix = _scale_rows(matrix, row_lower, row_upper, last, row_max)
     return LinearProgram(
-        cost=cost, matrix=_scale_rows(matrix, row_lower, row_upper, last), row_lower=row_lower,
-        row_upper=row_upper, col_lower=col_lower, col_upper=col_upper,
-        row_label=np.concatenate([np.full(last, -1), label2, label3 + offset]),
-        row_node=np.concatenate([i, node2, node3]),
-        row_group=np.concatenate([np.full(last, -1), group2,
-                                  group3 + 6 * points + upper_m.size]),
-        labels=list(model.second_labels) + [MIDPOINT_LABEL] + list(model.third_labels),
-        order=3,
-        structure=('third', points, upper2.size, upper3.size, rest_start, rest_goal,
-                   int(skip.sum())))
+        cost=template.cost.copy(), matrix=matrix,
+        row_lower=row_lower, row_upper=row_upper, col_lower=col_lower, col_upper=col_upper,
+        row_label=template.row_label, row_node=template.row_node,
+        row_group=template.row_group, labels=list(template.labels), order=3,
+        structure=template.structure)
+
+
+@dataclass
+class _ThirdOrderTemplate:
+    """
+    The parts of the third-order programs of one model that do not depend on lambda.
+
+    ``matrix`` is unscaled, with a placeholder where each third-order row has its a
+    coefficient; ``a_position`` indexes those entries in ``matrix.data`` (the first of each
+    row: column a_i comes before every b column). ``third_r``, ``third_f`` and
+    ``third_node`` are r, f and the grid point of each third-order row, ``upper`` the
+    bounds of the rows before them (kinematics, then second-order and midpoint rows), and
+    ``row_max`` every row's largest coefficient (in magnitude) other than a placeholder.
+    The row provenance arrays are shared by every program and read-only.
+    """
+
+    matrix: sp.csr_matrix
+    a_position: np.ndarray
+    third_r: np.ndarray
+    third_f: np.ndarray
+    third_node: np.ndarray
+    upper: np.ndarray
+    row_max: np.ndarray
+    inequalities: int
+    cost: np.ndarray
+    row_label: np.ndarray
+    row_node: np.ndarray
+    row_group: np.ndarray
+    labels: list[str]
+    structure: tuple
+
+    @classmethod
+    def build(cls, model: GridModel, rest_start: bool, rest_goal: bool, fixed_start: bool,
+              fixed_goal: bool) -> '_ThirdOrderTemplate':
+        """Assemble the program for ends at rest or moving, a fixed at zero or not."""
+        points = model.points
+        last = points - 1
+        h = model.h
+        num_col = 2 * points
+        # kinematics a_{i+1} - a_i - h_i (b_i + b_{i+1}) = 0, with the rest-end models
+        i = np.arange(last)
+        eq_rows = np.repeat(i, 4)
+        eq_cols = np.column_stack([i + 1, i, points + i, points + i + 1]).ravel()
+        eq_vals = np.column_stack([np.ones(last), -np.ones(last), -h, -h])
+        if rest_start:  # a_1 - 1.5 h_0 b_1 = 0
+            eq_vals[0] = (1.0, 0.0, 0.0, -1.5 * h[0])
+        if rest_goal:  # a_{N-1} + 1.5 h_{N-1} b_{N-1} = 0  (rows scaled by -1 kept as is)
+            eq_vals[last - 1] = (0.0, 1.0, 1.5 * h[last - 1], 0.0)
+        eq_vals = eq_vals.ravel()
+
+        # a and b are both fixed at the ends: their second-order rows are constants, checked
+        # with the boundary states before any program is built
+        # (boundary.check_within_limits)
+        inner = np.arange(1, last)
+        second = _second_order_block(model, inner, a_col=inner, b_col=points + inner,
+                                     start_row=last)
+        rows2, cols2, vals2, upper2, label2, node2, group2 = second
+        rest_interval = np.zeros(last, dtype=bool)
+        rest_interval[0] |= rest_start
+        rest_interval[-1] |= rest_goal  # a is monotone on a rest interval: ends suffice
+        rows_m, cols_m, vals_m, upper_m, node_m = _midpoint_block(
+            model, last + upper2.size, (0.75, 0.25), points, rest_interval)
+        rows2 = np.concatenate([rows2, rows_m])
+        cols2 = np.concatenate([cols2, cols_m])
+        vals2 = np.concatenate([vals2, vals_m])
+        upper2 = np.concatenate([upper2, upper_m])
+        label2 = np.concatenate([label2, np.full(upper_m.size, len(model.second_labels))])
+        node2 = np.concatenate([node2, node_m])
+        group2 = np.concatenate([group2, 3 * points + np.arange(upper_m.size)])
+        rows_s, cols_s, vals_s, upper_s, label_s, node_s, group_s = _midpoint_second_block(
+            model, last + upper2.size, 3, points, rest_interval)
+        rows2 = np.concatenate([rows2, rows_s])
+        cols2 = np.concatenate([cols2, cols_s])
+        vals2 = np.concatenate([vals2, vals_s])
+        upper2 = np.concatenate([upper2, upper_s])
+        label2 = np.concatenate([label2, label_s])
+        node2 = np.concatenate([node2, node_s])
+        group2 = np.concatenate([group2, group_s + 3 * points + upper_m.size])
+
+        # third-order rows at both ends of every interval: c is constant on an interval but
+        # a and b are not, and with large q'' (tight curves) the jerk changes a lot across it.
+        nodes = np.concatenate([np.arange(last), np.arange(1, points)])
+        ivals = np.concatenate([np.arange(last), np.arange(last)])
+        skip = np.zeros(nodes.size, dtype=bool)
+        # where a is fixed at zero the physical jerk s-dot (...) is zero or handled by the
+        # bound
+        skip |= (nodes == 0) & fixed_start
+        skip |= (nodes == last) & fixed_goal
+        nodes, ivals = nodes[~skip], ivals[~skip]
+        first_third = last + upper2.size
+        rows3, cols3, vals3, label3, node3, group3, r3, f3 = _third_order_block(
+            model, nodes, ivals, rest_start, rest_goal, start_row=first_third, points=points)
+
+        matrix = sp.csr_matrix(
+            (np.concatenate([eq_vals, vals2, vals3]),
+             (np.concatenate([eq_rows, rows2, rows3]),
+              np.concatenate([eq_cols, cols2, cols3]))),
+            shape=(first_third + r3.size, num_col))
+        matrix.sum_duplicates()
+        matrix.eliminate_zeros()  # the placeholders of the a coefficients are not zero
+        cost = np.zeros(num_col)
+        cost[:points] = _trapezoid_weights(h)
+        offset = len(model.second_labels) + 1
+        provenance = (
+            np.concatenate([np.full(last, -1), label2, label3 + offset]),
+            np.concatenate([i, node2, node3]),
+            np.concatenate([np.full(last, -1), group2, group3 + 6 * points + upper_m.size]))
+        for array in provenance + (matrix.indices, matrix.indptr):
+            array.flags.writeable = False  # shared by every program of the template
+        a_position = matrix.indptr[first_third:-1].copy()
+        magnitude = np.abs(matrix.data)
+        magnitude[a_position] = 0.0
+        row_max = np.zeros(matrix.shape[0])
+        counts = np.diff(matrix.indptr)
+        row_max[counts > 0] = np.maximum.reduceat(magnitude, matrix.indptr[:-1][counts > 0])
+        return cls(matrix=matrix, a_position=a_position,
+                   third_r=r3, third_f=f3, third_node=node3,
+                   upper=np.concatenate([np.zeros(last), upper2]), row_max=row_max,
+                   inequalities=upper2.size + r3.size, cost=cost, row_label=provenance[0],
+                   row_node=provenance[1], row_group=provenance[2],
+                   labels=list(model.second_labels) + [MIDPOINT_LABEL]
+                   + list(model.third_labels),
+                   structure=('third', points, upper2.size, r3.size, rest_start, rest_goal,
+                              int(skip.sum())))
 
 
 def _linearisation_point(linearisation: np.ndarray, boundary: ParameterBoundary,
@@ -610,9 +701,13 @@ def _second_order_block(model: GridModel, nodes: np.ndarray, a_col: np.ndarray,
 
 
 def _third_order_block(model: GridModel, nodes: np.ndarray, ivals: np.ndarray,
-                       lam: np.ndarray, mode: str, rest_start: bool, rest_goal: bool,
-                       start_row: int, points: int):
-    """COO entries of the third-order rows r a_i + s b_i + t c_j <= f l(a_i) at (i, j) pairs."""
+                       rest_start: bool, rest_goal: bool, start_row: int, points: int):
+    """
+    COO entries of the third-order rows r a_i + s b_i + t c_j <= f l(a_i) at (i, j) pairs.
+
+    The a coefficient depends on the linearisation point: its entry holds a placeholder
+    (1), and r and f of every row are returned for :func:`third_order_lp` to fill it in.
+    """
     active = model.third_active[nodes]
     pair, k = np.nonzero(active)
     node = nodes[pair]
@@ -621,13 +716,6 @@ def _third_order_block(model: GridModel, nodes: np.ndarray, ivals: np.ndarray,
     s = model.s3[node, k]
     t = model.t[node, k]
     f = model.f[node, k]
-    lam_i = lam[node]
-    if mode == 'tangent':
-        coef_a = r + 0.5 * f * lam_i ** -1.5
-        upper = 1.5 * f * lam_i ** -0.5
-    else:
-        coef_a = r
-        upper = f * lam_i ** -0.5
     h = model.h[ival]
     # c_j = (b_{j+1} - b_j) / h_j on regular intervals
     coef_left = -t / h
@@ -647,27 +735,31 @@ def _third_order_block(model: GridModel, nodes: np.ndarray, ivals: np.ndarray,
     row = start_row + np.arange(count)
     rows = np.concatenate([row, row, row, row])
     cols = np.concatenate([node, points + node, points + ival, points + ival + 1])
-    vals = np.concatenate([coef_a, s, coef_left, coef_right])
+    vals = np.concatenate([np.ones(count), s, coef_left, coef_right])
     # rows bounding c from the same side at the same (node, interval) pair form a group
     group = pair * 3 + (np.sign(t).astype(int) + 1)
-    return rows, cols, vals, upper, k, node, group
+    return rows, cols, vals, k, node, group, r, f
 
 
 def _scale_rows(matrix: sp.spmatrix, row_lower: np.ndarray, row_upper: np.ndarray,
-                first: int) -> sp.csr_matrix:
+                first: int, row_max: Optional[np.ndarray] = None) -> sp.csr_matrix:
     """
     Divide inequality rows (from ``first`` on) and their bounds by their largest coefficient.
 
-    Rows linearised near zero velocity are then as well scaled as the others.
+    Rows linearised near zero velocity are then as well scaled as the others. ``row_max``,
+    when known, is each row's largest coefficient in magnitude of a canonical CSR
+    ``matrix`` without explicit zeros (the entries are then scaled without a search).
     """
     csr = sp.csr_matrix(matrix)  # no copy for a CSR matrix (the programs build one)
-    csr.sum_duplicates()
-    csr.eliminate_zeros()
-    scale = np.ones(csr.shape[0])
-    row_max = np.zeros(csr.shape[0])
     counts = np.diff(csr.indptr)
-    nonempty = counts > 0
-    row_max[nonempty] = np.maximum.reduceat(np.abs(csr.data), csr.indptr[:-1][nonempty])
+    if row_max is None:
+        csr.sum_duplicates()
+        csr.eliminate_zeros()
+        row_max = np.zeros(csr.shape[0])
+        counts = np.diff(csr.indptr)
+        nonempty = counts > 0
+        row_max[nonempty] = np.maximum.reduceat(np.abs(csr.data), csr.indptr[:-1][nonempty])
+    scale = np.ones(csr.shape[0])
     mask = np.zeros(csr.shape[0], dtype=bool)
     mask[first:] = row_max[first:] > 0.0
     scale[mask] = 1.0 / row_max[mask]
