@@ -144,29 +144,27 @@ def _run_cases(cases: Sequence[suite.Case], settings: Settings, rows: list[dict]
     """
     Measure every method on every case, append the rows, return the last attempts.
 
-    In the grid sweep (``grid``), a method whose planning time extrapolated from its two
-    previous sizes exceeds ``settings.run_budget`` is not run on the larger grids (its row
-    says so), and runs predicted above a tenth of the budget get no warm-up and one
-    measured run.
+    The methods' runs on a case are interleaved (:func:`suite.measure_together`). In the
+    grid sweep (``grid``) each method is measured on its own: a method whose planning time
+    extrapolated from its two previous sizes exceeds ``settings.run_budget`` is not run on
+    the larger grids (its row says so), and runs predicted above a tenth of the budget get
+    no warm-up and one measured run.
     """
     attempts: dict[tuple, Optional[Attempt]] = {}
     history: dict[str, list[tuple[int, float]]] = {}
     for case in cases:
-        for name in settings.methods:
-            method = METHODS[name]
-            warmup, repeats = _counts(name, settings, grid)
-            started = time.perf_counter()
-            size = int(case.problem.grid_points)
-            guess = _predicted(history.get(name, []), size) if grid else None
-            if guess is not None and guess > settings.run_budget:
-                measurement = suite.Measurement(
-                    method, case, None, [], [],
-                    skipped=f'not run: about {guess:.0f} s per run extrapolated from the '
-                    f'smaller grids, over the budget of {settings.run_budget:.0f} s')
-            else:
-                if guess is not None and guess > 0.1 * settings.run_budget:
-                    warmup, repeats = 0, 1
-                measurement = suite.measure(method, case, warmup, repeats)
+        started = time.perf_counter()
+        size = int(case.problem.grid_points)
+        if grid:
+            measurements = []
+            for name in settings.methods:
+                started = time.perf_counter()
+                measurements.append((_grid_measurement(name, case, settings,
+                                                       history.get(name, [])), started))
+        else:
+            plan = [(METHODS[name], *_counts(name, settings)) for name in settings.methods]
+            measurements = [(item, started) for item in suite.measure_together(plan, case)]
+        for name, (measurement, began) in zip(settings.methods, measurements):
             item = suite.row(measurement)
             if grid and item['feasible'] and item['planning_time_median']:
                 history.setdefault(name, []).append((size, item['planning_time_median']))
@@ -184,8 +182,24 @@ def _run_cases(cases: Sequence[suite.Case], settings: Settings, rows: list[dict]
                 status = f'infeasible: {item["message"][:100]}'
             params = {k: v for k, v in case.params.items() if k != 'window'}
             log(f'  {case.case:<21} seed={case.seed!s:<4} {name:<13} {params} {status} '
-                f'[{time.perf_counter() - started:.1f} s]')
+                f'[{time.perf_counter() - began:.1f} s]')
     return attempts
+
+
+def _grid_measurement(name: str, case: suite.Case, settings: Settings,
+                      history: list[tuple[int, float]]) -> suite.Measurement:
+    """Measure one method on one grid size within the run budget (see _run_cases)."""
+    method = METHODS[name]
+    warmup, repeats = _counts(name, settings, grid=True)
+    guess = _predicted(history, int(case.problem.grid_points))
+    if guess is not None and guess > settings.run_budget:
+        return suite.Measurement(
+            method, case, None, [], [],
+            skipped=f'not run: about {guess:.0f} s per run extrapolated from the '
+            f'smaller grids, over the budget of {settings.run_budget:.0f} s')
+    if guess is not None and guess > 0.1 * settings.run_budget:
+        warmup, repeats = 0, 1
+    return suite.measure(method, case, warmup, repeats)
 
 
 def run_benchmark(settings: Settings, log: Callable[[str], None] = print,

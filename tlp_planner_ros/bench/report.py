@@ -473,8 +473,10 @@ def markdown(report: dict) -> str:
              f'{versions.get("casadi") or "not installed"} (IPOPT).'
              + (f' Code: commit {host["commit"]}.' if host.get('commit') else ''), '',
              f'Timing: every method warmed up once, then per case {meta["warmup"]} unmeasured '
-             f'and {meta["repeats"]} measured runs ({meta["slow_repeats"]} for IPOPT); '
-             'median and minimum of the measured runs. Planning time is the whole pipeline '
+             f'and {meta["repeats"]} measured runs ({meta["slow_repeats"]} for IPOPT), the '
+             'measured runs of the methods interleaved on every case except the grid sweep '
+             '(A B C A B C ...); median and minimum of the measured runs. Planning time is '
+             'the whole pipeline '
              'from the sampled path to the 1 kHz samples; solve time leaves the 1 kHz '
              'sampling out. Motion time is the duration of the 1 kHz samples, every profile '
              "timed by the core's time mapping; utilisation is `verify.verify` on those "

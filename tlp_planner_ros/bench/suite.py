@@ -5,9 +5,9 @@ Every case samples its path once on its grid (:func:`sampled_problem`) and hands
 :class:`~tlp_planner_ros.core.paths.SampledPath` (hence the same q, q', q'', q''' arrays)
 to every method. Timing: each method is warmed up once on a small problem before anything
 is measured (imports, first calls), then per case ``warmup`` unmeasured runs and
-``repeats`` measured runs; the row keeps the median and the minimum of the measured
-planning times, and the motion and the verification of the last run (the methods are
-deterministic).
+``repeats`` measured runs, interleaved across the methods (:func:`measure_together`); the
+row keeps the median and the minimum of the measured planning times, and the motion and
+the verification of the last run (the methods are deterministic).
 """
 
 from __future__ import annotations
@@ -152,22 +152,51 @@ def warm_up(methods: Sequence[Method], log: Callable[[str], None] = print) -> No
 
 def measure(method: Method, case: Case, warmup: int, repeats: int) -> Measurement:
     """Run ``method`` on ``case``: ``warmup`` unmeasured runs, then ``repeats`` measured."""
-    reason = method.skip_reason()
-    if reason is not None:
-        return Measurement(method, case, None, [], [], skipped=reason)
-    planning, solving = [], []
-    attempt = None
-    try:
-        for _ in range(max(0, warmup)):
-            method.run(case.problem)
-        for _ in range(max(1, repeats)):
+    return measure_together([(method, warmup, repeats)], case)[0]
+
+
+def measure_together(plan: Sequence[tuple[Method, int, int]], case: Case
+                     ) -> list[Measurement]:
+    """
+    Measure several methods on ``case`` with their runs interleaved.
+
+    ``plan`` lists (method, warmup, repeats). After every method's unmeasured runs, the
+    measured runs go round the methods (A B C A B C ...) instead of one method after the
+    other, so that a slow spell of the shared machine weighs on every method alike and the
+    ratios of one run stay comparable (the same method measured 1.3-1.6 x apart within an
+    hour here). A method that raises is reported with its error and left out of the
+    remaining rounds.
+    """
+    planning: list[list[float]] = [[] for _ in plan]
+    solving: list[list[float]] = [[] for _ in plan]
+    attempts: list[Optional[Attempt]] = [None] * len(plan)
+    errors: list[Optional[str]] = [None] * len(plan)
+    skipped = [method.skip_reason() for method, _, _ in plan]
+
+    def run(index: int, measured: bool) -> None:
+        method = plan[index][0]
+        try:
             attempt = method.run(case.problem)
-            planning.append(attempt.planning_time)
-            solving.append(attempt.solve_time)
-    except Exception as error:  # noqa: B902 - report a crashing method, keep going
-        return Measurement(method, case, attempt, planning, solving,
-                           error=f'{type(error).__name__}: {error}')
-    return Measurement(method, case, attempt, planning, solving)
+        except Exception as error:  # noqa: B902 - report a crashing method, keep going
+            errors[index] = f'{type(error).__name__}: {error}'
+            return
+        if measured:
+            attempts[index] = attempt
+            planning[index].append(attempt.planning_time)
+            solving[index].append(attempt.solve_time)
+
+    for index, (_, warmup, _) in enumerate(plan):
+        for _ in range(max(0, warmup)):
+            if skipped[index] is None and errors[index] is None:
+                run(index, measured=False)
+    for round_index in range(max((max(1, repeats) for _, _, repeats in plan), default=0)):
+        for index, (_, _, repeats) in enumerate(plan):
+            if (round_index < max(1, repeats) and skipped[index] is None
+                    and errors[index] is None):
+                run(index, measured=True)
+    return [Measurement(method, case, attempts[index], planning[index], solving[index],
+                        skipped=skipped[index], error=errors[index])
+            for index, (method, _, _) in enumerate(plan)]
 
 
 def row(measurement: Measurement) -> dict[str, Any]:
