@@ -594,3 +594,43 @@ def test_programs_from_a_reused_template_equal_fresh_ones(models, case):
             np.testing.assert_array_equal(getattr(reused, name), getattr(fresh, name))
         assert reused.structure == fresh.structure and reused.labels == fresh.labels
     assert len(model.templates) >= len(boundaries)
+
+
+_SINGULAR_GUESS = """
+from tlp_planner_ros.core import lp, tlp
+from tlp_planner_ros.core.cases import random_spline_case
+from tlp_planner_ros.core.planner import plan
+
+verdicts = []
+check = lp._factorises
+lp._factorises = lambda *args: verdicts.append(check(*args)) or verdicts[-1]
+seeds = tlp._Seeds.__init__
+
+
+def wider(self, *args, **kwargs):
+    seeds(self, *args, **kwargs)
+    self.window = 16
+
+
+tlp._Seeds.__init__ = wider
+result = plan(random_spline_case(1))
+print('feasible', result.feasible, 'verdicts', verdicts)
+"""
+
+
+def test_a_guessed_basis_that_does_not_factorise_is_not_used():
+    """
+    Plan the case whose guessed basis made HiGHS crash the process: no crash, same plan.
+
+    Random spline 1 with a label window of 16 guesses a numerically singular basis for (7)
+    whose HiGHS factors solve with residuals of 1e223; the dual simplex then died with a
+    segmentation fault. Run in a child process, so that a crash fails this test only.
+    """
+    import subprocess
+    import sys
+
+    child = subprocess.run([sys.executable, '-c', _SINGULAR_GUESS], capture_output=True,
+                           text=True, timeout=300)
+    assert child.returncode == 0, (child.returncode, child.stderr[-2000:])
+    assert 'feasible True' in child.stdout
+    assert 'False' in child.stdout.split('verdicts')[1]  # the guess was refused

@@ -976,6 +976,34 @@ def _basis_at(lp: LinearProgram, rows: np.ndarray, point: np.ndarray) -> highspy
     return basis
 
 
+def _factorises(highs: highspy.Highs, lp: LinearProgram, rows: np.ndarray,
+                scale: np.ndarray) -> bool:
+    """
+    Return True if HiGHS factorises the basis it holds well enough to start from it.
+
+    A guessed basis can be numerically singular in a way HiGHS's factorisation does not
+    detect: on one random spline (with a wider label window than the default) its factors
+    solved with residuals of 1e223, and the dual simplex then crashed the process
+    (segmentation fault, HiGHS 1.16). One solve with the factors and its residual tell; a
+    basis that fails is not used.
+    """
+    status, basic = highs.getBasicVariables()  # factorises the basis
+    if status != highspy.HighsStatus.kOk:
+        return False
+    rhs = np.linspace(1.0, 2.0, int(rows.sum()))
+    status, solution = highs.getBasisSolve(rhs)
+    solution = np.asarray(solution)
+    if status != highspy.HighsStatus.kOk or not np.all(np.isfinite(solution)):
+        return False
+    basic = np.asarray(basic)
+    structural = basic >= 0
+    x = np.zeros(lp.cost.size)
+    x[basic[structural]] = solution[structural] * scale[basic[structural]]
+    product = lp.matrix[rows] @ x
+    product[-1 - basic[~structural]] += solution[~structural]
+    return bool(np.max(np.abs(product - rhs)) <= 1e-6 * np.max(rhs))
+
+
 def _add_rows(highs: highspy.Highs, lp: LinearProgram, rows: np.ndarray,
               scale: np.ndarray) -> None:
     """Append rows of ``lp`` (indices ``rows``) to the loaded model, keeping its basis."""
@@ -1089,6 +1117,8 @@ def _solve(lp: LinearProgram, options: SolverOptions, warm_start: Optional[LpSol
         highs.setBasis(warm_start.basis)
     elif seed_basis and initial_point is not None:
         highs.setBasis(_basis_at(lp, working, initial_point))
+        if not _factorises(highs, lp, working, col_scale):
+            highs.clearSolver()  # back to the slack basis
     iterations = 0
     rounds = 0
     while True:
