@@ -937,7 +937,8 @@ def _basis_at(lp: LinearProgram, rows: np.ndarray, point: np.ndarray) -> highspy
     at the next on half of the path (a singular guess: rank 1 662 of 1 996 on the
     butterfly), which HiGHS repaired into a start worse than the slack basis. The guess
     need not be feasible; it only spares the simplex the iterations that would move it there
-    (on the Franka case (6) 2 100 -> 300 iterations, (7) 1 700 -> 600).
+    (on the Franka case (6) 2 100 -> 300 iterations, (7) 1 700 -> 600). It can still be
+    singular: :func:`_factorises` checks it before the simplex starts from it.
     """
     matrix = lp.matrix[rows]
     upper = lp.row_upper[rows]
