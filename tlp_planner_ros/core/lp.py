@@ -924,7 +924,8 @@ _STATUS = np.array([highspy.HighsBasisStatus.kLower, highspy.HighsBasisStatus.kB
                     highspy.HighsBasisStatus.kUpper], dtype=object)
 
 
-def _basis_at(lp: LinearProgram, rows: np.ndarray, point: np.ndarray) -> highspy.HighsBasis:
+def _basis_at(lp: LinearProgram, rows: np.ndarray, point: np.ndarray,
+              per_point: bool = True) -> highspy.HighsBasis:
     """
     Return a basis of the sub-program ``rows`` of ``lp`` guessed from a point near its optimum.
 
@@ -938,7 +939,9 @@ def _basis_at(lp: LinearProgram, rows: np.ndarray, point: np.ndarray) -> highspy
     butterfly), which HiGHS repaired into a start worse than the slack basis. The guess
     need not be feasible; it only spares the simplex the iterations that would move it there
     (on the Franka case (6) 2 100 -> 300 iterations, (7) 1 700 -> 600). It can still be
-    singular: :func:`_factorises` checks it before the simplex starts from it.
+    singular: :func:`_factorises` checks it before the simplex starts from it, and when it
+    fails the guess ranked without the per-point rule (``per_point=False``, whose
+    singularities HiGHS repaired on every case seen) is tried next.
     """
     matrix = lp.matrix[rows]
     upper = lp.row_upper[rows]
@@ -956,9 +959,11 @@ def _basis_at(lp: LinearProgram, rows: np.ndarray, point: np.ndarray) -> highspy
                                                                           low_slack))])
     node = np.concatenate([lp.row_node[rows], lp.column_node])
     candidates = np.flatnonzero(np.isfinite(slack))
-    by_node = candidates[np.lexsort((slack[candidates], node[candidates]))]
-    _, first = np.unique(node[by_node], return_index=True)
-    chosen = by_node[first]
+    chosen = candidates[:0]
+    if per_point:
+        by_node = candidates[np.lexsort((slack[candidates], node[candidates]))]
+        _, first = np.unique(node[by_node], return_index=True)
+        chosen = by_node[first]
     others = np.setdiff1d(candidates, chosen, assume_unique=True)
     ranked = np.concatenate([chosen[np.argsort(slack[chosen], kind='stable')],
                              others[np.argsort(slack[others], kind='stable')]])
@@ -1117,8 +1122,11 @@ def _solve(lp: LinearProgram, options: SolverOptions, warm_start: Optional[LpSol
     if use_basis:
         highs.setBasis(warm_start.basis)
     elif seed_basis and initial_point is not None:
-        highs.setBasis(_basis_at(lp, working, initial_point))
-        if not _factorises(highs, lp, working, col_scale):
+        for per_point in (True, False):
+            highs.setBasis(_basis_at(lp, working, initial_point, per_point))
+            if _factorises(highs, lp, working, col_scale):
+                break
+        else:
             highs.clearSolver()  # back to the slack basis
     iterations = 0
     rounds = 0
