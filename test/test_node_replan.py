@@ -16,9 +16,11 @@ Q1 = np.array([0.6, -0.2, -0.2, -1.6, 0.3, 1.6, 0.6])
 Q2 = Q1 + np.array([0.2, 0.0, 0.1, 0.1, -0.2, 0.1, 0.2])
 
 # Slow, long motions (about 4 s at 0.4 rad/s) with small grids, so that replans are quick
-# and land mid-motion.
+# and land mid-motion. The lead time leaves room for a replan's blend retries on a loaded
+# machine (0.3 s made the last of three back-to-back requests LATE once in a full run).
+LEAD_TIME = 0.5
 OVERRIDES = {'grid_points': 200, 'replan_grid_points': 180, 'limits.velocity': 0.4,
-             'replan_lead_time': 0.3, 'replan_blend_time': 0.2}
+             'replan_lead_time': LEAD_TIME, 'replan_blend_time': 0.2}
 
 
 def _statuses(collector):
@@ -68,7 +70,7 @@ def test_replan_mid_trajectory_is_continuous_at_the_splice(replanner):
     assert status['success'], status
     assert status['grid_points'] == 180  # replan_grid_points, not grid_points (200)
     splice = status['splice_ns']
-    assert splice >= sent_ns + 300_000_000  # at or after now + replan_lead_time
+    assert splice >= sent_ns + int(LEAD_TIME * 1e9)  # at or after now + replan_lead_time
     assert node.motion.segments[-1].start_ns == splice
 
     times = point_ns(second)
