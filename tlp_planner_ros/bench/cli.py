@@ -153,17 +153,17 @@ def _run_cases(cases: Sequence[suite.Case], settings: Settings, rows: list[dict]
     attempts: dict[tuple, Optional[Attempt]] = {}
     history: dict[str, list[tuple[int, float]]] = {}
     for case in cases:
-        started = time.perf_counter()
         size = int(case.problem.grid_points)
-        if grid:
+        if grid:  # (measurement, when it began) per method
             measurements = []
             for name in settings.methods:
-                started = time.perf_counter()
+                began = time.perf_counter()
                 measurements.append((_grid_measurement(name, case, settings,
-                                                       history.get(name, [])), started))
+                                                       history.get(name, [])), began))
         else:
+            began = time.perf_counter()
             plan = [(METHODS[name], *_counts(name, settings)) for name in settings.methods]
-            measurements = [(item, started) for item in suite.measure_together(plan, case)]
+            measurements = [(item, began) for item in suite.measure_together(plan, case)]
         for name, (measurement, began) in zip(settings.methods, measurements):
             item = suite.row(measurement)
             if grid and item['feasible'] and item['planning_time_median']:

@@ -431,7 +431,7 @@ def third_order_lp(model: GridModel, boundary: ParameterBoundary, linearisation:
     Where a is fixed by the boundary, the fixed value is used (the row is then exact).
     Only the a coefficients and the bounds of the third-order rows depend on lambda: the
     rest is assembled once per model and kind of boundary (:class:`_ThirdOrderTemplate`)
-    and reused by every later program (on the random 7-axis case 6.3 -> 1.6 ms a program).
+    and reused by every later program (on the random 7-axis case 6.3 -> 1.4 ms a program).
     """
     if mode not in ('tangent', 'substitution'):
         raise ValueError(f"mode: expected 'tangent' or 'substitution', got {mode!r}")
@@ -602,12 +602,10 @@ class _ThirdOrderTemplate:
         a_position = matrix.indptr[first_third:-1].copy()
         magnitude = np.abs(matrix.data)
         magnitude[a_position] = 0.0
-        row_max = np.zeros(matrix.shape[0])
-        counts = np.diff(matrix.indptr)
-        row_max[counts > 0] = np.maximum.reduceat(magnitude, matrix.indptr[:-1][counts > 0])
         return cls(matrix=matrix, a_position=a_position,
                    third_r=r3, third_f=f3, third_node=node3,
-                   upper=np.concatenate([np.zeros(last), upper2]), row_max=row_max,
+                   upper=np.concatenate([np.zeros(last), upper2]),
+                   row_max=_row_max(magnitude, matrix.indptr),
                    inequalities=upper2.size + r3.size, cost=cost, row_label=provenance[0],
                    row_node=provenance[1], row_group=provenance[2],
                    labels=list(model.second_labels) + [MIDPOINT_LABEL]
@@ -751,14 +749,11 @@ def _scale_rows(matrix: sp.spmatrix, row_lower: np.ndarray, row_upper: np.ndarra
     ``matrix`` without explicit zeros (the entries are then scaled without a search).
     """
     csr = sp.csr_matrix(matrix)  # no copy for a CSR matrix (the programs build one)
-    counts = np.diff(csr.indptr)
     if row_max is None:
         csr.sum_duplicates()
         csr.eliminate_zeros()
-        row_max = np.zeros(csr.shape[0])
-        counts = np.diff(csr.indptr)
-        nonempty = counts > 0
-        row_max[nonempty] = np.maximum.reduceat(np.abs(csr.data), csr.indptr[:-1][nonempty])
+        row_max = _row_max(np.abs(csr.data), csr.indptr)
+    counts = np.diff(csr.indptr)
     scale = np.ones(csr.shape[0])
     mask = np.zeros(csr.shape[0], dtype=bool)
     mask[first:] = row_max[first:] > 0.0
@@ -769,6 +764,14 @@ def _scale_rows(matrix: sp.spmatrix, row_lower: np.ndarray, row_upper: np.ndarra
     finite_lo = np.isfinite(row_lower) & (row_lower > -INF)
     row_lower[finite_lo] *= scale[finite_lo]
     return csr
+
+
+def _row_max(magnitude: np.ndarray, indptr: np.ndarray) -> np.ndarray:
+    """Return the largest of ``magnitude`` in each row of a CSR pattern (0 for empty rows)."""
+    row_max = np.zeros(indptr.size - 1)
+    nonempty = np.diff(indptr) > 0
+    row_max[nonempty] = np.maximum.reduceat(magnitude, indptr[:-1][nonempty])
+    return row_max
 
 
 def _finite_or_inf(values: np.ndarray) -> np.ndarray:
@@ -899,16 +902,15 @@ def column_scale(lp: LinearProgram) -> np.ndarray:
     return scale
 
 
-def _pass(highs: highspy.Highs, lp: LinearProgram, rows: np.ndarray,
+def _pass(highs: highspy.Highs, lp: LinearProgram, rows: np.ndarray, matrix: sp.csr_matrix,
           scale: np.ndarray) -> None:
     """
-    Load the columns of ``lp`` (as y = x / scale) and a subset of its rows into HiGHS.
+    Load the columns of ``lp`` (as y = x / scale) and its rows ``rows`` (``matrix``) into HiGHS.
 
     Through the array overload of ``passModel``: filling a ``HighsLp`` attribute by
     attribute converts every array to a list (17 ms for the 36 634 rows of a 7-axis (7),
     1.3 ms this way).
     """
-    matrix = sp.csr_matrix(lp.matrix if rows.all() else lp.matrix[rows])
     highs.passModel(
         int(matrix.shape[1]), int(matrix.shape[0]), int(matrix.nnz),
         int(highspy.MatrixFormat.kRowwise), int(highspy.ObjSense.kMaximize), 0.0,
@@ -924,8 +926,8 @@ _STATUS = np.array([highspy.HighsBasisStatus.kLower, highspy.HighsBasisStatus.kB
                     highspy.HighsBasisStatus.kUpper], dtype=object)
 
 
-def _basis_at(lp: LinearProgram, rows: np.ndarray, point: np.ndarray,
-              per_point: bool = True) -> highspy.HighsBasis:
+def _basis_at(lp: LinearProgram, rows: np.ndarray, point: np.ndarray, per_point: bool = True,
+              matrix: Optional[sp.csr_matrix] = None) -> highspy.HighsBasis:
     """
     Return a basis of the sub-program ``rows`` of ``lp`` guessed from a point near its optimum.
 
@@ -941,9 +943,11 @@ def _basis_at(lp: LinearProgram, rows: np.ndarray, point: np.ndarray,
     (on the Franka case (6) 2 100 -> 300 iterations, (7) 1 700 -> 600). It can still be
     singular: :func:`_factorises` checks it before the simplex starts from it, and when it
     fails the guess ranked without the per-point rule (``per_point=False``, whose
-    singularities HiGHS repaired on every case seen) is tried next.
+    singularities HiGHS repaired on every case seen) is tried next. ``matrix`` is
+    ``lp.matrix[rows]`` when the caller has it.
     """
-    matrix = lp.matrix[rows]
+    if matrix is None:
+        matrix = lp.matrix[rows]
     upper = lp.row_upper[rows]
     equality = lp.row_lower[rows] == upper
     size = np.abs(upper) + abs(matrix) @ np.abs(point)
@@ -982,10 +986,11 @@ def _basis_at(lp: LinearProgram, rows: np.ndarray, point: np.ndarray,
     return basis
 
 
-def _factorises(highs: highspy.Highs, lp: LinearProgram, rows: np.ndarray,
-                scale: np.ndarray) -> bool:
+def _factorises(highs: highspy.Highs, matrix: sp.csr_matrix, scale: np.ndarray) -> bool:
     """
     Return True if HiGHS factorises the basis it holds well enough to start from it.
+
+    ``matrix`` holds the rows loaded into HiGHS, unscaled; ``scale`` the column factors.
 
     A guessed basis can be numerically singular in a way HiGHS's factorisation does not
     detect: on one random spline (with a wider label window than the default) its factors
@@ -996,16 +1001,16 @@ def _factorises(highs: highspy.Highs, lp: LinearProgram, rows: np.ndarray,
     status, basic = highs.getBasicVariables()  # factorises the basis
     if status != highspy.HighsStatus.kOk:
         return False
-    rhs = np.linspace(1.0, 2.0, int(rows.sum()))
+    rhs = np.linspace(1.0, 2.0, matrix.shape[0])
     status, solution = highs.getBasisSolve(rhs)
     solution = np.asarray(solution)
     if status != highspy.HighsStatus.kOk or not np.all(np.isfinite(solution)):
         return False
     basic = np.asarray(basic)
     structural = basic >= 0
-    x = np.zeros(lp.cost.size)
+    x = np.zeros(matrix.shape[1])
     x[basic[structural]] = solution[structural] * scale[basic[structural]]
-    product = lp.matrix[rows] @ x
+    product = matrix @ x
     product[-1 - basic[~structural]] += solution[~structural]
     return bool(np.max(np.abs(product - rhs)) <= 1e-6 * np.max(rhs))
 
@@ -1118,13 +1123,14 @@ def _solve(lp: LinearProgram, options: SolverOptions, warm_start: Optional[LpSol
                          or not options.presolve else 'on')
     started = time.perf_counter()
     order = np.flatnonzero(working)
-    _pass(highs, lp, working, col_scale)
+    loaded = sp.csr_matrix(lp.matrix if working.all() else lp.matrix[working])
+    _pass(highs, lp, working, loaded, col_scale)
     if use_basis:
         highs.setBasis(warm_start.basis)
     elif seed_basis and initial_point is not None:
         for per_point in (True, False):
-            highs.setBasis(_basis_at(lp, working, initial_point, per_point))
-            if _factorises(highs, lp, working, col_scale):
+            highs.setBasis(_basis_at(lp, working, initial_point, per_point, loaded))
+            if _factorises(highs, loaded, col_scale):
                 break
         else:
             highs.clearSolver()  # back to the slack basis
