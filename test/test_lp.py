@@ -582,6 +582,7 @@ def test_programs_from_a_reused_template_equal_fresh_ones(models, case):
     a_max = np.where(np.isfinite(model.a_max), model.a_max, 1.0)
     boundaries = (REST, ParameterBoundary(0.2 * a_max[0], -0.1, 0.0, 0.0),
                   ParameterBoundary(0.0, 0.0, 0.3 * a_max[-1], 0.05))
+    grouped = 0
     for step, (boundary, mode) in enumerate([(b, m) for b in boundaries
                                              for m in ('tangent', 'substitution')] * 2):
         linearisation = a_max * (0.3 + 0.1 * step)
@@ -593,6 +594,13 @@ def test_programs_from_a_reused_template_equal_fresh_ones(models, case):
                      'row_node', 'row_group'):
             np.testing.assert_array_equal(getattr(reused, name), getattr(fresh, name))
         assert reused.structure == fresh.structure and reused.labels == fresh.labels
+        # the template's column grouping (kept unless an a coefficient is exactly zero) gives
+        # the column scale a search over the matrix gives
+        grouped += reused.column_entries is not None
+        np.testing.assert_array_equal(
+            lp_module.column_scale(reused),
+            lp_module.column_scale(replace(reused, column_entries=None)))
+    assert grouped > 0
     assert len(model.templates) >= len(boundaries)
 
 

@@ -5,8 +5,9 @@ import warnings
 import numpy as np
 import pytest
 
-from tlp_planner_ros.core.paths import (ButterflyPath, random_spline_path, SampledPath,
-                                        SplinePath)
+from scipy.interpolate import PPoly
+from tlp_planner_ros.core.paths import (ButterflyPath, PowerForm, random_spline_path,
+                                        SampledPath, SplinePath)
 
 WAYPOINTS = np.array([
     [0.0, 0.0, 0.0],
@@ -307,3 +308,28 @@ def test_random_spline_path_is_seeded_and_in_range():
     np.testing.assert_array_equal(first.waypoints, expected)
     small = random_spline_path(1, waypoints=4, dof=2, low=0.0, high=2.0)
     assert small.dof == 2 and small.waypoints.max() <= 2.0
+
+
+@pytest.mark.parametrize('axes', [2, 7])
+@pytest.mark.parametrize('layout', ['sorted dense', 'one per interval', 'unsorted', 'outside'])
+def test_power_form_equals_the_piecewise_polynomial(layout, axes):
+    """The values of a PowerForm are PPoly's whatever the points' layout, by blocks or not."""
+    rng = np.random.default_rng(3)
+    breaks = np.cumsum(np.r_[0.0, rng.uniform(0.5, 1.5, 40)])
+    coefficients = rng.normal(size=(6, 40, 4 * axes))
+    reference = PPoly(coefficients, breaks)
+    dense = PowerForm.DENSE + 11
+    points = {
+        'sorted dense': np.linspace(breaks[0], breaks[-1], dense),
+        'one per interval': 0.5 * (breaks[:-1] + breaks[1:]),
+        'unsorted': rng.uniform(breaks[0], breaks[-1], dense),
+        'outside': np.r_[breaks[0] - 0.3, np.linspace(breaks[0], breaks[-1], dense),
+                         breaks[-1] + 0.2],
+    }[layout]
+    samples = PowerForm(breaks, coefficients).evaluate(points)
+    expected = reference(points)
+    for block, name in enumerate(('q', 'dq', 'ddq', 'dddq')):
+        values = getattr(samples, name)
+        assert values.shape == (points.size, axes)
+        np.testing.assert_allclose(values, expected[:, axes * block:axes * (block + 1)],
+                                   rtol=1e-12, atol=1e-12 * np.abs(expected).max())

@@ -331,6 +331,9 @@ class LinearProgram:
     labels: list[str]
     order: int
     structure: tuple
+    # the entries of ``matrix`` column by column: a permutation of ``matrix.data`` and each
+    # column's start in it (None: found when needed); shared by programs of one template
+    column_entries: Optional[tuple[np.ndarray, np.ndarray]] = None
 
     @property
     def column_node(self) -> np.ndarray:
@@ -470,9 +473,11 @@ def third_order_lp(model: GridModel, boundary: ParameterBoundary, linearisation:
         col_upper[points + last - 1] = min(col_upper[points + last - 1], 0.0)
     row_lower = np.concatenate([np.zeros(last), np.full(template.inequalities, -INF)])
     row_upper = np.concatenate([template.upper, upper3])
+    column_entries = None
     if np.all(coef_a != 0.0):
         # the index arrays of the template, and each row's largest coefficient without a
         # search: the template knows all but a's
+        column_entries = template.column_entries
         matrix = sp.csr_matrix((data, template.matrix.indices, template.matrix.indptr),
                                shape=template.matrix.shape)
         matrix.has_canonical_format = True
@@ -489,7 +494,7 @@ def third_order_lp(model: GridModel, boundary: ParameterBoundary, linearisation:
         row_lower=row_lower, row_upper=row_upper, col_lower=col_lower, col_upper=col_upper,
         row_label=template.row_label, row_node=template.row_node,
         row_group=template.row_group, labels=list(template.labels), order=3,
-        structure=template.structure)
+        structure=template.structure, column_entries=column_entries)
 
 
 @dataclass
@@ -520,6 +525,7 @@ class _ThirdOrderTemplate:
     row_group: np.ndarray
     labels: list[str]
     structure: tuple
+    column_entries: tuple[np.ndarray, np.ndarray]
 
     @classmethod
     def build(cls, model: GridModel, rest_start: bool, rest_goal: bool, fixed_start: bool,
@@ -600,6 +606,10 @@ class _ThirdOrderTemplate:
         for array in provenance + (matrix.indices, matrix.indptr):
             array.flags.writeable = False  # shared by every program of the template
         a_position = matrix.indptr[first_third:-1].copy()
+        permutation = np.argsort(matrix.indices, kind='stable')
+        starts = np.searchsorted(matrix.indices[permutation], np.arange(num_col + 1))
+        for array in (permutation, starts):
+            array.flags.writeable = False
         magnitude = np.abs(matrix.data)
         magnitude[a_position] = 0.0
         return cls(matrix=matrix, a_position=a_position,
@@ -611,7 +621,8 @@ class _ThirdOrderTemplate:
                    labels=list(model.second_labels) + [MIDPOINT_LABEL]
                    + list(model.third_labels),
                    structure=('third', points, upper2.size, r3.size, rest_start, rest_goal,
-                              int(skip.sum())))
+                              int(skip.sum())),
+                   column_entries=(permutation, starts))
 
 
 def _linearisation_point(linearisation: np.ndarray, boundary: ParameterBoundary,
@@ -871,7 +882,11 @@ class LpSolution:
     Result of one program: status, solution, and what is needed to warm start the next.
 
     ``working`` is the mask of the rows of the program that the solver saw last (all rows
-    when rows are not lazy) and ``basis`` the final basis of that sub-program.
+    when rows are not lazy) and ``basis`` the final basis of that sub-program, whose row
+    statuses follow ``order`` (the working rows in the order the solver holds them: rows
+    added in later rounds come last). A warm start loads the rows in that order, so that the
+    basis applies as it is (reading HiGHS's row statuses back into Python to reorder them
+    cost 1-2 ms a program).
     """
 
     status: str
@@ -884,6 +899,7 @@ class LpSolution:
     working: Optional[np.ndarray] = None
     structure: Optional[tuple] = None
     rounds: int = 1
+    order: Optional[np.ndarray] = None
 
 
 def column_scale(lp: LinearProgram) -> np.ndarray:
@@ -895,7 +911,14 @@ def column_scale(lp: LinearProgram) -> np.ndarray:
     do and is switched off (it cost a tenth of the solve time, mostly in re-solving after
     unscaling). Powers of two scale without rounding.
     """
-    largest = abs(lp.matrix).max(axis=0).toarray().ravel()
+    if lp.column_entries is None:
+        largest = abs(lp.matrix).max(axis=0).toarray().ravel()
+    else:  # a template's programs: the entries are grouped by column once for all
+        permutation, starts = lp.column_entries
+        largest = np.zeros(lp.matrix.shape[1])
+        used = starts[:-1] < starts[1:]
+        largest[used] = np.maximum.reduceat(np.abs(lp.matrix.data[permutation]),
+                                            starts[:-1][used])
     scale = np.ones(largest.size)
     used = largest > 0.0
     scale[used] = np.exp2(np.round(-np.log2(largest[used])))
@@ -930,6 +953,8 @@ def _basis_at(lp: LinearProgram, rows: np.ndarray, point: np.ndarray, per_point:
               matrix: Optional[sp.csr_matrix] = None) -> highspy.HighsBasis:
     """
     Return a basis of the sub-program ``rows`` of ``lp`` guessed from a point near its optimum.
+
+    ``rows`` are indices of rows of ``lp`` in the order they are loaded into HiGHS.
 
     A vertex has as many rows and bounds binding as there are columns: the equalities, the
     fixed columns, and one more per grid point, near enough (each grid point adds two
@@ -1122,14 +1147,18 @@ def _solve(lp: LinearProgram, options: SolverOptions, warm_start: Optional[LpSol
     highs.setOptionValue('presolve', 'off' if use_basis or options.lazy_rows
                          or not options.presolve else 'on')
     started = time.perf_counter()
-    order = np.flatnonzero(working)
-    loaded = sp.csr_matrix(lp.matrix if working.all() else lp.matrix[working])
-    _pass(highs, lp, working, loaded, col_scale)
+    if use_basis and warm_start.order is not None:
+        order = warm_start.order  # the rows in the order the basis has them
+    else:
+        order = np.flatnonzero(working)
+    loaded = sp.csr_matrix(lp.matrix if order.size == total_rows and working.all()
+                           and np.all(order[1:] > order[:-1]) else lp.matrix[order])
+    _pass(highs, lp, order, loaded, col_scale)
     if use_basis:
         highs.setBasis(warm_start.basis)
     elif seed_basis and initial_point is not None:
         for per_point in (True, False):
-            highs.setBasis(_basis_at(lp, working, initial_point, per_point, loaded))
+            highs.setBasis(_basis_at(lp, order, initial_point, per_point, loaded))
             if _factorises(highs, loaded, col_scale):
                 break
         else:
@@ -1160,19 +1189,12 @@ def _solve(lp: LinearProgram, options: SolverOptions, warm_start: Optional[LpSol
     if optimal and rounds > options.max_rounds:
         optimal, name = False, f'no convergence of the working set in {options.max_rounds} rounds'
     x = np.array(highs.getSolution().col_value) * col_scale if optimal else None
-    basis = None
-    if optimal:
-        basis = highs.getBasis()
-        if options.lazy_rows and not np.array_equal(order, np.flatnonzero(working)):
-            # rows were appended out of order: reorder the row statuses to match ``working``
-            permutation = np.argsort(order, kind='stable')
-            statuses = list(basis.row_status)
-            basis.row_status = [statuses[i] for i in permutation]
     return LpSolution(status=name, optimal=optimal, x=x,
                       objective=float(info.objective_function_value) if optimal else np.nan,
-                      iterations=iterations, basis=basis, solve_time=elapsed,
-                      working=working if options.lazy_rows else None,
-                      structure=lp.structure, rounds=rounds)
+                      iterations=iterations, basis=highs.getBasis() if optimal else None,
+                      solve_time=elapsed, working=working if options.lazy_rows else None,
+                      structure=lp.structure, rounds=rounds,
+                      order=order if options.lazy_rows else None)
 
 
 @dataclass(frozen=True)
