@@ -246,3 +246,15 @@ def test_seeds_change_the_speed_never_the_optimum(solver):
         first = {record.name: record for record in seeded.solves}['(7)']
         plain = {record.name: record for record in other.solves}['(7)']
         assert first.iterations < plain.iterations
+
+
+def test_coarse_program_on_the_worker_thread_changes_nothing():
+    """The coarse (7) solved alongside the fine (6) gives the sequential plan exactly."""
+    problem = franka_case(400)
+    overlapped = plan(problem)
+    sequential = plan(problem, PlannerOptions(solver=SolverOptions(overlap_seeds=False)))
+    assert overlapped.feasible and sequential.feasible
+    assert overlapped.objectives == sequential.objectives
+    assert [(r.name, r.iterations) for r in overlapped.solves] == [
+        (r.name, r.iterations) for r in sequential.solves]
+    np.testing.assert_array_equal(overlapped.trajectory.q, sequential.trajectory.q)

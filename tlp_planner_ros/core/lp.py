@@ -606,8 +606,11 @@ class _ThirdOrderTemplate:
         for array in provenance + (matrix.indices, matrix.indptr):
             array.flags.writeable = False  # shared by every program of the template
         a_position = matrix.indptr[first_third:-1].copy()
-        permutation = np.argsort(matrix.indices, kind='stable')
-        starts = np.searchsorted(matrix.indices[permutation], np.arange(num_col + 1))
+        # the entries column by column: the CSC form of the entries' own positions
+        positions = sp.csr_matrix((np.arange(matrix.nnz, dtype=float), matrix.indices,
+                                   matrix.indptr), shape=matrix.shape).tocsc()
+        permutation = positions.data.astype(np.intp)
+        starts = positions.indptr.astype(np.intp)
         for array in (permutation, starts):
             array.flags.writeable = False
         magnitude = np.abs(matrix.data)
@@ -860,6 +863,8 @@ class SolverOptions:
     program infeasible (:func:`diagnose_infeasibility`, an elastic program that can cost
     more than the plan); off, the diagnosis is left pending in the report
     (``InfeasibilityReport.diagnosed``) for a caller that may not need it.
+    ``overlap_seeds``: solve the coarse third-order program on a worker thread while the
+    fine second-order one is solved (:class:`.tlp._Seeds`); the results are the same.
     """
 
     algorithm: str = 'simplex'
@@ -874,6 +879,7 @@ class SolverOptions:
     seed_basis: bool = True
     scale_columns: bool = True
     diagnose: bool = True
+    overlap_seeds: bool = True
 
 
 @dataclass

@@ -299,7 +299,13 @@ class PowerForm:
         slot = (np.cumsum(starts) - 1) * self.BLOCK + into_run % self.BLOCK
         padded = np.zeros(blocks * self.BLOCK)
         padded[slot] = s - self.breaks[interval]
-        powers = np.vander(padded, order).reshape(blocks, self.BLOCK, order)
+        # powers highest first, column by column (numpy.vander accumulates across rows: 6x
+        # slower here)
+        powers = np.empty((order, padded.size))
+        powers[-1] = 1.0
+        for power in range(order - 2, -1, -1):
+            np.multiply(powers[power + 1], padded, out=powers[power])
+        powers = powers.T.reshape(blocks, self.BLOCK, order)
         products = powers @ self.coefficients[interval[starts]]
         # one gather; q, q', q'', q''' are views of (K, 4, n), each row contiguous
         return products.reshape(blocks * self.BLOCK, 4, -1).transpose(1, 0, 2)[:, slot]

@@ -18,7 +18,9 @@ which limit could not be met, where along the path, and at which step.
 
 from __future__ import annotations
 
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
+import threading
 from typing import Callable, Optional
 
 import numpy as np
@@ -188,11 +190,18 @@ class _Seeds:
 
     def __init__(self, model: GridModel, boundary: ParameterBoundary,
                  options: SolverOptions, mode: Optional[str]) -> None:
-        """Solve the coarse (6) and, unless ``mode`` is None, (7) or (12) (``mode``)."""
+        """
+        Solve the coarse (6) and, unless ``mode`` is None, (7) or (12) (``mode``).
+
+        With ``options.overlap_seeds`` the coarse third-order program is solved on a worker
+        thread while the caller goes on with the fine (6), which does not need it (HiGHS
+        releases the GIL while it solves); :meth:`for_third` waits for it.
+        """
         self.model = model
         self.margin = options.coarse_margin
         self.second: Optional[np.ndarray] = None
-        self.third: Optional[np.ndarray] = None
+        self._third: Optional[np.ndarray] = None
+        self._pending: Optional[Future] = None
         self._binding: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         factor = int(options.coarse_factor)
         self.window = factor  # fine grid points around a coarse binding row
@@ -213,15 +222,42 @@ class _Seeds:
         self._binding[2] = _binding_rows(lp, bar.x, fine_node)
         if mode is None:
             return
-        lp = third_order_lp(coarse, boundary, bar.x[:points], mode=mode)
-        tilde = runner.run('coarse third-order', lp, _third_guess(coarse, bar))
-        if tilde.optimal:
-            self.third = np.concatenate([np.interp(model.s, coarse.s, tilde.x[:points]),
-                                         np.interp(model.s, coarse.s, tilde.x[points:])])
-            self._binding[3] = _binding_rows(lp, tilde.x, fine_node)
+
+        def coarse_third() -> Optional[tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]]:
+            lp = third_order_lp(coarse, boundary, bar.x[:points], mode=mode)
+            tilde = runner.run('coarse third-order', lp, _third_guess(coarse, bar))
+            if not tilde.optimal:
+                return None
+            guess = np.concatenate([np.interp(model.s, coarse.s, tilde.x[:points]),
+                                    np.interp(model.s, coarse.s, tilde.x[points:])])
+            return guess, _binding_rows(lp, tilde.x, fine_node)
+
+        if options.overlap_seeds:
+            self._pending = _worker().submit(coarse_third)
+        else:
+            self._store(coarse_third())
+
+    def _store(self, outcome: Optional[tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]]
+               ) -> None:
+        if outcome is not None:
+            self._third, self._binding[3] = outcome
+
+    def _wait(self) -> None:
+        """Take the coarse third-order outcome from the worker, once it is there."""
+        if self._pending is not None:
+            pending, self._pending = self._pending, None
+            self._store(pending.result())
+
+    @property
+    def third(self) -> Optional[np.ndarray]:
+        """Return the coarse third-order guess on the fine grid (waits for the worker)."""
+        self._wait()
+        return self._third
 
     def rows(self, lp: LinearProgram) -> Optional[np.ndarray]:
         """Return the mask of the rows of ``lp`` whose limit binds nearby on the coarse grid."""
+        if lp.order == 3:
+            self._wait()  # the binding rows come with the guess
         binding = self._binding.get(lp.order)
         if binding is None:
             return None
@@ -248,6 +284,19 @@ class _Seeds:
         if self.third is not None:
             return self.third, self.margin, self.rows(lp)
         return _third_guess(self.model, second), None, None
+
+
+_WORKER: Optional[ThreadPoolExecutor] = None
+_WORKER_LOCK = threading.Lock()
+
+
+def _worker() -> ThreadPoolExecutor:
+    """Return the one worker thread that solves coarse programs alongside the caller."""
+    global _WORKER
+    with _WORKER_LOCK:
+        if _WORKER is None:
+            _WORKER = ThreadPoolExecutor(max_workers=1, thread_name_prefix='tlp-coarse')
+        return _WORKER
 
 
 def _binding_rows(lp: LinearProgram, x: np.ndarray, fine_node: np.ndarray
