@@ -147,8 +147,10 @@ TOPIC_CASES = [
 
 def test_topic_bad_input_keeps_the_trajectory_in_execution(harness_factory):
     """Each bad message: an error on ~/status, nothing published, the motion unchanged."""
+    # slow enough that the motion (about 14 s) outlasts the six bad messages even on a loaded
+    # machine (at 0.3 rad/s, 4.6 s, it once ended before the last one was answered)
     harness = harness_factory({'grid_points': 150, 'replan_grid_points': 150,
-                               'limits.velocity': 0.3})
+                               'limits.velocity': 0.1})
     from conftest import Collector
     statuses = Collector()
     trajectories = Collector()
