@@ -12,11 +12,13 @@ from dataclasses import replace
 import highspy
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from tlp_planner_ros.core import lp as lp_module
 from tlp_planner_ros.core.boundary import parameter_boundary, tangential_state
 from tlp_planner_ros.core.cases import butterfly_case, franka_case, random_spline_case
 from tlp_planner_ros.core.constraints import Constraint, kinematic_constraints, SecondOrderRows
+from tlp_planner_ros.core.ipm import solve_interior
 from tlp_planner_ros.core.limits import Limits
 from tlp_planner_ros.core.lp import (diagnose_infeasibility, GridModel, ParameterBoundary,
                                      second_order_activity, second_order_lp, solve,
@@ -642,3 +644,65 @@ def test_a_guessed_basis_that_does_not_factorise_is_not_used():
     assert child.returncode == 0, (child.returncode, child.stderr[-2000:])
     assert 'feasible True' in child.stdout
     assert 'False' in child.stdout.split('verdicts')[1]  # the guess was refused
+
+
+@pytest.mark.parametrize('program', PROGRAMS)
+@pytest.mark.parametrize('case', CASES)
+def test_interior_method_reaches_the_simplex_optimum(programs, case, program):
+    """The banded interior-point method: HiGHS's optimum, every row met to 1e-8."""
+    lp = programs[case][program]
+    inner = solve_interior(lp)
+    assert inner.converged, inner.reason
+    assert 10 <= inner.iterations <= 40
+    assert lp.cost @ inner.x == pytest.approx(solve(lp, FULL).objective, rel=SOLVER_RTOL)
+    assert _max_violation(lp, inner.x) <= 1e-8
+
+
+@pytest.mark.parametrize('case', ('butterfly', 'franka'))
+def test_basis_guessed_at_the_interior_point_needs_few_simplex_iterations(programs, case):
+    """
+    From the interior point HiGHS reaches the same optimum in one round, at once or nearly.
+
+    On the Franka (7) the guessed basis is optimal. At 250 points the butterfly's (7) has a
+    degenerate optimum (the interior point is not at a vertex) and HiGHS takes 237
+    iterations, against 1 250 from the slack basis; at 500 and 1000 points it takes none.
+    """
+    lp = programs[case]['(7)']
+    seeded = solve(lp, LAZY, interior=True)
+    assert seeded.optimal and seeded.rounds == 1
+    assert 'interior point' in seeded.interior
+    assert seeded.objective == pytest.approx(solve(lp, FULL).objective, rel=SOLVER_RTOL)
+    if case == 'franka':
+        assert seeded.iterations == 0, seeded.interior
+    else:
+        assert seeded.iterations < 0.5 * solve(lp, LAZY).iterations
+
+
+def test_interior_method_gives_up_on_an_infeasible_program(programs):
+    """An infeasible program: no convergence, a reason, and HiGHS's verdict in the end."""
+    lp = programs['butterfly']['(7)']
+    row_lower, row_upper = lp.row_lower.copy(), lp.row_upper.copy()
+    row_lower[10] = row_upper[10] = 1e3  # a_11 - a_10 - h (b_10 + b_11) = 1000: impossible
+    infeasible = replace(lp, row_lower=row_lower, row_upper=row_upper)
+    inner = solve_interior(infeasible)
+    assert not inner.converged and 'infeasible' in inner.reason
+    result = solve(infeasible, LAZY, interior=True)
+    assert result.status == 'Infeasible' and 'not converged' in result.interior
+
+
+def test_interior_method_declines_programs_it_cannot_take(programs):
+    """A row coupling far grid points (no band) or an unbounded column: declined, said why."""
+    lp = programs['butterfly']['(6)']
+    far = sp.csr_matrix(([1.0, 1.0], ([0, 0], [1, lp.structure[1] - 2])),
+                        shape=(1, lp.cost.size))
+    coupled = replace(
+        lp, matrix=sp.vstack([lp.matrix, far]).tocsr(),
+        row_lower=np.r_[lp.row_lower, -lp_module.INF], row_upper=np.r_[lp.row_upper, 10.0],
+        row_label=np.r_[lp.row_label, 0], row_node=np.r_[lp.row_node, 1],
+        row_group=np.r_[lp.row_group, lp.row_group.max() + 1])
+    declined = solve_interior(coupled)
+    assert not declined.converged and 'not banded' in declined.reason
+    col_upper = lp.col_upper.copy()
+    col_upper[5] = lp_module.INF
+    unbounded = solve_interior(replace(lp, col_upper=col_upper))
+    assert not unbounded.converged and 'unbounded' in unbounded.reason

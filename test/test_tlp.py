@@ -144,12 +144,18 @@ def test_boundary_states_off_the_tangent_or_over_a_limit_are_rejected():
         plan(backwards)
 
 
-def test_third_program_never_loses_to_the_second_and_warm_starts():
+@pytest.mark.parametrize('interior', [True, False], ids=['interior-point', 'simplex'])
+def test_third_program_never_loses_to_the_second_and_warm_starts(interior):
     """On the butterfly, J* >= J-tilde and (10) starts from the basis of (7)."""
-    result = plan(butterfly_case(600))
+    result = plan(butterfly_case(600),
+                  PlannerOptions(solver=SolverOptions(interior=interior)))
     solves = {s.name: s for s in result.solves}
     assert solves['(10)'].warm and not solves['(7)'].warm
-    assert solves['(10)'].iterations < solves['(7)'].iterations
+    assert bool(solves['(7)'].interior) == interior
+    if interior:  # HiGHS finished from the basis guessed at the interior point at once
+        assert solves['(7)'].iterations == 0
+    else:
+        assert solves['(10)'].iterations < solves['(7)'].iterations
     assert solves['(10)'].objective >= solves['(7)'].objective - 1e-12
 
 
@@ -228,14 +234,15 @@ def test_reference_profile_is_used_and_checked():
 
 @pytest.mark.parametrize('solver', [
     SolverOptions(coarse_factor=0),  # no coarse grid: seeds from the velocity bounds
-    SolverOptions(seed_basis=False),  # coarse working set only
+    SolverOptions(seed_basis=False, interior=False),  # coarse working set only
     SolverOptions(lazy_rows=False),  # every row, no seeding at all
     SolverOptions(scale_columns=False),  # HiGHS's own scaling instead of column_scale
-], ids=['no-coarse-grid', 'no-seed-basis', 'all-rows', 'highs-scaling'])
+    SolverOptions(),  # the default: (7) by the interior-point method first
+], ids=['no-coarse-grid', 'no-seed-basis', 'all-rows', 'highs-scaling', 'interior-point'])
 def test_seeds_change_the_speed_never_the_optimum(solver):
     """(6), (7) and (10) reach the same optima with or without seeds and column scaling."""
     problem = franka_case(400)
-    seeded = plan(problem)
+    seeded = plan(problem, PlannerOptions(solver=SolverOptions(interior=False)))
     other = plan(problem, PlannerOptions(solver=solver))
     assert seeded.feasible and other.feasible
     for name in ('J_bar', 'J_tilde', 'J_star'):

@@ -39,8 +39,15 @@ import scipy.sparse as sp
 
 from .constraints import Constraint, SecondOrderRows, ThirdOrderRows
 from .geometry import PathSamples
+from .ipm import solve_interior
 
 INF = highspy.kHighsInf
+
+# after the interior-point method: rows within this relative slack of binding at its point
+# make the working set, and rows and bounds within this one are taken as binding in the
+# guessed basis (its point is within about 1e-9 of the optimum)
+_INTERIOR_MARGIN = 1e-6
+_INTERIOR_BINDING = 1e-7
 
 MIDPOINT_LABEL = 'velocity limit between grid points'
 
@@ -865,6 +872,11 @@ class SolverOptions:
     (``InfeasibilityReport.diagnosed``) for a caller that may not need it.
     ``overlap_seeds``: solve the coarse third-order program on a worker thread while the
     fine second-order one is solved (:class:`.tlp._Seeds`); the results are the same.
+    ``interior``: solve the first fine third-order program ((7) or (12)) by the banded
+    interior-point method first (:func:`.ipm.solve_interior`, then HiGHS from a basis
+    guessed at its point) when its coarse counterpart was feasible and took at least
+    ``interior_density`` simplex iterations per coarse grid point (see
+    :meth:`.tlp._Seeds.interior`).
     """
 
     algorithm: str = 'simplex'
@@ -880,6 +892,8 @@ class SolverOptions:
     scale_columns: bool = True
     diagnose: bool = True
     overlap_seeds: bool = True
+    interior: bool = True
+    interior_density: float = 2.5
 
 
 @dataclass
@@ -892,7 +906,8 @@ class LpSolution:
     statuses follow ``order`` (the working rows in the order the solver holds them: rows
     added in later rounds come last). A warm start loads the rows in that order, so that the
     basis applies as it is (reading HiGHS's row statuses back into Python to reorder them
-    cost 1-2 ms a program).
+    cost 1-2 ms a program). ``interior`` describes the interior-point attempt, if any
+    (its time is included in ``solve_time``).
     """
 
     status: str
@@ -906,6 +921,7 @@ class LpSolution:
     structure: Optional[tuple] = None
     rounds: int = 1
     order: Optional[np.ndarray] = None
+    interior: str = ''
 
 
 def column_scale(lp: LinearProgram) -> np.ndarray:
@@ -956,7 +972,8 @@ _STATUS = np.array([highspy.HighsBasisStatus.kLower, highspy.HighsBasisStatus.kB
 
 
 def _basis_at(lp: LinearProgram, rows: np.ndarray, point: np.ndarray, per_point: bool = True,
-              matrix: Optional[sp.csr_matrix] = None) -> highspy.HighsBasis:
+              matrix: Optional[sp.csr_matrix] = None,
+              binding: Optional[float] = None) -> highspy.HighsBasis:
     """
     Return a basis of the sub-program ``rows`` of ``lp`` guessed from a point near its optimum.
 
@@ -976,6 +993,12 @@ def _basis_at(lp: LinearProgram, rows: np.ndarray, point: np.ndarray, per_point:
     fails the guess ranked without the per-point rule (``per_point=False``, whose
     singularities HiGHS repaired on every case seen) is tried next. ``matrix`` is
     ``lp.matrix[rows]`` when the caller has it.
+
+    With ``binding`` (a point at the optimum, such as the interior method's), every row and
+    bound whose slack is at most ``binding`` comes first (bounds relative to the column's
+    range), then the per-point rule where no row or bound binds: at the exact optimum of the
+    butterfly (7) this guess is optimal (no simplex iteration), the per-point rule alone
+    took 817 iterations, because two limits bind at some grid points and none at others.
     """
     if matrix is None:
         matrix = lp.matrix[rows]
@@ -994,13 +1017,29 @@ def _basis_at(lp: LinearProgram, rows: np.ndarray, point: np.ndarray, per_point:
                                                                           low_slack))])
     node = np.concatenate([lp.row_node[rows], lp.column_node])
     candidates = np.flatnonzero(np.isfinite(slack))
+    tight = candidates[:0]
+    if binding is not None:
+        width = np.where((col_upper < INF) & (col_lower > -INF), col_upper - col_lower, 0.0)
+        bound_slack = np.minimum(
+            np.where(col_upper < INF, col_upper - point, np.inf),
+            np.where(col_lower > -INF, point - col_lower, np.inf)) / np.maximum(
+                np.maximum(np.abs(np.where(up_slack <= low_slack, col_upper, col_lower)),
+                           width), 1e-300)
+        closeness = np.concatenate([row_slack, np.where(fixed, np.inf, bound_slack)])
+        tight = candidates[closeness[candidates] <= binding]
+        candidates = np.setdiff1d(candidates, tight, assume_unique=True)
     chosen = candidates[:0]
     if per_point:
         by_node = candidates[np.lexsort((slack[candidates], node[candidates]))]
         _, first = np.unique(node[by_node], return_index=True)
         chosen = by_node[first]
+        if tight.size:  # only where nothing binds
+            covered = np.zeros(int(node.max()) + 1, dtype=bool)
+            covered[node[tight]] = True
+            chosen = chosen[~covered[node[chosen]]]
     others = np.setdiff1d(candidates, chosen, assume_unique=True)
-    ranked = np.concatenate([chosen[np.argsort(slack[chosen], kind='stable')],
+    ranked = np.concatenate([tight[np.argsort(slack[tight], kind='stable')],
+                             chosen[np.argsort(slack[chosen], kind='stable')],
                              others[np.argsort(slack[others], kind='stable')]])
     chosen = ranked[:point.size - int(equality.sum()) - int(fixed.sum())]
     row_status = np.ones(count, dtype=int)  # basic
@@ -1071,9 +1110,9 @@ def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
           initial_point: Optional[np.ndarray] = None,
           seed_margin: Optional[float] = None,
           seed_rows: Optional[np.ndarray] = None,
-          seed_basis: bool = False) -> LpSolution:
+          seed_basis: bool = False, interior: bool = False) -> LpSolution:
     """
-    Solve ``lp`` (a maximisation) with HiGHS.
+    Solve ``lp`` (a maximisation) with HiGHS, optionally after the interior-point method.
 
     With ``options.lazy_rows`` the equality rows are always present, and inequality rows
     enter a working set: the solver sees the working set, every row the solution violates is
@@ -1100,7 +1139,32 @@ def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
     columns scaled here (``options.scale_columns``) or from a guessed basis
     (``seed_basis``) is solved again without either: a numerical difficulty, status
     'Unknown' or 'Solve error', seen about once in a hundred replans from a guessed basis.
+
+    With ``interior`` (a cold start), the banded interior-point method
+    (:func:`.ipm.solve_interior`) solves ``lp`` first; HiGHS then starts from the rows
+    nearly binding at its point and a basis guessed there with every binding row first,
+    and usually finishes without an iteration. If the method does not converge, the
+    program is solved as without it, from the other seeds.
     """
+    if interior and warm_start is None and options.lazy_rows:
+        inner = solve_interior(lp)
+        note = (f'interior point: {inner.iterations} iterations, '
+                f'{1e3 * inner.solve_time:.1f} ms')
+        if inner.converged:
+            result = _solve(lp, options, None, inner.x, _INTERIOR_MARGIN, None, True,
+                            binding=_INTERIOR_BINDING)
+            result.solve_time += inner.solve_time
+            if result.optimal:
+                result.interior = note
+                return result
+            note += f', then HiGHS: {result.status}'
+        else:
+            note += f', not converged: {inner.reason}'
+        result = solve(lp, options, warm_start, initial_point, seed_margin, seed_rows,
+                       seed_basis)
+        result.solve_time += inner.solve_time
+        result.interior = note
+        return result
     arguments = {'warm_start': warm_start, 'initial_point': initial_point,
                  'seed_margin': seed_margin, 'seed_rows': seed_rows, 'seed_basis': seed_basis}
     result = _solve(lp, options, **arguments)
@@ -1117,7 +1181,8 @@ def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
 
 def _solve(lp: LinearProgram, options: SolverOptions, warm_start: Optional[LpSolution],
            initial_point: Optional[np.ndarray], seed_margin: Optional[float],
-           seed_rows: Optional[np.ndarray], seed_basis: bool) -> LpSolution:
+           seed_rows: Optional[np.ndarray], seed_basis: bool,
+           binding: Optional[float] = None) -> LpSolution:
     """Solve ``lp`` once with the given settings (see :func:`solve`)."""
     highs = _highs()
     highs.clearModel()
@@ -1163,8 +1228,11 @@ def _solve(lp: LinearProgram, options: SolverOptions, warm_start: Optional[LpSol
     if use_basis:
         highs.setBasis(warm_start.basis)
     elif seed_basis and initial_point is not None:
-        for per_point in (True, False):
-            highs.setBasis(_basis_at(lp, order, initial_point, per_point, loaded))
+        rules = [(True, None), (False, None)]
+        if binding is not None:
+            rules.insert(0, (True, binding))
+        for per_point, tight in rules:
+            highs.setBasis(_basis_at(lp, order, initial_point, per_point, loaded, tight))
             if _factorises(highs, loaded, col_scale):
                 break
         else:

@@ -95,6 +95,7 @@ class SolveRecord:
     rows: int
     warm: bool
     rounds: int = 1
+    interior: str = ''
 
 
 @dataclass
@@ -124,20 +125,22 @@ class _Runner:
         self._last: Optional[LpSolution] = None
 
     def run(self, name: str, lp: LinearProgram, guess: Optional[np.ndarray] = None,
-            margin: Optional[float] = None,
-            rows: Optional[np.ndarray] = None) -> LpSolution:
+            margin: Optional[float] = None, rows: Optional[np.ndarray] = None,
+            interior: bool = False) -> LpSolution:
         """
         Solve ``lp``, warm started when it has the shape of the previous program.
 
         ``guess`` (a point in the program's variables) seeds the working set otherwise,
-        with ``margin`` as in :func:`.lp.solve`.
+        with ``margin`` as in :func:`.lp.solve`; ``interior``: try the interior-point
+        method first (cold starts only).
         """
         warm = self._last is not None and self._last.structure == lp.structure
         result = solve(lp, self.options, warm_start=self._last if warm else None,
                        initial_point=None if warm else guess,
                        seed_margin=None if warm else margin,
                        seed_rows=None if warm else rows,
-                       seed_basis=self.options.seed_basis and margin is not None)
+                       seed_basis=self.options.seed_basis and margin is not None,
+                       interior=interior and not warm)
         if result.optimal:
             self._last = result
         self.solves.append(SolveRecord(
@@ -145,7 +148,7 @@ class _Runner:
             iterations=result.iterations, solve_time=result.solve_time,
             rows=int(result.working.sum() if result.working is not None
                      else lp.matrix.shape[0]),
-            warm=bool(warm), rounds=result.rounds))
+            warm=bool(warm), rounds=result.rounds, interior=result.interior))
         return result
 
     def fail(self, method: str, stage: str, lp: LinearProgram, result: LpSolution,
@@ -201,6 +204,8 @@ class _Seeds:
         self.margin = options.coarse_margin
         self.second: Optional[np.ndarray] = None
         self._third: Optional[np.ndarray] = None
+        self._third_density = 0.0
+        self._interior_density = (options.interior_density if options.interior else None)
         self._pending: Optional[Future] = None
         self._binding: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         factor = int(options.coarse_factor)
@@ -223,24 +228,39 @@ class _Seeds:
         if mode is None:
             return
 
-        def coarse_third() -> Optional[tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]]:
+        def coarse_third() -> Optional[tuple[np.ndarray, tuple[np.ndarray, np.ndarray],
+                                             float]]:
             lp = third_order_lp(coarse, boundary, bar.x[:points], mode=mode)
             tilde = runner.run('coarse third-order', lp, _third_guess(coarse, bar))
             if not tilde.optimal:
                 return None
             guess = np.concatenate([np.interp(model.s, coarse.s, tilde.x[:points]),
                                     np.interp(model.s, coarse.s, tilde.x[points:])])
-            return guess, _binding_rows(lp, tilde.x, fine_node)
+            return guess, _binding_rows(lp, tilde.x, fine_node), tilde.iterations / points
 
         if options.overlap_seeds:
             self._pending = _worker().submit(coarse_third)
         else:
             self._store(coarse_third())
 
-    def _store(self, outcome: Optional[tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]]
-               ) -> None:
+    def _store(self, outcome: Optional[tuple[np.ndarray, tuple[np.ndarray, np.ndarray],
+                                             float]]) -> None:
         if outcome is not None:
-            self._third, self._binding[3] = outcome
+            self._third, self._binding[3], self._third_density = outcome
+
+    def interior(self) -> bool:
+        """
+        Return True if the first fine third-order program should try the interior method.
+
+        That is when the coarse third-order program was feasible (an infeasible one
+        foretells an infeasible fine program, which the interior method would only take
+        longer to give up on) and needed at least ``options.interior_density`` simplex
+        iterations per coarse grid point: the simplex's cost on the fine grid grows with
+        how often the binding limits change along the path, the interior method's does not.
+        """
+        self._wait()
+        return (self._interior_density is not None and self._third is not None
+                and self._third_density >= self._interior_density)
 
     def _wait(self) -> None:
         """Take the coarse third-order outcome from the worker, once it is there."""
@@ -352,7 +372,8 @@ def solve_lp_baseline(model: GridModel, boundary: ParameterBoundary,
         return runner.fail('lp', 'second-order program (6)', lp, result)
     a_bar = result.x[:model.points]
     lp = third_order_lp(model, boundary, a_bar, mode='substitution')
-    result12 = runner.run('(12)', lp, *seeds.for_third(result, lp))
+    result12 = runner.run('(12)', lp, *seeds.for_third(result, lp),
+                          interior=seeds.interior())
     if not result12.optimal:
         return runner.fail('lp', 'baseline program (12)', lp, result12)
     a, b = _split_third(model, result12.x)
@@ -466,7 +487,7 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
     objectives = {'J_bar': bar.objective}
     lam7 = _first_linearisation(model, bar, reference)
     lp7 = third_order_lp(model, boundary, lam7)
-    tilde = runner.run('(7)', lp7, *seeds.for_third(bar, lp7))
+    tilde = runner.run('(7)', lp7, *seeds.for_third(bar, lp7), interior=seeds.interior())
     if tilde.optimal:
         objectives['J_tilde'] = tilde.objective
         a_tilde, _ = _split_third(model, tilde.x)
@@ -489,7 +510,8 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
     if not bar0.optimal:
         return runner.fail('tlp', 'second-order program (6) at rest', lp6, bar0, 0, ilm_steps)
     lp7 = third_order_lp(model, rest, bar0.x[:model.points])
-    tilde0 = runner.run('(7) at rest', lp7, *seeds.for_third(bar0, lp7))
+    tilde0 = runner.run('(7) at rest', lp7, *seeds.for_third(bar0, lp7),
+                        interior=seeds.interior())
     if not tilde0.optimal:
         return runner.fail('tlp', 'program (7) at rest', lp7, tilde0, 0, ilm_steps)
     lp10 = third_order_lp(model, rest, _split_third(model, tilde0.x)[0])

@@ -1,0 +1,313 @@
+"""
+A primal-dual interior-point method for the banded programs of :mod:`.lp`.
+
+Every row of the discretised programs couples the variables of one grid point with those
+of the next, so with the columns and the kinematic equalities ordered along the path the
+Newton system of an interior-point method is a band matrix a few entries wide (half-width
+5 for (7)): it is assembled with one sparse product and factorised by LAPACK's banded LU
+(``dgbtrf``) in time linear in the grid size. The dual simplex instead pays for the long
+jerk-limited stretches of the optimum: the columns of its basis inverse spread over them,
+and its iterations near the optimum cost 15 times the early ones.
+
+The method is Mehrotra's predictor-corrector on
+
+    minimise -cost^T x  subject to  E x = e,  A x <= u,  lower <= x <= upper,
+
+with the fixed columns moved to the right-hand sides and every other column boxed (the
+programs of :mod:`.lp` bound every column), started from the middle of the box. It stops
+when the relative primal and dual residuals and the relative duality gap are below the
+tolerance. Its point is not a vertex: :func:`.lp.solve_from_interior` guesses the optimal
+basis from it and HiGHS finishes (no simplex iteration on the reference cases other than
+the random 7-axis ones), which gives the exact vertex, a basis to warm start the next
+program, and HiGHS's own verdict. When the method does not converge (an infeasible
+program, a numerical difficulty) it says why, and the caller solves the program without it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import time
+
+import numpy as np
+from scipy.linalg import lapack
+import scipy.sparse as sp
+
+# widest band (entries either side of the diagonal) taken on; the programs have 5
+MAX_BANDWIDTH = 16
+# fraction of the way to the boundary of the positive orthant a step goes
+_STEP_FRACTION = 0.995
+# starting multipliers (the programs' costs are trapezoid weights, about 1 / N) and slacks
+_START_DUAL = 1e-3
+_START_SLACK = 1.0
+# regularisation of the Newton system: primal diagonal, equality diagonal
+_PRIMAL_REGULARISATION = 1e-12
+_DUAL_REGULARISATION = 1e-12
+# a primal residual still above this after STALL_ITERATIONS: (nearly) infeasible
+_STALL_RESIDUAL = 1e-6
+_STALL_ITERATIONS = 25
+
+
+@dataclass
+class InteriorSolution:
+    """
+    Outcome of :func:`solve_interior`.
+
+    ``x`` is the last iterate (every column of the program), ``iterations`` the number of
+    Newton steps; ``reason`` says why the method stopped when it did not converge.
+    """
+
+    converged: bool
+    x: np.ndarray
+    iterations: int
+    solve_time: float
+    reason: str = ''
+
+
+class _BandSystem:
+    """
+    The Newton system [[A^T D A + B, E^T], [E, -delta I]] in LAPACK band storage.
+
+    ``position`` orders the columns and then the equality multipliers along the path. The
+    contribution of every inequality row to A^T D A is a set of products of its
+    coefficients with their places in the band, gathered once into a sparse matrix
+    (band entry x row), so that the band for new row weights D is one product.
+    """
+
+    def __init__(self, position: np.ndarray, columns: int, bandwidth: int,
+                 inequality: sp.csr_matrix, equality: sp.coo_matrix) -> None:
+        self.position = position
+        self.columns = columns
+        self.bandwidth = bandwidth
+        size = position.size
+        self.storage_rows = 3 * bandwidth + 1
+        length = self.storage_rows * size
+        row, first, second, product = _row_products(inequality)
+        by_row = np.argsort(row, kind='stable')
+        targets = self._flat(position[first[by_row]], position[second[by_row]])
+        counts = np.bincount(row, minlength=inequality.shape[0])
+        # each row's entries are distinct band places: a CSC matrix needs no summing
+        self.gather = sp.csc_matrix((product[by_row], targets, np.r_[0, np.cumsum(counts)]),
+                                    shape=(length, inequality.shape[0]))
+        variables = np.arange(columns)
+        multipliers = columns + np.arange(equality.shape[0])
+        self.diagonal = self._flat(position[variables], position[variables])
+        self.multiplier_diagonal = self._flat(position[multipliers], position[multipliers])
+        base = np.zeros(length)
+        rows, cols = position[columns + equality.row], position[equality.col]
+        np.add.at(base, self._flat(rows, cols), equality.data)
+        np.add.at(base, self._flat(cols, rows), equality.data)
+        self.base = base
+        self._rhs = np.empty(size)
+
+    def _flat(self, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+        """Index of entry (i, j) in the flattened band storage."""
+        return (2 * self.bandwidth + i - j) * self.position.size + j
+
+    def factorise(self, weights: np.ndarray, diagonal: np.ndarray):
+        """Return the LU factors for row weights D and column diagonal B, None if singular."""
+        band = self.gather @ weights
+        band += self.base
+        band[self.diagonal] += diagonal + _PRIMAL_REGULARISATION
+        band[self.multiplier_diagonal] -= _DUAL_REGULARISATION
+        lu, pivots, info = lapack.dgbtrf(band.reshape(self.storage_rows, -1),
+                                         self.bandwidth, self.bandwidth, overwrite_ab=True)
+        return (lu, pivots) if info == 0 else None
+
+    def solve(self, factors, primal: np.ndarray, dual: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """Solve the system for the right-hand sides (``primal``, ``dual``)."""
+        rhs = self._rhs
+        rhs[self.position[:self.columns]] = primal
+        rhs[self.position[self.columns:]] = dual
+        solution, _ = lapack.dgbtrs(factors[0], self.bandwidth, self.bandwidth, rhs,
+                                    factors[1])
+        return solution[self.position[:self.columns]], solution[self.position[self.columns:]]
+
+
+def _row_products(matrix: sp.csr_matrix
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Return (row, column p, column q, a_rp a_rq) for every ordered pair of a row's entries."""
+    indptr, indices, data = matrix.indptr, matrix.indices, matrix.data
+    counts = np.diff(indptr)
+    parts = []
+    for count in np.unique(counts[counts > 0]):  # a few row lengths (2 to 4 entries)
+        rows = np.flatnonzero(counts == count)
+        entries = indptr[rows][:, None] + np.arange(count)
+        cols, vals = indices[entries], data[entries]
+        first = np.repeat(np.arange(count), count)
+        second = np.tile(np.arange(count), count)
+        parts.append((np.repeat(rows, count * count), cols[:, first].ravel(),
+                      cols[:, second].ravel(), (vals[:, first] * vals[:, second]).ravel()))
+    if not parts:
+        empty = np.zeros(0, dtype=np.intp)
+        return empty, empty, empty, np.zeros(0)
+    return tuple(np.concatenate(part) for part in zip(*parts))
+
+
+def _ordering(key: np.ndarray, equality: sp.coo_matrix) -> np.ndarray:
+    """
+    Return the position along the path of every column and then every equality multiplier.
+
+    Columns are sorted by ``key`` (their grid point, b a quarter after a), each equality by
+    the mean key of its columns, so that everything one row touches is a few places apart.
+    """
+    total = np.bincount(equality.row, weights=key[equality.col], minlength=equality.shape[0])
+    count = np.bincount(equality.row, minlength=equality.shape[0])
+    keys = np.concatenate([key, total / np.maximum(count, 1) + 0.125])
+    order = np.argsort(keys, kind='stable')
+    position = np.empty_like(order)
+    position[order] = np.arange(order.size)
+    return position
+
+
+def _bandwidth(position: np.ndarray, columns: int, inequality: sp.csr_matrix,
+               equality: sp.coo_matrix) -> int:
+    """Return the half bandwidth of the Newton system in the order ``position``."""
+    width = 0
+    if inequality.nnz:
+        places = position[inequality.indices]
+        starts = inequality.indptr[:-1][np.diff(inequality.indptr) > 0]
+        width = int(np.max(np.maximum.reduceat(places, starts)
+                           - np.minimum.reduceat(places, starts)))
+    if equality.nnz:
+        width = max(width, int(np.max(np.abs(position[columns + equality.row]
+                                             - position[equality.col]))))
+    return width
+
+
+def _step(value: np.ndarray, change: np.ndarray) -> float:
+    """Return the largest step in [0, 1] that keeps ``value + step * change`` >= 0."""
+    if value.size == 0:
+        return 1.0
+    ratio = float(np.min(change / value))
+    return 1.0 if ratio >= -1.0 else -1.0 / ratio
+
+
+def _max_abs(values: np.ndarray) -> float:
+    return float(np.max(np.abs(values))) if values.size else 0.0
+
+
+def solve_interior(lp, tolerance: float = 1e-9, max_iterations: int = 50) -> InteriorSolution:
+    """
+    Solve ``lp`` (a :class:`.lp.LinearProgram`, maximised) by the banded interior method.
+
+    Returns not converged, with the reason, for a program whose columns are not all boxed
+    or whose Newton system is not banded in path order.
+    """
+    started = time.perf_counter()
+    lower, upper = lp.col_lower, lp.col_upper
+    fixed = lower == upper
+    free = np.flatnonzero(~fixed)
+    x_fixed = np.where(fixed, lower, 0.0)
+
+    def outcome(converged: bool, x_free: np.ndarray, iterations: int,
+                reason: str = '') -> InteriorSolution:
+        x = x_fixed.copy()
+        x[free] = x_free
+        return InteriorSolution(converged=converged, x=x, iterations=iterations,
+                                solve_time=time.perf_counter() - started, reason=reason)
+
+    lo, hi = lower[free], upper[free]
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))
+            and np.all(np.abs(lo) < 1e20) and np.all(np.abs(hi) < 1e20)):
+        return outcome(False, np.where(np.isfinite(lo), lo, 0.0), 0, 'a column is unbounded')
+    matrix = sp.csr_matrix(lp.matrix)
+    shift = matrix @ x_fixed  # fixed columns move to the right-hand sides
+    reduced = matrix[:, free].tocsr()
+    equality_rows = lp.row_lower == lp.row_upper
+    equality = reduced[equality_rows].tocsr()
+    e = lp.row_upper[equality_rows] - shift[equality_rows]
+    inequality = reduced[~equality_rows].tocsr()
+    u = lp.row_upper[~equality_rows] - shift[~equality_rows]
+    points = int(lp.structure[1])
+    key = lp.column_node + np.where(np.arange(lower.size) >= points, 0.25, 0.0)
+    equality_coo = equality.tocoo()
+    position = _ordering(key[free], equality_coo)
+    columns = free.size
+    bandwidth = _bandwidth(position, columns, inequality, equality_coo)
+    if bandwidth > MAX_BANDWIDTH:
+        return outcome(False, 0.5 * (lo + hi), 0, f'not banded (half bandwidth {bandwidth})')
+    system = _BandSystem(position, columns, bandwidth, inequality, equality_coo)
+    return _iterate(system, -lp.cost[free], inequality, u, equality, e, lo, hi, tolerance,
+                    max_iterations, outcome)
+
+
+def _iterate(system: _BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray,
+             E: sp.csr_matrix, e: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+             tolerance: float, max_iterations: int, outcome) -> InteriorSolution:
+    """Mehrotra predictor-corrector iterations from the middle of the column box."""
+    At, Et = A.T.tocsr(), E.T.tocsr()
+    rows, columns = A.shape
+    width = hi - lo
+    x = 0.5 * (lo + hi)
+    s = np.maximum(u - A @ x, _START_SLACK)
+    z = np.full(rows, _START_DUAL)
+    wl = np.maximum(x - lo, 1e-2 * width)  # x - lo and hi - x, kept as variables
+    wu = np.maximum(hi - x, 1e-2 * width)
+    vl = np.full(columns, _START_DUAL)
+    vu = np.full(columns, _START_DUAL)
+    y = np.zeros(E.shape[0])
+    count = rows + 2 * columns
+    cost_scale = 1.0 + _max_abs(c)
+    rhs_scale = 1.0 + _max_abs(u)
+    equality_scale = 1.0 + _max_abs(e)
+    for iteration in range(max_iterations):
+        rd = c + At @ z + Et @ y - vl + vu
+        re = E @ x - e
+        rp = A @ x + s - u
+        rl = x - lo - wl
+        ru = hi - x - wu
+        mu = (s @ z + wl @ vl + wu @ vu) / count
+        primal = c @ x
+        dual = -(u @ z) - (e @ y) + lo @ vl - hi @ vu
+        primal_residual = max(_max_abs(rp) / rhs_scale, _max_abs(re) / equality_scale,
+                              _max_abs(rl), _max_abs(ru))
+        dual_residual = _max_abs(rd) / cost_scale
+        gap = abs(primal - dual) / max(abs(primal), abs(dual), 1e-300)
+        if primal_residual < tolerance and dual_residual < tolerance and gap < tolerance:
+            return outcome(True, x, iteration)
+        if not np.isfinite(mu):
+            return outcome(False, x, iteration, 'numerical breakdown (not finite)')
+        if iteration >= _STALL_ITERATIONS and primal_residual > _STALL_RESIDUAL:
+            return outcome(False, x, iteration,
+                           f'primal residual {primal_residual:.1e} after {iteration} '
+                           'iterations (the program may be infeasible)')
+        weight_l, weight_u = vl / wl, vu / wu
+        factors = system.factorise(z / s, weight_l + weight_u)
+        if factors is None:
+            return outcome(False, x, iteration, 'singular Newton system')
+        z_rp = z * rp
+
+        def direction(rsz, rlc, ruc):
+            # the Newton step for complementarity targets s z = rsz etc. (see module doc)
+            r1 = (-rd - At @ ((z_rp - rsz) / s) - (rlc + vl * rl) / wl
+                  + (ruc + vu * ru) / wu)
+            dx, dy = system.solve(factors, r1, -re)
+            ds = -rp - A @ dx
+            dz = -(rsz + z * ds) / s
+            dwl = dx + rl
+            dvl = -(rlc + vl * dwl) / wl
+            dwu = ru - dx
+            dvu = -(ruc + vu * dwu) / wu
+            return dx, dy, ds, dz, dwl, dvl, dwu, dvu
+
+        sz, lv, uv = s * z, wl * vl, wu * vu
+        dx, dy, ds, dz, dwl, dvl, dwu, dvu = direction(sz, lv, uv)  # predictor
+        ap = min(_step(s, ds), _step(wl, dwl), _step(wu, dwu))
+        ad = min(_step(z, dz), _step(vl, dvl), _step(vu, dvu))
+        mu_affine = ((s + ap * ds) @ (z + ad * dz) + (wl + ap * dwl) @ (vl + ad * dvl)
+                     + (wu + ap * dwu) @ (vu + ad * dvu)) / count
+        target = (mu_affine / mu) ** 3 * mu
+        dx, dy, ds, dz, dwl, dvl, dwu, dvu = direction(  # corrector
+            sz + ds * dz - target, lv + dwl * dvl - target, uv + dwu * dvu - target)
+        ap = _STEP_FRACTION * min(_step(s, ds), _step(wl, dwl), _step(wu, dwu))
+        ad = _STEP_FRACTION * min(_step(z, dz), _step(vl, dvl), _step(vu, dvu))
+        x = x + ap * dx
+        s = s + ap * ds
+        wl = wl + ap * dwl
+        wu = wu + ap * dwu
+        y = y + ad * dy
+        z = z + ad * dz
+        vl = vl + ad * dvl
+        vu = vu + ad * dvu
+    return outcome(False, x, max_iterations, f'no convergence in {max_iterations} iterations')
