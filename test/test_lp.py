@@ -706,3 +706,40 @@ def test_interior_method_declines_programs_it_cannot_take(programs):
     col_upper[5] = lp_module.INF
     unbounded = solve_interior(replace(lp, col_upper=col_upper))
     assert not unbounded.converged and 'unbounded' in unbounded.reason
+
+
+def test_interior_newton_band_is_the_weighted_normal_matrix(programs):
+    """The band assembled by one product equals A^T D A for random row weights D."""
+    from tlp_planner_ros.core import ipm
+    lp = programs['franka']['(7)']
+    free = np.flatnonzero(lp.col_lower != lp.col_upper)
+    reduced = sp.csr_matrix(lp.matrix)[:, free].tocsr()
+    equality = lp.row_lower == lp.row_upper
+    rows = np.flatnonzero(~equality)
+    rows = rows[np.argsort(np.diff(reduced.indptr)[rows], kind='stable')]
+    inequality = reduced[rows].tocsr()
+    kinematics = reduced[equality].tocoo()
+    key = lp.column_node + np.where(np.arange(lp.cost.size) >= lp.structure[1], 0.25, 0.0)
+    position = ipm._ordering(key[free], kinematics)
+    bandwidth = ipm._bandwidth(position, free.size, inequality, kinematics)
+    assert bandwidth <= 5
+    system = ipm._BandSystem(position, free.size, bandwidth, inequality, kinematics)
+    weights = np.random.default_rng(1).uniform(0.1, 10.0, inequality.shape[0])
+    band = system.gather @ weights
+    normal = (inequality.T @ sp.diags(weights) @ inequality).tocoo()
+    places = system._flat(position[normal.row], position[normal.col])
+    np.testing.assert_allclose(band[places], normal.data, rtol=1e-12, atol=0.0)
+    assert np.abs(band).sum() == pytest.approx(np.abs(normal.data).sum(), rel=1e-12)
+
+
+def test_interior_rows_set_aside_too_early_restart_the_method(programs, monkeypatch):
+    """Setting aside nearly every row, binding ones too: a restart on all rows, same optimum."""
+    from tlp_planner_ros.core import ipm
+    lp = programs['butterfly']['(7)']
+    expected = solve_interior(lp)
+    monkeypatch.setattr(ipm, '_REDUCE_SLACK', 1e-6)
+    again = solve_interior(lp)
+    assert again.converged, again.reason
+    assert again.iterations > expected.iterations
+    assert lp.cost @ again.x == pytest.approx(lp.cost @ expected.x, rel=1e-8)
+    assert _max_violation(lp, again.x) <= 1e-8

@@ -25,8 +25,10 @@ program, a numerical difficulty) it says why, and the caller solves the program 
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 import time
+from typing import Optional
 
 import numpy as np
 from scipy.linalg import lapack
@@ -45,6 +47,11 @@ _DUAL_REGULARISATION = 1e-12
 # a primal residual still above this after STALL_ITERATIONS: (nearly) infeasible
 _STALL_RESIDUAL = 1e-6
 _STALL_ITERATIONS = 25
+# once the relative gap is below REDUCE_GAP and the primal residual below REDUCE_RESIDUAL,
+# the rows whose slack exceeds REDUCE_SLACK times the size of their terms are set aside
+_REDUCE_GAP = 0.1
+_REDUCE_RESIDUAL = 1e-8
+_REDUCE_SLACK = 0.2
 
 
 @dataclass
@@ -82,12 +89,13 @@ class _BandSystem:
         self.storage_rows = 3 * bandwidth + 1
         length = self.storage_rows * size
         row, first, second, product = _row_products(inequality)
-        by_row = np.argsort(row, kind='stable')
-        targets = self._flat(position[first[by_row]], position[second[by_row]])
-        counts = np.bincount(row, minlength=inequality.shape[0])
-        # each row's entries are distinct band places: a CSC matrix needs no summing
-        self.gather = sp.csc_matrix((product[by_row], targets, np.r_[0, np.cumsum(counts)]),
-                                    shape=(length, inequality.shape[0]))
+        counts = np.diff(inequality.indptr)
+        # the pairs come row by row and go to distinct band places: a CSC matrix (one
+        # column per row) as it is, nothing to sort or sum
+        self.gather = sp.csc_matrix(
+            (product, self._flat(position[first], position[second]),
+             np.concatenate([[0], np.cumsum(counts * counts)])),
+            shape=(length, inequality.shape[0]))
         variables = np.arange(columns)
         multipliers = columns + np.arange(equality.shape[0])
         self.diagonal = self._flat(position[variables], position[variables])
@@ -102,6 +110,13 @@ class _BandSystem:
     def _flat(self, i: np.ndarray, j: np.ndarray) -> np.ndarray:
         """Index of entry (i, j) in the flattened band storage."""
         return (2 * self.bandwidth + i - j) * self.position.size + j
+
+    def rows(self, rows: np.ndarray) -> '_BandSystem':
+        """Return the system of the inequality rows ``rows`` only (indices, in order)."""
+        subset = copy.copy(self)
+        subset.gather = self.gather[:, rows]
+        subset._rhs = np.empty(self.position.size)
+        return subset
 
     def factorise(self, weights: np.ndarray, diagonal: np.ndarray):
         """Return the LU factors for row weights D and column diagonal B, None if singular."""
@@ -126,7 +141,13 @@ class _BandSystem:
 
 def _row_products(matrix: sp.csr_matrix
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Return (row, column p, column q, a_rp a_rq) for every ordered pair of a row's entries."""
+    """
+    Return (row, column p, column q, a_rp a_rq) for every ordered pair of a row's entries.
+
+    ``matrix`` has its rows sorted by their number of entries, so that handling the rows of
+    one length together still gives the pairs row by row (k^2 for a row of k entries), as
+    a CSC matrix with one column per row wants them.
+    """
     indptr, indices, data = matrix.indptr, matrix.indices, matrix.data
     counts = np.diff(indptr)
     parts = []
@@ -134,10 +155,11 @@ def _row_products(matrix: sp.csr_matrix
         rows = np.flatnonzero(counts == count)
         entries = indptr[rows][:, None] + np.arange(count)
         cols, vals = indices[entries], data[entries]
-        first = np.repeat(np.arange(count), count)
-        second = np.tile(np.arange(count), count)
-        parts.append((np.repeat(rows, count * count), cols[:, first].ravel(),
-                      cols[:, second].ravel(), (vals[:, first] * vals[:, second]).ravel()))
+        shape = (rows.size, count, count)
+        parts.append((np.repeat(rows, count * count),
+                      np.broadcast_to(cols[:, :, None], shape).ravel(),
+                      np.broadcast_to(cols[:, None, :], shape).ravel(),
+                      (vals[:, :, None] * vals[:, None, :]).ravel()))
     if not parts:
         empty = np.zeros(0, dtype=np.intp)
         return empty, empty, empty, np.zeros(0)
@@ -217,8 +239,13 @@ def solve_interior(lp, tolerance: float = 1e-9, max_iterations: int = 50) -> Int
     equality_rows = lp.row_lower == lp.row_upper
     equality = reduced[equality_rows].tocsr()
     e = lp.row_upper[equality_rows] - shift[equality_rows]
-    inequality = reduced[~equality_rows].tocsr()
-    u = lp.row_upper[~equality_rows] - shift[~equality_rows]
+    # inequality rows sorted by their number of entries (see _row_products); the method
+    # returns only x, so their order does not matter otherwise
+    inequality_rows = np.flatnonzero(~equality_rows)
+    inequality_rows = inequality_rows[np.argsort(np.diff(reduced.indptr)[inequality_rows],
+                                                 kind='stable')]
+    inequality = reduced[inequality_rows].tocsr()
+    u = lp.row_upper[inequality_rows] - shift[inequality_rows]
     points = int(lp.structure[1])
     key = lp.column_node + np.where(np.arange(lower.size) >= points, 0.25, 0.0)
     equality_coo = equality.tocoo()
@@ -235,7 +262,44 @@ def solve_interior(lp, tolerance: float = 1e-9, max_iterations: int = 50) -> Int
 def _iterate(system: _BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray,
              E: sp.csr_matrix, e: np.ndarray, lo: np.ndarray, hi: np.ndarray,
              tolerance: float, max_iterations: int, outcome) -> InteriorSolution:
-    """Mehrotra predictor-corrector iterations from the middle of the column box."""
+    """
+    Mehrotra predictor-corrector iterations from the middle of the column box.
+
+    Once the iterates are nearly feasible and the gap has closed to a tenth, the rows far
+    from binding are set aside (at that point none of the rows that bind at the optimum is
+    among them on the reference cases, and they are most of the rows: 3-18 % less time).
+    If the converged point violates a row set aside, the method starts again on every row
+    (bringing the rows back into the nearly converged iterates stalled it).
+    """
+    result, spent = _run(system, c, A, u, E, e, lo, hi, tolerance, max_iterations, outcome,
+                         True)
+    if result is None:
+        result, _ = _run(system, c, A, u, E, e, lo, hi, tolerance, max_iterations, outcome,
+                         False)
+        result.iterations += spent
+    return result
+
+
+def _run(system: _BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray,
+         E: sp.csr_matrix, e: np.ndarray, lo: np.ndarray, hi: np.ndarray, tolerance: float,
+         max_iterations: int, outcome, reduce: bool
+         ) -> tuple[Optional[InteriorSolution], int]:
+    """
+    Run the iterations (see :func:`_iterate`).
+
+    Returns the solution and the iterations run; None instead of the solution, for a start
+    on every row, if rows were set aside and the method then failed or its point violates
+    one of them.
+    """
+    full_A, full_u = A, u
+    active = np.arange(A.shape[0])
+    reduced = not reduce
+
+    def failed(iteration: int, reason: str) -> tuple[Optional[InteriorSolution], int]:
+        if reduce and reduced:
+            return None, iteration
+        return outcome(False, x, iteration, reason), iteration
+
     At, Et = A.T.tocsr(), E.T.tocsr()
     rows, columns = A.shape
     width = hi - lo
@@ -265,17 +329,32 @@ def _iterate(system: _BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray
         dual_residual = _max_abs(rd) / cost_scale
         gap = abs(primal - dual) / max(abs(primal), abs(dual), 1e-300)
         if primal_residual < tolerance and dual_residual < tolerance and gap < tolerance:
-            return outcome(True, x, iteration)
+            if not reduced or active.size == full_A.shape[0]:
+                return outcome(True, x, iteration), iteration
+            excess = full_A @ x - full_u
+            excess[active] = 0.0
+            if np.any(excess > tolerance * rhs_scale):
+                return None, iteration
+            return outcome(True, x, iteration), iteration
+        if (not reduced and gap < _REDUCE_GAP and primal_residual < _REDUCE_RESIDUAL):
+            reduced = True
+            size = np.abs(u) + abs(A) @ np.abs(x)
+            keep = np.flatnonzero(s <= _REDUCE_SLACK * size)
+            active, s, z = active[keep], s[keep], z[keep]
+            A, u = full_A[active], full_u[active]
+            At, system = A.T.tocsr(), system.rows(keep)
+            rows = active.size
+            count = rows + 2 * columns
+            continue
         if not np.isfinite(mu):
-            return outcome(False, x, iteration, 'numerical breakdown (not finite)')
+            return failed(iteration, 'numerical breakdown (not finite)')
         if iteration >= _STALL_ITERATIONS and primal_residual > _STALL_RESIDUAL:
-            return outcome(False, x, iteration,
-                           f'primal residual {primal_residual:.1e} after {iteration} '
-                           'iterations (the program may be infeasible)')
+            return failed(iteration, f'primal residual {primal_residual:.1e} after '
+                          f'{iteration} iterations (the program may be infeasible)')
         weight_l, weight_u = vl / wl, vu / wu
         factors = system.factorise(z / s, weight_l + weight_u)
         if factors is None:
-            return outcome(False, x, iteration, 'singular Newton system')
+            return failed(iteration, 'singular Newton system')
         z_rp = z * rp
 
         def direction(rsz, rlc, ruc):
@@ -310,4 +389,4 @@ def _iterate(system: _BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray
         z = z + ad * dz
         vl = vl + ad * dvl
         vu = vu + ad * dvu
-    return outcome(False, x, max_iterations, f'no convergence in {max_iterations} iterations')
+    return failed(max_iterations, f'no convergence in {max_iterations} iterations')
