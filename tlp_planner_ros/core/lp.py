@@ -874,8 +874,8 @@ class SolverOptions:
     fine second-order one is solved (:class:`.tlp._Seeds`); the results are the same.
     ``interior``: solve the first fine third-order program ((7) or (12)) by the banded
     interior-point method first (:func:`.ipm.solve_interior`, then HiGHS from a basis
-    guessed at its point) when its coarse counterpart was feasible and took at least
-    ``interior_density`` simplex iterations per coarse grid point (see
+    guessed at its point) when its coarse counterpart took at least ``interior_density``
+    simplex iterations per coarse grid point or was infeasible (see
     :meth:`.tlp._Seeds.interior`).
     """
 

@@ -205,6 +205,7 @@ class _Seeds:
         self.second: Optional[np.ndarray] = None
         self._third: Optional[np.ndarray] = None
         self._third_density = 0.0
+        self._coarse = False  # whether a coarse third-order program was solved
         self._interior_density = (options.interior_density if options.interior else None)
         self._pending: Optional[Future] = None
         self._binding: dict[int, tuple[np.ndarray, np.ndarray]] = {}
@@ -238,6 +239,7 @@ class _Seeds:
                                     np.interp(model.s, coarse.s, tilde.x[points:])])
             return guess, _binding_rows(lp, tilde.x, fine_node), tilde.iterations / points
 
+        self._coarse = True
         if options.overlap_seeds:
             self._pending = _worker().submit(coarse_third)
         else:
@@ -252,15 +254,21 @@ class _Seeds:
         """
         Return True if the first fine third-order program should try the interior method.
 
-        That is when the coarse third-order program was feasible (an infeasible one
-        foretells an infeasible fine program, which the interior method would only take
-        longer to give up on) and needed at least ``options.interior_density`` simplex
-        iterations per coarse grid point: the simplex's cost on the fine grid grows with
-        how often the binding limits change along the path, the interior method's does not.
+        That is when the coarse third-order program needed at least
+        ``options.interior_density`` simplex iterations per coarse grid point (the
+        simplex's cost on the fine grid grows with how often the binding limits change
+        along the path, the interior method's does not), or was infeasible: on replans
+        from a moving state the coarse grid often cannot meet the boundary state where the
+        fine one can, and the fine simplex then has no seed (a replanned Franka (7) at 1000
+        points: 4 240 iterations, 590 ms; with the interior method 117 ms). On an
+        infeasible fine program the method gives up after 15 iterations. Small grids (no
+        coarse grid) keep the simplex (on the Franka replans at 250 points the method made
+        the 17 replans 6 % slower in total; at 1000 points 10 % faster).
         """
         self._wait()
-        return (self._interior_density is not None and self._third is not None
-                and self._third_density >= self._interior_density)
+        if self._interior_density is None or not self._coarse:
+            return False
+        return self._third is None or self._third_density >= self._interior_density
 
     def _wait(self) -> None:
         """Take the coarse third-order outcome from the worker, once it is there."""
