@@ -44,10 +44,16 @@ _START_SLACK = 1.0
 # regularisation of the Newton system: primal diagonal, equality diagonal
 _PRIMAL_REGULARISATION = 1e-12
 _DUAL_REGULARISATION = 1e-12
-# a primal residual still above this after STALL_ITERATIONS: (nearly) infeasible (on the 60
-# feasible programs of 18 benchmark cases it was below 1e-5 by iteration 12)
+# a primal residual still above STALL_RESIDUAL after STALL_ITERATIONS that has not fallen
+# below STALL_RATIO times its value STALL_WINDOW iterations before: (nearly) infeasible.
+# On the 60 feasible programs of 18 benchmark cases it was below 1e-5 by iteration 12; a
+# replan from a fast start (a = 24) still had 0.2 at iteration 12, falling by 20-50 % every
+# 5 iterations, and converged at 30; on the infeasible programs seen it stopped falling
+# (within 10 % over 5 iterations) by iteration 9-15 and stayed there.
 _STALL_RESIDUAL = 1e-6
-_STALL_ITERATIONS = 15
+_STALL_ITERATIONS = 10
+_STALL_WINDOW = 5
+_STALL_RATIO = 0.9
 # once the relative gap is below REDUCE_GAP and the primal residual below REDUCE_RESIDUAL,
 # the rows whose slack exceeds REDUCE_SLACK times the size of their terms are set aside
 _REDUCE_GAP = 0.1
@@ -316,6 +322,7 @@ def _run(system: _BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray,
     cost_scale = 1.0 + _max_abs(c)
     rhs_scale = 1.0 + _max_abs(u)
     equality_scale = 1.0 + _max_abs(e)
+    residuals: list[float] = []
     for iteration in range(max_iterations):
         rd = c + At @ z + Et @ y - vl + vu
         re = E @ x - e
@@ -349,9 +356,12 @@ def _run(system: _BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray,
             continue
         if not np.isfinite(mu):
             return failed(iteration, 'numerical breakdown (not finite)')
-        if iteration >= _STALL_ITERATIONS and primal_residual > _STALL_RESIDUAL:
+        residuals.append(primal_residual)
+        if (iteration >= _STALL_ITERATIONS and primal_residual > _STALL_RESIDUAL
+                and primal_residual > _STALL_RATIO * residuals[-1 - _STALL_WINDOW]):
             return failed(iteration, f'primal residual {primal_residual:.1e} after '
-                          f'{iteration} iterations (the program may be infeasible)')
+                          f'{iteration} iterations, {residuals[-1 - _STALL_WINDOW]:.1e} '
+                          f'{_STALL_WINDOW} before (the program may be infeasible)')
         weight_l, weight_u = vl / wl, vu / wu
         factors = system.factorise(z / s, weight_l + weight_u)
         if factors is None:

@@ -261,9 +261,9 @@ class _Seeds:
         from a moving state the coarse grid often cannot meet the boundary state where the
         fine one can, and the fine simplex then has no seed (a replanned Franka (7) at 1000
         points: 4 240 iterations, 590 ms; with the interior method 117 ms). On an
-        infeasible fine program the method gives up after 15 iterations. Small grids (no
-        coarse grid) keep the simplex (on the Franka replans at 250 points the method made
-        the 17 replans 6 % slower in total; at 1000 points 10 % faster).
+        infeasible fine program the method gives up once its residual stops falling. Small
+        grids (no coarse grid) keep the simplex (on the Franka replans at 250 points the
+        method made the 17 replans 6-7 % slower in total; at 1000 points 5-10 % faster).
         """
         self._wait()
         if self._interior_density is None or not self._coarse:
