@@ -16,11 +16,13 @@ The method is Mehrotra's predictor-corrector on
 with the fixed columns moved to the right-hand sides and every other column boxed (the
 programs of :mod:`.lp` bound every column), started from the middle of the box. It stops
 when the relative primal and dual residuals and the relative duality gap are below the
-tolerance. Its point is not a vertex: :func:`.lp.solve_from_interior` guesses the optimal
-basis from it and HiGHS finishes (no simplex iteration on the reference cases other than
-the random 7-axis ones), which gives the exact vertex, a basis to warm start the next
-program, and HiGHS's own verdict. When the method does not converge (an infeasible
-program, a numerical difficulty) it says why, and the caller solves the program without it.
+tolerance. Its point is not a vertex: :func:`.lp.solve` (``interior=True``) guesses the
+optimal basis from it and HiGHS finishes (no simplex iteration on the reference cases
+other than the random 7-axis ones), which gives the exact vertex, a basis to warm start
+the next program, and HiGHS's own verdict. When the method does not converge (an
+infeasible program, a numerical difficulty) it says why, and the caller solves the program
+without it. Which programs go to it: :meth:`.tlp._Seeds.interior`; measurements:
+docs/method.md (session 4).
 """
 
 from __future__ import annotations
@@ -28,11 +30,14 @@ from __future__ import annotations
 import copy
 from dataclasses import dataclass
 import time
-from typing import Optional
+from typing import Callable, Optional, TYPE_CHECKING
 
 import numpy as np
 from scipy.linalg import lapack
 import scipy.sparse as sp
+
+if TYPE_CHECKING:  # lp imports this module
+    from .lp import LinearProgram
 
 # widest band (entries either side of the diagonal) taken on; the programs have 5
 MAX_BANDWIDTH = 16
@@ -216,9 +221,10 @@ def _max_abs(values: np.ndarray) -> float:
     return float(np.max(np.abs(values))) if values.size else 0.0
 
 
-def solve_interior(lp, tolerance: float = 1e-9, max_iterations: int = 50) -> InteriorSolution:
+def solve_interior(lp: LinearProgram, tolerance: float = 1e-9,
+                   max_iterations: int = 50) -> InteriorSolution:
     """
-    Solve ``lp`` (a :class:`.lp.LinearProgram`, maximised) by the banded interior method.
+    Solve ``lp`` (maximised) by the banded interior method.
 
     Returns not converged, with the reason, for a program whose columns are not all boxed
     or whose Newton system is not banded in path order.
@@ -268,7 +274,8 @@ def solve_interior(lp, tolerance: float = 1e-9, max_iterations: int = 50) -> Int
 
 def _iterate(system: _BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray,
              E: sp.csr_matrix, e: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-             tolerance: float, max_iterations: int, outcome) -> InteriorSolution:
+             tolerance: float, max_iterations: int,
+             outcome: Callable[..., InteriorSolution]) -> InteriorSolution:
     """
     Mehrotra predictor-corrector iterations from the middle of the column box.
 
@@ -289,7 +296,7 @@ def _iterate(system: _BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray
 
 def _run(system: _BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray,
          E: sp.csr_matrix, e: np.ndarray, lo: np.ndarray, hi: np.ndarray, tolerance: float,
-         max_iterations: int, outcome, reduce: bool
+         max_iterations: int, outcome: Callable[..., InteriorSolution], reduce: bool
          ) -> tuple[Optional[InteriorSolution], int]:
     """
     Run the iterations (see :func:`_iterate`).
