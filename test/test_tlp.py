@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from tlp_planner_ros.core.boundary import tangential_state
-from tlp_planner_ros.core.cases import butterfly_case, franka_case
+from tlp_planner_ros.core.cases import butterfly_case, franka_case, random_spline_case
 from tlp_planner_ros.core.limits import Limits
 from tlp_planner_ros.core.lp import GridModel, SolverOptions, third_order_lp
 from tlp_planner_ros.core.paths import ButterflyPath
@@ -265,3 +265,21 @@ def test_coarse_program_on_the_worker_thread_changes_nothing():
     assert [(r.name, r.iterations) for r in overlapped.solves] == [
         (r.name, r.iterations) for r in sequential.solves]
     np.testing.assert_array_equal(overlapped.trajectory.q, sequential.trajectory.q)
+
+
+def test_interior_method_is_chosen_by_the_coarse_simplex():
+    """
+    (7) by the interior method on the butterfly; the simplex on a random spline, small grids.
+
+    The butterfly's coarse (7) takes about 3.2 simplex iterations per coarse grid point, a
+    random 7-axis spline's about 2 (below ``interior_density``); a grid under 320 points has
+    no coarse grid.
+    """
+    def first_third(problem):
+        result = plan(problem)
+        assert result.feasible
+        return {record.name: record for record in result.solves}['(7)']
+
+    assert 'interior point' in first_third(butterfly_case(1000)).interior
+    assert first_third(random_spline_case(0)).interior == ''
+    assert first_third(butterfly_case(300)).interior == ''
