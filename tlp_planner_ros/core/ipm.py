@@ -100,7 +100,7 @@ class _BandSystem:
         size = position.size
         self.storage_rows = 3 * bandwidth + 1
         length = self.storage_rows * size
-        row, first, second, product = _row_products(inequality)
+        first, second, product = _row_products(inequality)
         counts = np.diff(inequality.indptr)
         # the pairs come row by row and go to distinct band places: a CSC matrix (one
         # column per row) as it is, nothing to sort or sum
@@ -151,10 +151,9 @@ class _BandSystem:
         return solution[self.position[:self.columns]], solution[self.position[self.columns:]]
 
 
-def _row_products(matrix: sp.csr_matrix
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _row_products(matrix: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """
-    Return (row, column p, column q, a_rp a_rq) for every ordered pair of a row's entries.
+    Return (column p, column q, a_rp a_rq) for every ordered pair of a row's entries.
 
     ``matrix`` has its rows sorted by their number of entries, so that handling the rows of
     one length together still gives the pairs row by row (k^2 for a row of k entries), as
@@ -168,13 +167,12 @@ def _row_products(matrix: sp.csr_matrix
         entries = indptr[rows][:, None] + np.arange(count)
         cols, vals = indices[entries], data[entries]
         shape = (rows.size, count, count)
-        parts.append((np.repeat(rows, count * count),
-                      np.broadcast_to(cols[:, :, None], shape).ravel(),
+        parts.append((np.broadcast_to(cols[:, :, None], shape).ravel(),
                       np.broadcast_to(cols[:, None, :], shape).ravel(),
                       (vals[:, :, None] * vals[:, None, :]).ravel()))
     if not parts:
         empty = np.zeros(0, dtype=np.intp)
-        return empty, empty, empty, np.zeros(0)
+        return empty, empty, np.zeros(0)
     return tuple(np.concatenate(part) for part in zip(*parts))
 
 
