@@ -712,18 +712,13 @@ def test_interior_newton_band_is_the_weighted_normal_matrix(programs):
     """The band assembled by one product equals A^T D A for random row weights D."""
     from tlp_planner_ros.core import ipm
     lp = programs['franka']['(7)']
-    free = np.flatnonzero(lp.col_lower != lp.col_upper)
-    reduced = sp.csr_matrix(lp.matrix)[:, free].tocsr()
-    equality = lp.row_lower == lp.row_upper
-    rows = np.flatnonzero(~equality)
-    rows = rows[np.argsort(np.diff(reduced.indptr)[rows], kind='stable')]
-    inequality = reduced[rows].tocsr()
-    kinematics = reduced[equality].tocoo()
-    key = lp.column_node + np.where(np.arange(lp.cost.size) >= lp.structure[1], 0.25, 0.0)
-    position = ipm._ordering(key[free], kinematics)
-    bandwidth = ipm._bandwidth(position, free.size, inequality, kinematics)
-    assert bandwidth <= 5
-    system = ipm._BandSystem(position, free.size, bandwidth, inequality, kinematics)
+    fixed = lp.col_lower == lp.col_upper
+    free = np.flatnonzero(~fixed)
+    form = ipm._banded_form(lp, free, np.where(fixed, lp.col_lower, 0.0))
+    assert form.bandwidth <= 5
+    inequality, position = form.inequality, form.position
+    system = ipm._BandSystem(position, free.size, form.bandwidth, inequality,
+                             form.equality.tocoo())
     weights = np.random.default_rng(1).uniform(0.1, 10.0, inequality.shape[0])
     band = system.gather @ weights
     normal = (inequality.T @ sp.diags(weights) @ inequality).tocoo()

@@ -27,7 +27,7 @@ import numpy as np
 from scipy.interpolate import make_interp_spline
 
 from .core.geometry import Path, PathSamples
-from .core.paths import evaluate_power_form, power_form, REPEAT_TOLERANCE, SplinePath
+from .core.paths import power_form, REPEAT_TOLERANCE, SplinePath
 from .core.planner import PlanResult
 from .core.problem import BoundaryState
 
@@ -196,7 +196,7 @@ class SepticSpline(Path):
     def evaluate(self, s: np.ndarray) -> PathSamples:
         """Return q, q', q'', q''' at ``s`` in [0, 1]."""
         s = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
-        return evaluate_power_form(self._pieces, s)
+        return self._pieces.evaluate(s)
 
 
 @dataclass(frozen=True)

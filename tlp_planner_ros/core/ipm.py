@@ -244,30 +244,50 @@ def solve_interior(lp: LinearProgram, tolerance: float = 1e-9,
     if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))
             and np.all(np.abs(lo) < 1e20) and np.all(np.abs(hi) < 1e20)):
         return outcome(False, np.where(np.isfinite(lo), lo, 0.0), 0, 'a column is unbounded')
+    form = _banded_form(lp, free, x_fixed)
+    if form.bandwidth > MAX_BANDWIDTH:
+        return outcome(False, 0.5 * (lo + hi), 0,
+                       f'not banded (half bandwidth {form.bandwidth})')
+    system = _BandSystem(form.position, free.size, form.bandwidth, form.inequality,
+                         form.equality.tocoo())
+    return _iterate(system, -lp.cost[free], form.inequality, form.u, form.equality, form.e,
+                    lo, hi, tolerance, max_iterations, outcome)
+
+
+@dataclass
+class _BandedForm:
+    """The program in the form the method works on (fixed columns moved out)."""
+
+    equality: sp.csr_matrix
+    e: np.ndarray
+    inequality: sp.csr_matrix  # rows sorted by their number of entries (_row_products)
+    u: np.ndarray
+    position: np.ndarray  # along the path: the free columns, then the equalities
+    bandwidth: int
+
+
+def _banded_form(lp: LinearProgram, free: np.ndarray, x_fixed: np.ndarray) -> _BandedForm:
+    """Return ``lp`` on its ``free`` columns, the others at ``x_fixed``, ordered along the path."""
     matrix = sp.csr_matrix(lp.matrix)
     shift = matrix @ x_fixed  # fixed columns move to the right-hand sides
     reduced = matrix[:, free].tocsr()
     equality_rows = lp.row_lower == lp.row_upper
     equality = reduced[equality_rows].tocsr()
-    e = lp.row_upper[equality_rows] - shift[equality_rows]
     # inequality rows sorted by their number of entries (see _row_products); the method
     # returns only x, so their order does not matter otherwise
     inequality_rows = np.flatnonzero(~equality_rows)
     inequality_rows = inequality_rows[np.argsort(np.diff(reduced.indptr)[inequality_rows],
                                                  kind='stable')]
     inequality = reduced[inequality_rows].tocsr()
-    u = lp.row_upper[inequality_rows] - shift[inequality_rows]
     points = int(lp.structure[1])
-    key = lp.column_node + np.where(np.arange(lower.size) >= points, 0.25, 0.0)
+    key = lp.column_node + np.where(np.arange(lp.cost.size) >= points, 0.25, 0.0)
     equality_coo = equality.tocoo()
     position = _ordering(key[free], equality_coo)
-    columns = free.size
-    bandwidth = _bandwidth(position, columns, inequality, equality_coo)
-    if bandwidth > MAX_BANDWIDTH:
-        return outcome(False, 0.5 * (lo + hi), 0, f'not banded (half bandwidth {bandwidth})')
-    system = _BandSystem(position, columns, bandwidth, inequality, equality_coo)
-    return _iterate(system, -lp.cost[free], inequality, u, equality, e, lo, hi, tolerance,
-                    max_iterations, outcome)
+    return _BandedForm(
+        equality=equality, e=lp.row_upper[equality_rows] - shift[equality_rows],
+        inequality=inequality, u=lp.row_upper[inequality_rows] - shift[inequality_rows],
+        position=position,
+        bandwidth=_bandwidth(position, free.size, inequality, equality_coo))
 
 
 def _iterate(system: _BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray,

@@ -207,7 +207,7 @@ class SplinePath(Path):
     def evaluate(self, s: np.ndarray) -> PathSamples:
         """Return q, q', q'', q''' at ``s`` (1-D, inside [0, 1])."""
         s = _check_parameter(s, self.domain)
-        return evaluate_power_form(self._pieces, s)
+        return self._pieces.evaluate(s)
 
 
 @dataclass(frozen=True)
@@ -267,14 +267,18 @@ class PowerForm:
         """Take the breaks (m + 1,) and coefficients in PPoly layout (order, m, 4 n)."""
         self.breaks = np.asarray(breaks, dtype=float)
         self._polynomial = PPoly(coefficients, self.breaks)
-        self._wide = coefficients.shape[2] >= 4 * self.WIDE
-        # interval-major (m, order, 4 n), highest power first: one gather per block
-        self.coefficients = np.ascontiguousarray(np.transpose(coefficients, (1, 0, 2)))
+        # for the blocks (wide paths only): interval-major (m, order, 4 n), highest power
+        # first, so that a block's coefficients are one gather
+        self._by_interval = None
+        if coefficients.shape[2] >= 4 * self.WIDE:
+            self._by_interval = np.ascontiguousarray(np.transpose(coefficients, (1, 0, 2)))
 
     def evaluate(self, s: np.ndarray) -> PathSamples:
         """Return the PathSamples at ``s`` (1-D; outside the breaks the end pieces extend)."""
         s = np.asarray(s, dtype=float)
-        values = self._by_blocks(s) if self._wide and s.size >= self.DENSE else None
+        values = None
+        if self._by_interval is not None and s.size >= self.DENSE:
+            values = self._by_blocks(s)
         if values is None:
             values = self._polynomial(s)
             # one copy into (4, K, n), so that the chain rule works on contiguous arrays
@@ -283,7 +287,7 @@ class PowerForm:
 
     def _by_blocks(self, s: np.ndarray) -> Optional[np.ndarray]:
         """Return the values (4, K, n) by blocks, or None if the points are too scattered."""
-        intervals, order, _ = self.coefficients.shape
+        intervals, order, _ = self._by_interval.shape
         interval = np.clip(np.searchsorted(self.breaks, s, side='right') - 1, 0,
                            intervals - 1)
         count = s.size
@@ -306,14 +310,9 @@ class PowerForm:
         for power in range(order - 2, -1, -1):
             np.multiply(powers[power + 1], padded, out=powers[power])
         powers = powers.T.reshape(blocks, self.BLOCK, order)
-        products = powers @ self.coefficients[interval[starts]]
+        products = powers @ self._by_interval[interval[starts]]
         # one gather; q, q', q'', q''' are views of (K, 4, n), each row contiguous
         return products.reshape(blocks * self.BLOCK, 4, -1).transpose(1, 0, 2)[:, slot]
-
-
-def evaluate_power_form(pieces: PowerForm, s: np.ndarray) -> PathSamples:
-    """Return the PathSamples at ``s`` of a :func:`power_form` polynomial."""
-    return pieces.evaluate(s)
 
 
 def _checked_waypoints(waypoints: ArrayLike) -> np.ndarray:
@@ -528,7 +527,7 @@ class SampledPath(Path):
         if s.shape == self._grid.shape and np.array_equal(s, self._grid):
             return PathSamples(s=self._grid.copy(),
                                **{name: self._arrays[name].copy() for name in self.FIELDS})
-        return evaluate_power_form(self._pieces, _check_parameter(s, self.domain))
+        return self._pieces.evaluate(_check_parameter(s, self.domain))
 
 
 def random_spline_path(seed: Union[int, np.random.Generator], waypoints: int = 50,
