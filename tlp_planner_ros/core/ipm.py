@@ -64,6 +64,8 @@ _STALL_RATIO = 0.9
 _REDUCE_GAP = 0.1
 _REDUCE_RESIDUAL = 1e-8
 _REDUCE_SLACK = 0.2
+_WEIGH_GAP = 0.02
+_WEIGH_RATIO = 1e-8
 
 
 @dataclass
@@ -326,6 +328,7 @@ def _run(system: _BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray,
     full_A, full_u = A, u
     active = np.arange(A.shape[0])
     reduced = not reduce
+    weighed = not reduce
 
     def failed(iteration: int, reason: str) -> tuple[Optional[InteriorSolution], int]:
         if reduce and reduced:
@@ -351,10 +354,13 @@ def _run(system: _BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray,
     for iteration in range(max_iterations):
         rd = c + At @ z + Et @ y - vl + vu
         re = E @ x - e
-        rp = A @ x + s - u
+        rp = A @ x
+        rp += s
+        rp -= u
         rl = x - lo - wl
         ru = hi - x - wu
-        mu = (s @ z + wl @ vl + wu @ vu) / count
+        s_z = s @ z
+        mu = (s_z + wl @ vl + wu @ vu) / count
         primal = c @ x
         dual = -(u @ z) - (e @ y) + lo @ vl - hi @ vu
         primal_residual = max(_max_abs(rp) / rhs_scale, _max_abs(re) / equality_scale,
@@ -369,10 +375,17 @@ def _run(system: _BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray,
             if np.any(excess > tolerance * rhs_scale):
                 return None, iteration
             return outcome(True, x, iteration), iteration
-        if (not reduced and gap < _REDUCE_GAP and primal_residual < _REDUCE_RESIDUAL):
-            reduced = True
+        far = None
+        if not reduced and gap < _REDUCE_GAP and primal_residual < _REDUCE_RESIDUAL:
             size = np.abs(u) + abs(A) @ np.abs(x)
-            keep = np.flatnonzero(s <= _REDUCE_SLACK * size)
+            far = s > _REDUCE_SLACK * size
+        elif reduced and not weighed and gap < _WEIGH_GAP and primal_residual < _REDUCE_RESIDUAL:
+            weighed = True
+            weight = z / s
+            far = weight < _WEIGH_RATIO * weight.max()
+        if far is not None:
+            reduced = True
+            keep = np.flatnonzero(~far)
             active, s, z = active[keep], s[keep], z[keep]
             A, u = full_A[active], full_u[active]
             At, system = A.T.tocsr(), system.rows(keep)
@@ -387,42 +400,56 @@ def _run(system: _BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray,
             return failed(iteration, f'primal residual {primal_residual:.1e} after '
                           f'{iteration} iterations, {residuals[-1 - _STALL_WINDOW]:.1e} '
                           f'{_STALL_WINDOW} before (the program may be infeasible)')
+        weight = z / s
         weight_l, weight_u = vl / wl, vu / wu
-        factors = system.factorise(z / s, weight_l + weight_u)
+        factors = system.factorise(weight, weight_l + weight_u)
         if factors is None:
             return failed(iteration, 'singular Newton system')
-        z_rp = z * rp
+        weighted_rp = weight * rp
+        fixed_part = -rd - weight_l * rl + weight_u * ru  # of r1, the same in both steps
 
-        def direction(rsz, rlc, ruc):
-            # the Newton step for complementarity targets s z = rsz etc. (see module doc)
-            r1 = (-rd - At @ ((z_rp - rsz) / s) - (rlc + vl * rl) / wl
-                  + (ruc + vu * ru) / wu)
+        def direction(q, rlc, ruc):
+            # the Newton step for the complementarity targets s z = s q (rows), wl vl = rlc
+            # and wu vu = ruc (bounds): ds = -rp - A dx and dz = -q - (z / s) ds
+            r1 = fixed_part - At @ (weighted_rp - q) - rlc / wl + ruc / wu
             dx, dy = system.solve(factors, r1, -re)
-            ds = -rp - A @ dx
-            dz = -(rsz + z * ds) / s
+            ds = A @ dx
+            ds += rp
+            np.negative(ds, out=ds)
+            dz = weight * ds
+            dz += q
+            np.negative(dz, out=dz)
             dwl = dx + rl
             dvl = -(rlc + vl * dwl) / wl
             dwu = ru - dx
             dvu = -(ruc + vu * dwu) / wu
             return dx, dy, ds, dz, dwl, dvl, dwu, dvu
 
-        sz, lv, uv = s * z, wl * vl, wu * vu
-        dx, dy, ds, dz, dwl, dvl, dwu, dvu = direction(sz, lv, uv)  # predictor
+        lv, uv = wl * vl, wu * vu
+        dx, dy, ds, dz, dwl, dvl, dwu, dvu = direction(z, lv, uv)  # predictor (q = z)
         ap = min(_step(s, ds), _step(wl, dwl), _step(wu, dwu))
         ad = min(_step(z, dz), _step(vl, dvl), _step(vu, dvu))
-        mu_affine = ((s + ap * ds) @ (z + ad * dz) + (wl + ap * dwl) @ (vl + ad * dvl)
+        # (s + ap ds) . (z + ad dz), term by term, and the same for the bounds
+        mu_affine = (s_z + ad * (s @ dz) + ap * (ds @ z) + ap * ad * (ds @ dz)
+                     + (wl + ap * dwl) @ (vl + ad * dvl)
                      + (wu + ap * dwu) @ (vu + ad * dvu)) / count
         target = (mu_affine / mu) ** 3 * mu
+        q = ds * dz
+        q -= target
+        q /= s
+        q += z
         dx, dy, ds, dz, dwl, dvl, dwu, dvu = direction(  # corrector
-            sz + ds * dz - target, lv + dwl * dvl - target, uv + dwu * dvu - target)
+            q, lv + dwl * dvl - target, uv + dwu * dvu - target)
         ap = _STEP_FRACTION * min(_step(s, ds), _step(wl, dwl), _step(wu, dwu))
         ad = _STEP_FRACTION * min(_step(z, dz), _step(vl, dvl), _step(vu, dvu))
         x = x + ap * dx
-        s = s + ap * ds
+        ds *= ap
+        s = s + ds
         wl = wl + ap * dwl
         wu = wu + ap * dwu
         y = y + ad * dy
-        z = z + ad * dz
+        dz *= ad
+        z = z + dz
         vl = vl + ad * dvl
         vu = vu + ad * dvu
     return failed(max_iterations, f'no convergence in {max_iterations} iterations')

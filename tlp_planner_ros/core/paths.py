@@ -389,13 +389,20 @@ class ButterflyPath(Path):
         sg, cg = np.sin(t / 12.0), np.cos(t / 12.0)
         e = np.exp(cos)
         s4, c4 = np.sin(4.0 * t), np.cos(4.0 * t)
+        # powers by products (numpy's ** 3 and above call pow, several times slower)
+        sg2 = sg * sg
+        sg3 = sg2 * sg
+        sg4 = sg2 * sg2
+        sg5 = sg4 * sg
+        cg2 = cg * cg
+        sin2 = sin * sin
         # F and its t-derivatives.
-        f0 = e - 2.0 * c4 - sg ** 5
-        f1 = -sin * e + 8.0 * s4 - (5.0 / 12.0) * sg ** 4 * cg
-        f2 = ((sin ** 2 - cos) * e + 32.0 * c4
-              - (5.0 / 144.0) * (4.0 * sg ** 3 * cg ** 2 - sg ** 5))
-        f3 = (sin * (1.0 + 3.0 * cos - sin ** 2) * e - 128.0 * s4
-              - (5.0 / 1728.0) * (12.0 * sg ** 2 * cg ** 3 - 13.0 * sg ** 4 * cg))
+        f0 = e - 2.0 * c4 - sg5
+        f1 = -sin * e + 8.0 * s4 - (5.0 / 12.0) * sg4 * cg
+        f2 = ((sin2 - cos) * e + 32.0 * c4
+              - (5.0 / 144.0) * (4.0 * sg3 * cg2 - sg5))
+        f3 = (sin * (1.0 + 3.0 * cos - sin2) * e - 128.0 * s4
+              - (5.0 / 1728.0) * (12.0 * sg2 * cg2 * cg - 13.0 * sg4 * cg))
         x = (sin * f0,
              cos * f0 + sin * f1,
              -sin * f0 + 2.0 * cos * f1 + sin * f2,
@@ -404,8 +411,13 @@ class ButterflyPath(Path):
              -sin * f0 + cos * f1,
              -cos * f0 - 2.0 * sin * f1 + cos * f2,
              sin * f0 - 3.0 * cos * f1 - 3.0 * sin * f2 + cos * f3)
-        out = [self.scale * w ** order * np.column_stack([x[order], y[order]])
-               for order in range(4)]
+        out = []
+        for order in range(4):
+            factor = self.scale * w ** order
+            stacked = np.empty((u.size, 2))
+            np.multiply(x[order], factor, out=stacked[:, 0])
+            np.multiply(y[order], factor, out=stacked[:, 1])
+            out.append(stacked)
         return PathSamples(s=u, q=out[0], dq=out[1], ddq=out[2], dddq=out[3])
 
 
