@@ -147,6 +147,31 @@ def test_service_answers_while_a_topic_replan_runs(harness_factory):
     assert lines[0]['grid_points'] == 2500
 
 
+def test_a_newer_request_stops_the_plan_in_progress(harness_factory):
+    """A slow topic plan (2500 grid points) stops at its next check when a newer one arrives."""
+    harness = harness_factory({'grid_points': 2500})
+    statuses = harness.subscribe(String, 'status')
+    trajectories = harness.subscribe(JointTrajectory, 'trajectory')
+    harness.wait_matched(lambda: harness.node.count_subscribers(harness.name('status')))
+    node = harness.node
+    harness.publish(JointTrajectory, 'joint_path', joint_path(FRANKA_WAYPOINTS))
+    deadline = time.monotonic() + TIMEOUT
+    while node.planning_request is None:
+        assert time.monotonic() < deadline, 'the topic request was never planned'
+        time.sleep(0.002)
+    time.sleep(0.05)  # well inside the first plan (about a second at 2500 points)
+    harness.publish(JointTrajectory, 'joint_path', joint_path(FRANKA_WAYPOINTS[:3]))
+    lines = sorted(_wait_status(statuses, 2), key=lambda line: line['request'])
+    first, second = lines
+    assert first['code'] == 'SUPERSEDED', first
+    assert 'planning stopped (cancelled)' in first['message'], first
+    assert first['planning_time'] is None and first['motion_time'] is None
+    assert second['code'] == 'SUCCESS', second
+    trajectories.wait_for(lambda messages: len(messages) >= 1)
+    time.sleep(0.2)
+    assert trajectories.count() == 1  # only the newer plan is published
+
+
 def test_command_stream_follows_the_trajectory(replanner):
     """With stream_commands, ~/command carries the setpoint of the motion at its stamp."""
     from rclpy.parameter import Parameter

@@ -97,17 +97,53 @@ def test_blend_passes_through_the_old_waypoints_only(franka_motion):
     assert not blend_passes_through(spliced, on_blend + 0.01)
 
 
-def test_retries_stop_when_cancelled_or_past_the_deadline(franka_motion):
-    """A superseded request (or a passed deadline) gets no further attempt and no diagnosis."""
+def test_retries_stop_when_cancelled_or_past_the_deadline(franka_motion, monkeypatch):
+    """A request superseded (or past its deadline) after the first attempt is not retried."""
     import time
+    import types
+    from tlp_planner_ros import planning
     robot, settings, _, _, waypoints = franka_motion
     splice = _splice(franka_motion, 0.1)
-    for kwargs in ({'cancelled': lambda: True}, {'deadline': time.perf_counter()}):
+    attempts = []
+    # planning's clock jumps by an hour once the first attempt is over (the planner's own
+    # deadline checks keep the real clock, so they never fire during that attempt)
+    clock = types.SimpleNamespace(jump=0.0)
+    clock.perf_counter = lambda: time.perf_counter() + clock.jump
+    monkeypatch.setattr(planning, 'time', clock)
+    plan_once = planning._plan_spliced
+
+    def counted(*args, **kwargs):
+        planned = plan_once(*args, **kwargs)
+        attempts.append(1)
+        clock.jump = 3600.0
+        return planned
+
+    monkeypatch.setattr(planning, '_plan_spliced', counted)
+    for kwargs in ({'cancelled': lambda: bool(attempts)},
+                   {'deadline': time.perf_counter() + 600.0}):
+        attempts.clear()
+        clock.jump = 0.0
         planned = plan_from_splice(robot, splice, waypoints, BoundaryState(), settings,
                                    **kwargs)
         assert not planned.result.feasible
-        assert planned.blend_time == settings.blend_time  # the first attempt only
+        assert len(attempts) == 1 and planned.blend_time == settings.blend_time
         assert '(solver status: Infeasible)' in planned.result.message, kwargs
+
+
+def test_a_stopped_first_attempt_raises(franka_motion):
+    """Cancelled or past its deadline before any attempt planned: PlanningStopped, no plan."""
+    import time
+    from tlp_planner_ros.core.stopping import PlanningStopped
+    robot, settings, _, _, waypoints = franka_motion
+    splice = _splice(franka_motion, 0.1)
+    with pytest.raises(PlanningStopped) as cancelled:
+        plan_from_splice(robot, splice, waypoints, BoundaryState(), settings,
+                         cancelled=lambda: True)
+    assert cancelled.value.cancelled
+    with pytest.raises(PlanningStopped) as late:
+        plan_from_splice(robot, splice, waypoints, BoundaryState(), settings,
+                         deadline=time.perf_counter())
+    assert not late.value.cancelled and 'deadline' in str(late.value)
 
 
 def test_a_path_infeasible_without_jerk_is_not_retried(franka_motion):

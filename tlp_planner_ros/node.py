@@ -49,6 +49,7 @@ from .conversions import (joint_columns, parse_joint_path, parse_poses, point_st
 from .core.dynamics import PANDA_ARM_JOINTS
 from .core.planner import METHODS
 from .core.problem import BoundaryState
+from .core.stopping import PlanningStopped, StopCondition
 from .params import build_config, load_robot, NodeConfig, parameter_specs, ParamSpec
 from .params import robot_specs
 from .planning import (ik_waypoints, plan_from_splice, plan_waypoints, Planned, scale_factor,
@@ -345,7 +346,7 @@ class PlannerNode(Node):
                            'no poses')
 
     def _plan_cartesian(self, msg, config: NodeConfig, settings: Settings, seed: np.ndarray,
-                        start, goal) -> Planned:
+                        start, goal, stop: Optional[StopCondition] = None) -> Planned:
         """IK from ``seed`` along the poses, then a plan through the joint waypoints."""
         if config.end_effector_id < 0:
             raise RequestError('end_effector_frame is not set: Cartesian requests need it')
@@ -355,7 +356,7 @@ class PlannerNode(Node):
                                  config.base_placement)
         ik_time = time.perf_counter() - started
         labels = ['start_state'] + [f'cartesian_path.poses[{i}]' for i in range(len(poses))]
-        planned = plan_waypoints(self._robot, waypoints, start, goal, settings, labels)
+        planned = plan_waypoints(self._robot, waypoints, start, goal, settings, labels, stop)
         planned.ik_time = ik_time
         planned.total_time += ik_time
         return planned
@@ -470,6 +471,18 @@ class PlannerNode(Node):
             self._status(request, False, 'INVALID_REQUEST', f'invalid request: {error}',
                          started=started)
             return
+        except PlanningStopped as stopped:
+            # a newer request (it is planned next), or the splice instant passed: no plan
+            if stopped.cancelled:
+                self._status(request, False, SUPERSEDED,
+                             f'superseded by request {self._generation}: {stopped.reason}',
+                             started=started)
+            else:
+                self._status(request, False, LATE,
+                             f'{stopped.reason} after {time.perf_counter() - started:.3f} s: '
+                             'no plan before the splice instant (raise replan_lead_time or '
+                             'lower grid_points)', started=started)
+            return
         for note in notes:
             self.get_logger().warning(f'{request.source}: {note}')
         result = planned.result
@@ -498,7 +511,8 @@ class PlannerNode(Node):
             else:
                 labels = [f'joint_path.points[{i}]' for i in range(path.waypoints.shape[0])]
                 planned = plan_waypoints(self._robot, path.waypoints, path.start, path.goal,
-                                         settings, labels)
+                                         settings, labels,
+                                         StopCondition(cancelled=self._superseded(request)))
         else:
             names, columns = tuple(model_names), tuple(range(len(model_names)))
             if motion is not None and splice is not None:
@@ -526,7 +540,8 @@ class PlannerNode(Node):
             planned.total_time += ik_time
             return planned
         seed = self._idle_position(config, motion, now_ns)
-        return self._plan_cartesian(msg, config, settings, seed, BoundaryState(), BoundaryState())
+        return self._plan_cartesian(msg, config, settings, seed, BoundaryState(), BoundaryState(),
+                                    StopCondition(cancelled=self._superseded(request)))
 
     def _idle_position(self, config: NodeConfig, motion: Optional[Motion],
                        now_ns: int) -> np.ndarray:

@@ -22,6 +22,7 @@ from .core.lp import SolverOptions
 from .core.paths import SplinePath
 from .core.planner import plan, PlannerOptions, PlanResult
 from .core.problem import BoundaryState, PlanningProblem
+from .core.stopping import PlanningStopped, StopCondition
 from .splice import blend_passes_through, drop_repeats, splice_path, SplicePoint
 
 # warnings.catch_warnings changes process-wide state: one planning thread at a time in it.
@@ -91,11 +92,13 @@ def through_states(waypoints: np.ndarray, start: BoundaryState, goal: BoundarySt
 
 
 def plan_waypoints(robot, waypoints: np.ndarray, start: BoundaryState, goal: BoundaryState,
-                   settings: Settings, labels: Optional[Sequence[str]] = None) -> Planned:
+                   settings: Settings, labels: Optional[Sequence[str]] = None,
+                   stop: Optional[StopCondition] = None) -> Planned:
     """
     Plan along a quintic spline through ``waypoints`` (model order), tangent to the states.
 
-    ``labels`` name the waypoints in notes (default ``waypoint i``).
+    ``labels`` name the waypoints in notes (default ``waypoint i``). ``stop`` (such as a
+    newer request) makes the planner raise PlanningStopped (see :func:`.core.planner.plan`).
     """
     started = time.perf_counter()
     notes: list[str] = []
@@ -108,7 +111,7 @@ def plan_waypoints(robot, waypoints: np.ndarray, start: BoundaryState, goal: Bou
     grid = path.default_grid(settings.grid_points)
     problem = PlanningProblem(path=path, limits=settings.limits, robot=robot, start=start,
                               goal=goal, grid=grid, grid_points=int(grid.size))
-    result = plan(problem, settings.options())
+    result = plan(problem, settings.options(), stop)
     return Planned(result=result, grid=grid, waypoints=points, notes=notes,
                    total_time=time.perf_counter() - started)
 
@@ -134,7 +137,11 @@ def plan_from_splice(robot, splice: SplicePoint, waypoints: np.ndarray, goal: Bo
     ``deadline`` (a ``time.perf_counter()`` value, such as the node's splice instant) stops
     the retries when the next attempt, taking as long as the last one, would end after it;
     ``cancelled`` (the node: a newer request arrived) stops them before the next attempt.
+    Both also stop an attempt in progress (:func:`.core.planner.plan`): PlanningStopped is
+    raised when no attempt has planned yet, otherwise the retries end there.
     """
+    stop = (StopCondition(deadline=deadline, cancelled=cancelled)
+            if deadline is not None or cancelled is not None else None)
     started = time.perf_counter()
     attempts = max(1, int(settings.blend_attempts))
     blend = settings.blend_time
@@ -159,7 +166,11 @@ def plan_from_splice(robot, splice: SplicePoint, waypoints: np.ndarray, goal: Bo
                 spliced, np.asarray(waypoints)[dropped:spliced.dropped]):
             break  # the longer blend would skip a waypoint that the old path does not visit
         try:
-            planned = _plan_spliced(robot, splice, spliced, goal, settings, blend)
+            planned = _plan_spliced(robot, splice, spliced, goal, settings, blend, stop)
+        except PlanningStopped:
+            if first is None:
+                raise  # no plan at all
+            break
         except ValueError as error:
             # the new spline is unusable (out of the joint position limits): one that leaves
             # the old path later is another spline
@@ -200,12 +211,12 @@ def plan_from_splice(robot, splice: SplicePoint, waypoints: np.ndarray, goal: Bo
 
 
 def _plan_spliced(robot, splice: SplicePoint, spliced, goal: BoundaryState, settings: Settings,
-                  blend: float) -> Planned:
+                  blend: float, stop: Optional[StopCondition] = None) -> Planned:
     """Plan one attempt of :func:`plan_from_splice` along the spliced path, undiagnosed."""
     problem = PlanningProblem(path=spliced.path, limits=settings.limits, robot=robot,
                               start=splice.start, goal=goal, grid=spliced.grid,
                               grid_points=int(spliced.grid.size), reference=spliced.reference)
-    result = plan(problem, settings.options(diagnose=False))
+    result = plan(problem, settings.options(diagnose=False), stop)
     return Planned(result=result, grid=spliced.grid, waypoints=spliced.waypoints, notes=[],
                    splice=splice, dropped=spliced.dropped, blend_time=blend)
 

@@ -221,13 +221,16 @@ def _max_abs(values: np.ndarray) -> float:
     return float(np.max(np.abs(values))) if values.size else 0.0
 
 
-def solve_interior(lp: LinearProgram, tolerance: float = 1e-9,
-                   max_iterations: int = 50) -> InteriorSolution:
+def solve_interior(lp: LinearProgram, tolerance: float = 1e-9, max_iterations: int = 50,
+                   should_stop: Optional[Callable[[], Optional[str]]] = None
+                   ) -> InteriorSolution:
     """
     Solve ``lp`` (maximised) by the banded interior method.
 
     Returns not converged, with the reason, for a program whose columns are not all boxed
-    or whose Newton system is not banded in path order.
+    or whose Newton system is not banded in path order. ``should_stop`` is asked before
+    every iteration; when it returns a reason the method stops there (not converged,
+    reason 'stopped: ...').
     """
     started = time.perf_counter()
     lower, upper = lp.col_lower, lp.col_upper
@@ -253,7 +256,7 @@ def solve_interior(lp: LinearProgram, tolerance: float = 1e-9,
     system = _BandSystem(form.position, free.size, form.bandwidth, form.inequality,
                          form.equality.tocoo())
     return _iterate(system, -lp.cost[free], form.inequality, form.u, form.equality, form.e,
-                    lo, hi, tolerance, max_iterations, outcome)
+                    lo, hi, tolerance, max_iterations, outcome, should_stop)
 
 
 @dataclass
@@ -294,8 +297,8 @@ def _banded_form(lp: LinearProgram, free: np.ndarray, x_fixed: np.ndarray) -> _B
 
 def _iterate(system: _BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray,
              E: sp.csr_matrix, e: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-             tolerance: float, max_iterations: int,
-             outcome: Callable[..., InteriorSolution]) -> InteriorSolution:
+             tolerance: float, max_iterations: int, outcome: Callable[..., InteriorSolution],
+             should_stop: Optional[Callable[[], Optional[str]]] = None) -> InteriorSolution:
     """
     Mehrotra predictor-corrector iterations from the middle of the column box.
 
@@ -306,17 +309,18 @@ def _iterate(system: _BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray
     (bringing the rows back into the nearly converged iterates stalled it).
     """
     result, spent = _run(system, c, A, u, E, e, lo, hi, tolerance, max_iterations, outcome,
-                         True)
+                         True, should_stop)
     if result is None:
         result, _ = _run(system, c, A, u, E, e, lo, hi, tolerance, max_iterations, outcome,
-                         False)
+                         False, should_stop)
         result.iterations += spent
     return result
 
 
 def _run(system: _BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray,
          E: sp.csr_matrix, e: np.ndarray, lo: np.ndarray, hi: np.ndarray, tolerance: float,
-         max_iterations: int, outcome: Callable[..., InteriorSolution], reduce: bool
+         max_iterations: int, outcome: Callable[..., InteriorSolution], reduce: bool,
+         should_stop: Optional[Callable[[], Optional[str]]] = None
          ) -> tuple[Optional[InteriorSolution], int]:
     """
     Run the iterations (see :func:`_iterate`).
@@ -352,6 +356,9 @@ def _run(system: _BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray,
     equality_scale = 1.0 + _max_abs(e)
     residuals: list[float] = []
     for iteration in range(max_iterations):
+        stop = should_stop() if should_stop is not None else None
+        if stop is not None:
+            return outcome(False, x, iteration, f'stopped: {stop}'), iteration
         rd = c + At @ z + Et @ y - vl + vu
         re = E @ x - e
         rp = A @ x

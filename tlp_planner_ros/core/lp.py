@@ -40,6 +40,7 @@ import scipy.sparse as sp
 from .constraints import Constraint, SecondOrderRows, ThirdOrderRows
 from .geometry import PathSamples
 from .ipm import solve_interior
+from .stopping import PlanningStopped, StopCondition
 
 INF = highspy.kHighsInf
 
@@ -47,6 +48,8 @@ INF = highspy.kHighsInf
 # make the working set, and rows and bounds within this one are taken as binding in the
 # guessed basis (its point is within about 1e-9 of the optimum)
 _INTERIOR_MARGIN = 1e-6
+# the least time HiGHS is given when a deadline is near [s] (it checks the limit itself)
+_SHORTEST_TIME_LIMIT = 1e-3
 _INTERIOR_BINDING = 1e-7
 
 MIDPOINT_LABEL = 'velocity limit between grid points'
@@ -1110,7 +1113,8 @@ def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
           initial_point: Optional[np.ndarray] = None,
           seed_margin: Optional[float] = None,
           seed_rows: Optional[np.ndarray] = None,
-          seed_basis: bool = False, interior: bool = False) -> LpSolution:
+          seed_basis: bool = False, interior: bool = False,
+          stop: Optional[StopCondition] = None) -> LpSolution:
     """
     Solve ``lp`` (a maximisation) with HiGHS, optionally after the interior-point method.
 
@@ -1145,14 +1149,22 @@ def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
     nearly binding at its point and a basis guessed there with every binding row first,
     and usually finishes without an iteration. If the method does not converge, the
     program is solved as without it, from the other seeds.
+
+    ``stop`` (a deadline, a cancel request) bounds HiGHS's time by the deadline and is
+    checked at every round and every interior iteration: PlanningStopped is raised when it
+    says to stop.
     """
+    if stop is not None:
+        stop.check('a linear program')
     if interior and warm_start is None and options.lazy_rows:
-        inner = solve_interior(lp)
+        inner = solve_interior(lp, should_stop=None if stop is None else stop.reason)
+        if not inner.converged and stop is not None:
+            stop.check('the end of the interior-point method')
         note = (f'interior point: {inner.iterations} iterations, '
                 f'{1e3 * inner.solve_time:.1f} ms')
         if inner.converged:
             result = _solve(lp, options, None, inner.x, _INTERIOR_MARGIN, None, True,
-                            binding=_INTERIOR_BINDING)
+                            binding=_INTERIOR_BINDING, stop=stop)
             result.solve_time += inner.solve_time
             if result.optimal:
                 result.interior = note
@@ -1161,12 +1173,13 @@ def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
         else:
             note += f', not converged: {inner.reason}'
         result = solve(lp, options, warm_start, initial_point, seed_margin, seed_rows,
-                       seed_basis)
+                       seed_basis, stop=stop)
         result.solve_time += inner.solve_time
         result.interior = note
         return result
     arguments = {'warm_start': warm_start, 'initial_point': initial_point,
-                 'seed_margin': seed_margin, 'seed_rows': seed_rows, 'seed_basis': seed_basis}
+                 'seed_margin': seed_margin, 'seed_rows': seed_rows, 'seed_basis': seed_basis,
+                 'stop': stop}
     result = _solve(lp, options, **arguments)
     verdicts = (highspy.HighsModelStatus.kTimeLimit, highspy.HighsModelStatus.kInfeasible)
     final = result.status in [_highs().modelStatusToString(status) for status in verdicts]
@@ -1182,14 +1195,19 @@ def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
 def _solve(lp: LinearProgram, options: SolverOptions, warm_start: Optional[LpSolution],
            initial_point: Optional[np.ndarray], seed_margin: Optional[float],
            seed_rows: Optional[np.ndarray], seed_basis: bool,
-           binding: Optional[float] = None) -> LpSolution:
+           binding: Optional[float] = None,
+           stop: Optional[StopCondition] = None) -> LpSolution:
     """Solve ``lp`` once with the given settings (see :func:`solve`)."""
     highs = _highs()
     highs.clearModel()
     highs.setOptionValue('solver', options.algorithm)
     # HiGHS measures time_limit on the instance's clock, which runs on across solves (and
     # this instance is reused by every solve of the thread): limit this solve only.
-    highs.setOptionValue('time_limit', float(highs.getRunTime() + options.time_limit))
+    time_limit = options.time_limit
+    deadline_bound = stop is not None and stop.remaining() < time_limit
+    if deadline_bound:
+        time_limit = max(stop.remaining(), _SHORTEST_TIME_LIMIT)
+    highs.setOptionValue('time_limit', float(highs.getRunTime() + time_limit))
     highs.setOptionValue('threads', int(options.threads))
     # with the columns equilibrated here (column_scale), HiGHS's scaling finds nothing to do
     highs.setOptionValue('simplex_scale_strategy', 0 if options.scale_columns else 2)
@@ -1241,6 +1259,8 @@ def _solve(lp: LinearProgram, options: SolverOptions, warm_start: Optional[LpSol
     rounds = 0
     while True:
         rounds += 1
+        if rounds > 1 and stop is not None:
+            stop.check(f'round {rounds} of a linear program')
         highs.run()
         status = highs.getModelStatus()
         info = highs.getInfo()
@@ -1259,6 +1279,9 @@ def _solve(lp: LinearProgram, options: SolverOptions, warm_start: Optional[LpSol
         working[violated] = True
         order = np.concatenate([order, violated])
     elapsed = time.perf_counter() - started
+    if deadline_bound and status == highspy.HighsModelStatus.kTimeLimit:
+        raise PlanningStopped('planning stopped (deadline passed) in a linear program',
+                              cancelled=False)
     name = highs.modelStatusToString(status)
     if optimal and rounds > options.max_rounds:
         optimal, name = False, f'no convergence of the working set in {options.max_rounds} rounds'

@@ -19,6 +19,7 @@ from .constraints import Constraint, kinematic_constraints
 from .lp import GridModel, ParameterBoundary, SolverOptions
 from .oscillation import Plateau, remove_oscillations, tangential_limits
 from .problem import PlanningProblem
+from .stopping import StopCondition
 from .timeline import sample, Timeline
 from .tlp import ALGORITHMS, InfeasibilityReport, SolveRecord
 from .trajectory import SampledTrajectory
@@ -256,12 +257,16 @@ def _reference(problem: PlanningProblem, grid: np.ndarray) -> Optional[np.ndarra
     return reference
 
 
-def plan(problem: PlanningProblem, options: PlannerOptions = PlannerOptions()) -> PlanResult:
+def plan(problem: PlanningProblem, options: PlannerOptions = PlannerOptions(),
+         stop: Optional[StopCondition] = None) -> PlanResult:
     """
     Plan a time-optimal, jerk-limited motion along ``problem.path``.
 
     Raises ValueError for invalid input (naming the field); returns an infeasible
-    PlanResult with a report when the limits cannot be met.
+    PlanResult with a report when the limits cannot be met. With ``stop`` (a deadline, a
+    cancel request) it raises PlanningStopped as soon as a check finds it should stop:
+    before every linear program (HiGHS's own time is bounded by the deadline), at every
+    interior-point iteration, and before sampling.
     """
     started = time.perf_counter()
     stages: dict[str, float] = {}
@@ -293,9 +298,10 @@ def plan(problem: PlanningProblem, options: PlannerOptions = PlannerOptions()) -
     if options.method == 'tlp':
         outcome = ALGORITHMS['tlp'](model, boundary, ilm_steps=options.ilm_steps,
                                     options=options.solver,
-                                    reference=_reference(problem, grid))
+                                    reference=_reference(problem, grid), stop=stop)
     else:
-        outcome = ALGORITHMS[options.method](model, boundary, options=options.solver)
+        outcome = ALGORITHMS[options.method](model, boundary, options=options.solver,
+                                             stop=stop)
     stages['programs'] = time.perf_counter() - mark
     result = PlanResult(feasible=outcome.feasible, message='', method=options.method,
                         grid_points=int(grid.size), ilm_steps=outcome.ilm_steps,
@@ -320,6 +326,8 @@ def plan(problem: PlanningProblem, options: PlannerOptions = PlannerOptions()) -
         result.planning_time = time.perf_counter() - started
         return result
 
+    if stop is not None:
+        stop.check('sampling')
     mark = time.perf_counter()
     limits = problem.limits
     remove = options.remove_oscillations

@@ -29,6 +29,7 @@ from .lp import (diagnose_infeasibility, GridModel, LinearProgram, LpSolution,
                  ParameterBoundary, second_order_lp, solve, SolverOptions, third_order_lp,
                  Violation)
 from .profile import Profile
+from .stopping import StopCondition
 
 # a row of a coarse program binds when its slack is below this (relative to its bound)
 _BINDING = 1e-7
@@ -118,9 +119,11 @@ class ProfileResult:
 class _Runner:
     """Solves programs in sequence, keeping the last basis for warm starts."""
 
-    def __init__(self, model: GridModel, options: SolverOptions) -> None:
+    def __init__(self, model: GridModel, options: SolverOptions,
+                 stop: Optional[StopCondition] = None) -> None:
         self.model = model
         self.options = options
+        self.stop = stop
         self.solves: list[SolveRecord] = []
         self._last: Optional[LpSolution] = None
 
@@ -140,7 +143,7 @@ class _Runner:
                        seed_margin=None if warm else margin,
                        seed_rows=None if warm else rows,
                        seed_basis=self.options.seed_basis and margin is not None,
-                       interior=interior and not warm)
+                       interior=interior and not warm, stop=self.stop)
         if result.optimal:
             self._last = result
         self.solves.append(SolveRecord(
@@ -192,7 +195,8 @@ class _Seeds:
     """
 
     def __init__(self, model: GridModel, boundary: ParameterBoundary,
-                 options: SolverOptions, mode: Optional[str]) -> None:
+                 options: SolverOptions, mode: Optional[str],
+                 stop: Optional[StopCondition] = None) -> None:
         """
         Solve the coarse (6) and, unless ``mode`` is None, (7) or (12) (``mode``).
 
@@ -215,7 +219,7 @@ class _Seeds:
             return
         coarse = model.coarsened(factor)
         fine_node = model.coarse_nodes(factor)
-        runner = _Runner(coarse, options)
+        runner = _Runner(coarse, options, stop)
         lp = second_order_lp(coarse, boundary)
         bar = runner.run('coarse (6)', lp, _velocity_guess(coarse))
         if not bar.optimal:
@@ -358,10 +362,12 @@ def _third_guess(model: GridModel, second: LpSolution) -> np.ndarray:
 
 
 def solve_second_order(model: GridModel, boundary: ParameterBoundary,
-                       options: SolverOptions = SolverOptions()) -> ProfileResult:
+                       options: SolverOptions = SolverOptions(),
+                       stop: Optional[StopCondition] = None) -> ProfileResult:
     """Solve for the second-order optimum (6): no jerk limit, no boundary accelerations."""
-    runner = _Runner(model, options)
-    lp, result = _second(runner, _Seeds(model, boundary, options, None), boundary, '(6)')
+    runner = _Runner(model, options, stop)
+    lp, result = _second(runner, _Seeds(model, boundary, options, None, stop), boundary,
+                         '(6)')
     if not result.optimal:
         return runner.fail('second-order', 'second-order program (6)', lp, result)
     points = model.points
@@ -371,10 +377,11 @@ def solve_second_order(model: GridModel, boundary: ParameterBoundary,
 
 
 def solve_lp_baseline(model: GridModel, boundary: ParameterBoundary,
-                      options: SolverOptions = SolverOptions()) -> ProfileResult:
+                      options: SolverOptions = SolverOptions(),
+                      stop: Optional[StopCondition] = None) -> ProfileResult:
     """Solve the LP of reference [2], program (12): f a^(-1/2) replaced by f a-bar^(-1/2)."""
-    runner = _Runner(model, options)
-    seeds = _Seeds(model, boundary, options, 'substitution')
+    runner = _Runner(model, options, stop)
+    seeds = _Seeds(model, boundary, options, 'substitution', stop)
     lp, result = _second(runner, seeds, boundary, '(6)')
     if not result.optimal:
         return runner.fail('lp', 'second-order program (6)', lp, result)
@@ -478,17 +485,19 @@ def _without_stops(runner: _Runner, boundary: ParameterBoundary, lam: np.ndarray
 
 def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10,
               options: SolverOptions = SolverOptions(),
-              reference: Optional[np.ndarray] = None) -> ProfileResult:
+              reference: Optional[np.ndarray] = None,
+              stop: Optional[StopCondition] = None) -> ProfileResult:
     """
     Algorithm 1: TLP, falling back to ILM with ``ilm_steps`` steps when (7) is infeasible.
 
     ``reference`` (NaN where unknown) replaces the linearisation point of (7) and of the
-    last ILM step (the ones with the full boundary) where it is known.
+    last ILM step (the ones with the full boundary) where it is known. ``stop`` is checked
+    by every program (PlanningStopped).
     """
     if int(ilm_steps) < 1:
         raise ValueError(f'ilm_steps: expected at least 1, got {ilm_steps}')
-    runner = _Runner(model, options)
-    seeds = _Seeds(model, boundary, options, 'tangent')
+    runner = _Runner(model, options, stop)
+    seeds = _Seeds(model, boundary, options, 'tangent', stop)
     lp6, bar = _second(runner, seeds, boundary, '(6)')
     if not bar.optimal:
         return runner.fail('tlp', 'second-order program (6)', lp6, bar)
@@ -513,7 +522,7 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
 
     # ILM: start from the stationary problem and move the boundary out in M steps.
     rest = ParameterBoundary()
-    seeds = _Seeds(model, rest, options, 'tangent')
+    seeds = _Seeds(model, rest, options, 'tangent', stop)
     lp6, bar0 = _second(runner, seeds, rest, '(6) at rest')
     if not bar0.optimal:
         return runner.fail('tlp', 'second-order program (6) at rest', lp6, bar0, 0, ilm_steps)
