@@ -59,13 +59,27 @@ _STALL_RESIDUAL = 1e-6
 _STALL_ITERATIONS = 10
 _STALL_WINDOW = 5
 _STALL_RATIO = 0.9
+# Sooner for a residual already below NEAR_RESIDUAL: from NEAR_ITERATIONS on, less than
+# STALL_RATIO of it gone over NEAR_WINDOW iterations. The 23 infeasible programs of 17
+# replans of the Franka case at 1000 points (session 5) plateau at 1e-4 to 1e-3 from
+# iteration 8-20: given up at 17.4 iterations on average instead of 21.0; of the 54
+# feasible programs of the replans and the benchmark cases none stalls so (the slowest,
+# from fast starts, stay near 50 for their first 7 iterations, then fall by 10-50 % an
+# iteration).
+_NEAR_RESIDUAL = 0.1
+_NEAR_ITERATIONS = 6
+_NEAR_WINDOW = 3
 # once the relative gap is below REDUCE_GAP and the primal residual below REDUCE_RESIDUAL,
 # the rows whose slack exceeds REDUCE_SLACK times the size of their terms are set aside
 _REDUCE_GAP = 0.1
 _REDUCE_RESIDUAL = 1e-8
 _REDUCE_SLACK = 0.2
+# and once the gap is below WEIGH_GAP, those whose weight z / s is below WEIGH_RATIO times
+# the largest and whose slack exceeds WEIGH_SLACK times the size of their terms (the weight
+# alone set aside rows that bind later on 17 of 62 programs of replans: restarts)
 _WEIGH_GAP = 0.02
 _WEIGH_RATIO = 1e-8
+_WEIGH_SLACK = 0.03
 
 
 @dataclass
@@ -207,6 +221,18 @@ def _bandwidth(position: np.ndarray, columns: int, inequality: sp.csr_matrix,
         width = max(width, int(np.max(np.abs(position[columns + equality.row]
                                              - position[equality.col]))))
     return width
+
+
+def _stall_window(iteration: int, residual: float, residuals: list[float]) -> int:
+    """Return the window over which the primal residual stalled (0: it did not)."""
+    if residual <= _STALL_RESIDUAL:
+        return 0
+    for start, window, below in ((_NEAR_ITERATIONS, _NEAR_WINDOW, _NEAR_RESIDUAL),
+                                 (_STALL_ITERATIONS, _STALL_WINDOW, np.inf)):
+        if (iteration >= start and len(residuals) > window and residual < below
+                and residual > _STALL_RATIO * residuals[-1 - window]):
+            return window
+    return 0
 
 
 def _step(value: np.ndarray, change: np.ndarray) -> float:
@@ -389,7 +415,8 @@ def _run(system: _BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray,
         elif reduced and not weighed and gap < _WEIGH_GAP and primal_residual < _REDUCE_RESIDUAL:
             weighed = True
             weight = z / s
-            far = weight < _WEIGH_RATIO * weight.max()
+            size = np.abs(u) + abs(A) @ np.abs(x)
+            far = (weight < _WEIGH_RATIO * weight.max()) & (s > _WEIGH_SLACK * size)
         if far is not None:
             reduced = True
             keep = np.flatnonzero(~far)
@@ -402,11 +429,11 @@ def _run(system: _BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray,
         if not np.isfinite(mu):
             return failed(iteration, 'numerical breakdown (not finite)')
         residuals.append(primal_residual)
-        if (iteration >= _STALL_ITERATIONS and primal_residual > _STALL_RESIDUAL
-                and primal_residual > _STALL_RATIO * residuals[-1 - _STALL_WINDOW]):
+        window = _stall_window(iteration, primal_residual, residuals)
+        if window:
             return failed(iteration, f'primal residual {primal_residual:.1e} after '
-                          f'{iteration} iterations, {residuals[-1 - _STALL_WINDOW]:.1e} '
-                          f'{_STALL_WINDOW} before (the program may be infeasible)')
+                          f'{iteration} iterations, {residuals[-1 - window]:.1e} '
+                          f'{window} before (the program may be infeasible)')
         weight = z / s
         weight_l, weight_u = vl / wl, vu / wu
         factors = system.factorise(weight, weight_l + weight_u)
