@@ -258,8 +258,10 @@ def test_seeds_change_the_speed_never_the_optimum(solver):
 def test_coarse_program_on_the_worker_thread_changes_nothing():
     """The coarse (7) solved alongside the fine (6) gives the sequential plan exactly."""
     problem = franka_case(400)
-    overlapped = plan(problem)
-    sequential = plan(problem, PlannerOptions(solver=SolverOptions(overlap_seeds=False)))
+    # the coarse (6) alone would send this case to the interior method without a coarse (7)
+    solve_both = SolverOptions(interior_second_density=np.inf)
+    overlapped = plan(problem, PlannerOptions(solver=solve_both))
+    sequential = plan(problem, PlannerOptions(solver=replace(solve_both, overlap_seeds=False)))
     assert overlapped.feasible and sequential.feasible
     assert overlapped.objectives == sequential.objectives
     assert [(r.name, r.iterations) for r in overlapped.solves] == [
@@ -283,3 +285,32 @@ def test_interior_method_is_chosen_by_the_coarse_simplex():
     assert 'interior point' in first_third(butterfly_case(1000)).interior
     assert first_third(random_spline_case(0)).interior == ''
     assert first_third(butterfly_case(300)).interior == ''
+
+
+def test_a_busy_coarse_second_order_program_decides_alone(monkeypatch):
+    """
+    The butterfly's coarse (6) takes 2.4 iterations per point: no coarse (7), same plan.
+
+    A random spline's coarse (6) takes about 1.7, so its coarse (7) is solved and decides.
+    """
+    from tlp_planner_ros.core import tlp
+    coarse_thirds = []
+    build = tlp.third_order_lp
+
+    def counted(model, *args, **kwargs):
+        if model.points < 300:  # the coarse grid of a 1000-point plan
+            coarse_thirds.append(model.points)
+        return build(model, *args, **kwargs)
+
+    monkeypatch.setattr(tlp, 'third_order_lp', counted)
+    problem = butterfly_case(1000)
+    direct = plan(problem)
+    assert coarse_thirds == []
+    confirmed = plan(problem, PlannerOptions(solver=SolverOptions(interior_second_density=np.inf)))
+    assert len(coarse_thirds) == 1
+    for result in (direct, confirmed):
+        assert 'interior point' in {r.name: r for r in result.solves}['(7)'].interior
+    assert direct.objectives == confirmed.objectives
+    coarse_thirds.clear()
+    assert plan(random_spline_case(0)).feasible
+    assert len(coarse_thirds) == 1

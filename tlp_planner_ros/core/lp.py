@@ -878,8 +878,9 @@ class SolverOptions:
     ``interior``: solve the first fine third-order program ((7) or (12)) by the banded
     interior-point method first (:func:`.ipm.solve_interior`, then HiGHS from a basis
     guessed at its point) when its coarse counterpart took at least ``interior_density``
-    simplex iterations per coarse grid point or was infeasible (see
-    :meth:`.tlp._Seeds.interior`).
+    simplex iterations per coarse grid point or was infeasible, or when the coarse
+    second-order program took at least ``interior_second_density`` (then the coarse
+    third-order program is not solved; see :meth:`.tlp._Seeds.interior`).
     """
 
     algorithm: str = 'simplex'
@@ -897,6 +898,7 @@ class SolverOptions:
     overlap_seeds: bool = True
     interior: bool = True
     interior_density: float = 2.5
+    interior_second_density: float = 2.0
 
 
 @dataclass

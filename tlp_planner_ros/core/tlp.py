@@ -211,6 +211,7 @@ class _Seeds:
         self._third_density = 0.0
         self._coarse = False  # whether a coarse third-order program was solved
         self._interior_density = (options.interior_density if options.interior else None)
+        self._direct_interior = False  # decided from the coarse (6) alone
         self._pending: Optional[Future] = None
         self._binding: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         factor = int(options.coarse_factor)
@@ -231,6 +232,12 @@ class _Seeds:
                                       np.interp(middle, coarse_middle, bar.x[points:])])
         self._binding[2] = _binding_rows(lp, bar.x, fine_node)
         if mode is None:
+            return
+        if (self._interior_density is not None
+                and bar.iterations / points >= options.interior_second_density):
+            # the interior method for the fine third-order program, decided already: the
+            # coarse one would only confirm it (and slow the fine (6) down beside it)
+            self._direct_interior = True
             return
 
         def coarse_third() -> Optional[tuple[np.ndarray, tuple[np.ndarray, np.ndarray],
@@ -268,10 +275,17 @@ class _Seeds:
         infeasible fine program the method gives up once its residual stops falling. Small
         grids (no coarse grid) keep the simplex (on the Franka replans at 250 points the
         method made the 17 replans 6-7 % slower in total; at 1000 points 5-10 % faster).
+        When the coarse (6) already took ``options.interior_second_density`` simplex
+        iterations per coarse point, the coarse third-order program is not solved at all
+        and the method is used (coarse (6): 1.64-1.76 on the random 7-axis splines,
+        2.3-3.2 on the butterfly at 500-4000 points and the Franka case, whose coarse
+        third-order programs took 3.2-3.8).
         """
         self._wait()
-        if self._interior_density is None or not self._coarse:
+        if self._interior_density is None or not (self._coarse or self._direct_interior):
             return False
+        if self._direct_interior:
+            return True
         return self._third is None or self._third_density >= self._interior_density
 
     def _wait(self) -> None:
