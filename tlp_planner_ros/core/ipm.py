@@ -330,9 +330,12 @@ def _iterate(system: _BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray
 
     Once the iterates are nearly feasible and the gap has closed to a tenth, the rows far
     from binding are set aside (at that point none of the rows that bind at the optimum is
-    among them on the reference cases, and they are most of the rows: 3-18 % less time).
-    If the converged point violates a row set aside, the method starts again on every row
-    (bringing the rows back into the nearly converged iterates stalled it).
+    among them on the reference cases, and they are most of the rows: 3-18 % less time),
+    and once it has closed to 0.02 the rows of negligible weight z / s that are not close
+    to binding either (the jerk rows of a 7-axis program, whose relative slacks stay
+    small: a quarter fewer rows carried on the Franka (7)). If the converged point
+    violates a row set aside, the method starts again on every row (bringing the rows
+    back into the nearly converged iterates stalled it).
     """
     result, spent = _run(system, c, A, u, E, e, lo, hi, tolerance, max_iterations, outcome,
                          True, should_stop)

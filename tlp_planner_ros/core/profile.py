@@ -30,22 +30,32 @@ REST_GOAL = 2
 
 
 def _stumpff(z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Return S(z), C(z) and cosh(sqrt z) (cos for z < 0), accurate near z = 0."""
+    """
+    Return S(z), C(z) and cosh(sqrt z) (cos for z < 0), accurate near z = 0.
+
+    The series where |z| < 1e-3, sinh and cosh only where z is larger, sin and cos only
+    where it is below -1e-3 (each sample needs one of the three).
+    """
     z = np.asarray(z, dtype=float)
-    small = np.abs(z) < 1e-3
-    root = np.sqrt(np.abs(np.where(small, 1.0, z)))
-    positive = z > 0.0
-    with np.errstate(over='ignore', invalid='ignore'):
-        sinh = np.where(positive, np.sinh(root), np.sin(root))
-        cosh = np.where(positive, np.cosh(root), np.cos(root))
-        big_s = sinh / root
-        magnitude = np.where(small, 1.0, np.abs(z))
-        big_c = np.where(positive, cosh - 1.0, 1.0 - cosh) / magnitude
-    series_s = 1.0 + z / 6.0 * (1.0 + z / 20.0 * (1.0 + z / 42.0))
-    series_c = 0.5 + z / 24.0 * (1.0 + z / 30.0 * (1.0 + z / 56.0))
-    series_ch = 1.0 + z / 2.0 * (1.0 + z / 12.0 * (1.0 + z / 30.0))
-    return (np.where(small, series_s, big_s), np.where(small, series_c, big_c),
-            np.where(small, series_ch, cosh))
+    big_s = 1.0 + z / 6.0 * (1.0 + z / 20.0 * (1.0 + z / 42.0))
+    big_c = 0.5 + z / 24.0 * (1.0 + z / 30.0 * (1.0 + z / 56.0))
+    cosh = 1.0 + z / 2.0 * (1.0 + z / 12.0 * (1.0 + z / 30.0))
+    for index, hyperbolic in ((np.flatnonzero(z >= 1e-3), True),
+                              (np.flatnonzero(z <= -1e-3), False)):
+        if index.size == 0:
+            continue
+        magnitude = np.abs(z[index])
+        root = np.sqrt(magnitude)
+        with np.errstate(over='ignore', invalid='ignore'):
+            if hyperbolic:
+                odd, even = np.sinh(root), np.cosh(root)
+                big_c[index] = (even - 1.0) / magnitude
+            else:
+                odd, even = np.sin(root), np.cos(root)
+                big_c[index] = (1.0 - even) / magnitude
+            big_s[index] = odd / root
+        cosh[index] = even
+    return big_s, big_c, cosh
 
 
 def _regular_state(t: np.ndarray, v0: np.ndarray, b: np.ndarray, c: np.ndarray):
