@@ -182,16 +182,20 @@ class _Seeds:
     Guesses of the solutions, to seed the working sets of the fine programs.
 
     The same programs are first solved on every ``coarse_factor``-th grid point (cheap:
-    an eighth of the rows). Two guesses come from each coarse solution: its values,
-    interpolated to the fine grid, seed the fine rows that are nearly binding there; and the
-    rows that bind on the coarse grid seed the fine rows of the same limit (label) within
-    ``coarse_factor`` fine grid points, since the fine optimum binds the same limit over
-    about the same stretch of path. A working set close to the binding rows pays: the
-    binding rows alone solved the Franka program (7) in a fifth of the time of a working
-    set twice as large. Without a coarse grid (small grids,
-    or a coarse program infeasible) the second-order program is seeded from the velocity
-    bounds and the first third-order program from the second-order solution. Seeds change
-    how fast a program is solved, never its optimum.
+    an eighth of the rows). The coarse (6) gives two guesses: its values, interpolated to
+    the fine grid, seed the fine rows that are nearly binding there; and the rows that bind
+    on the coarse grid seed the fine rows of the same limit (label) within ``coarse_factor``
+    fine grid points, since the fine optimum binds the same limit over about the same
+    stretch of path. A working set close to the binding rows pays: the binding rows alone
+    solved the Franka program (7) in a fifth of the time of a working set twice as large.
+    The coarse third-order program decides whether the fine one goes to the interior method
+    (:meth:`interior`) and gives its binding rows; the fine third-order program's values
+    are guessed from the fine second-order solution, which is closer than the coarse
+    third-order one's (session 5: random 7-axis (7) 36.9 -> 30.9 ms, (12) 48.9 -> 41.3 ms,
+    a round fewer). Without a coarse grid (small grids, or a coarse (6) infeasible) the
+    second-order program is seeded from the velocity bounds and the first third-order
+    program from the second-order solution alone. Seeds change how fast a program is
+    solved, never its optimum.
     """
 
     def __init__(self, model: GridModel, boundary: ParameterBoundary,
@@ -207,7 +211,7 @@ class _Seeds:
         self.model = model
         self.margin = options.coarse_margin
         self.second: Optional[np.ndarray] = None
-        self._third: Optional[np.ndarray] = None
+        self._third_feasible = False  # the coarse third-order program
         self._third_density = 0.0
         self._coarse = False  # whether a coarse third-order program was solved
         self._interior_density = (options.interior_density if options.interior else None)
@@ -240,15 +244,12 @@ class _Seeds:
             self._direct_interior = True
             return
 
-        def coarse_third() -> Optional[tuple[np.ndarray, tuple[np.ndarray, np.ndarray],
-                                             float]]:
+        def coarse_third() -> Optional[tuple[tuple[np.ndarray, np.ndarray], float]]:
             lp = third_order_lp(coarse, boundary, bar.x[:points], mode=mode)
             tilde = runner.run('coarse third-order', lp, _third_guess(coarse, bar))
             if not tilde.optimal:
                 return None
-            guess = np.concatenate([np.interp(model.s, coarse.s, tilde.x[:points]),
-                                    np.interp(model.s, coarse.s, tilde.x[points:])])
-            return guess, _binding_rows(lp, tilde.x, fine_node), tilde.iterations / points
+            return _binding_rows(lp, tilde.x, fine_node), tilde.iterations / points
 
         self._coarse = True
         if options.overlap_seeds:
@@ -256,10 +257,10 @@ class _Seeds:
         else:
             self._store(coarse_third())
 
-    def _store(self, outcome: Optional[tuple[np.ndarray, tuple[np.ndarray, np.ndarray],
-                                             float]]) -> None:
+    def _store(self, outcome: Optional[tuple[tuple[np.ndarray, np.ndarray], float]]) -> None:
         if outcome is not None:
-            self._third, self._binding[3], self._third_density = outcome
+            self._third_feasible = True
+            self._binding[3], self._third_density = outcome
 
     def interior(self) -> bool:
         """
@@ -286,7 +287,7 @@ class _Seeds:
             return False
         if self._direct_interior:
             return True
-        return self._third is None or self._third_density >= self._interior_density
+        return not self._third_feasible or self._third_density >= self._interior_density
 
     def _wait(self) -> None:
         """Take the coarse third-order outcome from the worker, once it is there."""
@@ -294,16 +295,10 @@ class _Seeds:
             pending, self._pending = self._pending, None
             self._store(pending.result())
 
-    @property
-    def third(self) -> Optional[np.ndarray]:
-        """Return the coarse third-order guess on the fine grid (waits for the worker)."""
-        self._wait()
-        return self._third
-
     def rows(self, lp: LinearProgram) -> Optional[np.ndarray]:
         """Return the mask of the rows of ``lp`` whose limit binds nearby on the coarse grid."""
         if lp.order == 3:
-            self._wait()  # the binding rows come with the guess
+            self._wait()  # the binding rows of the coarse third-order program
         binding = self._binding.get(lp.order)
         if binding is None:
             return None
@@ -327,9 +322,10 @@ class _Seeds:
     def for_third(self, second: LpSolution, lp: LinearProgram
                   ) -> tuple[np.ndarray, Optional[float], Optional[np.ndarray]]:
         """Return the seed point, margin and rows for the first third-order program."""
-        if self.third is not None:
-            return self.third, self.margin, self.rows(lp)
-        return _third_guess(self.model, second), None, None
+        guess = _third_guess(self.model, second)
+        if self.second is not None:  # a coarse grid
+            return guess, self.margin, self.rows(lp)
+        return guess, None, None
 
 
 _WORKER: Optional[ThreadPoolExecutor] = None
