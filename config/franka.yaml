@@ -36,6 +36,7 @@ tlp_planner:
     replan_grid_points: 250             # grid of a replan from the moving state (0: grid_points), so that it is ready in time
     replan_blend_time: 0.2              # s: the new path keeps the old geometry this long
     replan_blend_attempts: 4            # an infeasible replan is retried with the blend doubled
+    max_planning_time: 0.0              # s: a plan still running after this long stops with TIMEOUT (0: no limit)
     joint_state_timeout: 1.0            # s: an idle Cartesian request starts from a JointState at most this old
     stream_commands: false              # publish the setpoint on command_topic
     # Inverse kinematics of Cartesian requests.

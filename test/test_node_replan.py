@@ -172,6 +172,19 @@ def test_a_newer_request_stops_the_plan_in_progress(harness_factory):
     assert trajectories.count() == 1  # only the newer plan is published
 
 
+def test_a_topic_plan_past_max_planning_time_stops_with_timeout(harness_factory):
+    """A topic request planned longer than max_planning_time: TIMEOUT status, nothing published."""
+    harness = harness_factory({'grid_points': 2000, 'max_planning_time': 0.02})
+    statuses = harness.subscribe(String, 'status')
+    trajectories = harness.subscribe(JointTrajectory, 'trajectory')
+    harness.wait_matched(lambda: harness.node.count_subscribers(harness.name('status')))
+    harness.publish(JointTrajectory, 'joint_path', joint_path(FRANKA_WAYPOINTS))
+    line = _wait_status(statuses, 1)[0]
+    assert line['code'] == 'TIMEOUT' and 'max_planning_time is 0.02 s' in line['message'], line
+    time.sleep(0.2)
+    assert trajectories.count() == 0
+
+
 def test_command_stream_follows_the_trajectory(replanner):
     """With stream_commands, ~/command carries the setpoint of the motion at its stamp."""
     from rclpy.parameter import Parameter

@@ -116,6 +116,24 @@ def test_scaling_slows_down_and_parameters_change_at_run_time(planner):
     assert planner.call(request).grid_points == 120
 
 
+def test_a_plan_past_max_planning_time_stops_with_timeout(planner):
+    """max_planning_time bounds a service plan: TIMEOUT, no trajectory; 0 lifts the bound."""
+    from rclpy.parameter import Parameter
+    request = joint_request(FRANKA_WAYPOINTS, grid_points=2000)
+    assert planner.node.set_parameters([Parameter('max_planning_time', value=0.02)])[0] \
+        .successful
+    stopped = planner.call(request)
+    assert not stopped.success and stopped.error_code == stopped.TIMEOUT, stopped.message
+    assert 'max_planning_time is 0.02 s' in stopped.message
+    assert len(stopped.trajectory.points) == 0
+    # well within a simplex solve of the limit (generous: shared machines)
+    assert stopped.planning_time < 1.0, stopped.planning_time
+    assert planner.node.set_parameters([Parameter('max_planning_time', value=0.0)])[0] \
+        .successful
+    request.grid_points = 150
+    assert planner.call(request).success
+
+
 @pytest.mark.parametrize('name, value, reason', [
     ('grid_points', 50000, 'max_grid_points'),
     ('grid_points', 2, 'out of range'),
@@ -130,6 +148,7 @@ def test_scaling_slows_down_and_parameters_change_at_run_time(planner):
     ('replan_grid_points', 3, 'expected 0 or'),
     ('replan_grid_points', 30000, 'max_grid_points (20000)'),
     ('joint_state_timeout', 0.0, 'joint_state_timeout'),
+    ('max_planning_time', -1.0, 'max_planning_time'),
 ])
 def test_invalid_parameter_changes_are_rejected_with_the_reason(planner, name, value, reason):
     """The node keeps its configuration and tells why."""

@@ -62,7 +62,8 @@ Response = PlanTrajectory.Response
 SUPERSEDED = 'SUPERSEDED'
 LATE = 'LATE'
 CODE_NAMES = {Response.SUCCESS: 'SUCCESS', Response.INVALID_REQUEST: 'INVALID_REQUEST',
-              Response.INFEASIBLE: 'INFEASIBLE', Response.INTERNAL_ERROR: 'INTERNAL_ERROR'}
+              Response.INFEASIBLE: 'INFEASIBLE', Response.INTERNAL_ERROR: 'INTERNAL_ERROR',
+              Response.TIMEOUT: 'TIMEOUT'}
 
 #: A spliced trajectory must be published at least this long before its splice instant [ns].
 SPLICE_MARGIN_NS = 2_000_000
@@ -71,6 +72,17 @@ SPLICE_MARGIN_NS = 2_000_000
 def _deadline(splice, now_ns: int) -> float:
     """Return the ``time.perf_counter()`` by which a plan from ``splice`` must be ready."""
     return time.perf_counter() + (splice.t_ns - SPLICE_MARGIN_NS - now_ns) * 1e-9
+
+
+def _time_limit(config, started: float) -> Optional[float]:
+    """Return the ``time.perf_counter()`` at which ``max_planning_time`` stops a plan."""
+    return started + config.max_planning_time if config.max_planning_time > 0.0 else None
+
+
+def _timeout_message(stopped, config, started: float) -> str:
+    """Say that a plan stopped at ``max_planning_time``."""
+    return (f'{stopped.reason} after {time.perf_counter() - started:.3f} s: max_planning_time '
+            f'is {config.max_planning_time:g} s (raise it, or lower grid_points)')
 
 
 #: Executor threads of the node's main (service, topics, parameters).
@@ -294,12 +306,17 @@ class PlannerNode(Node):
         """Plan a service request; every failure becomes success false with a message."""
         started = time.perf_counter()
         logger = self.get_logger()
+        config = self._config
         try:
             try:
-                planned, names, columns, notes = self._plan_service_request(request,
-                                                                            self._config)
+                planned, names, columns, notes = self._plan_service_request(
+                    request, config, _time_limit(config, started))
             except ValueError as error:
                 self._fail(response, Response.INVALID_REQUEST, f'invalid request: {error}')
+                planned = None
+            except PlanningStopped as stopped:
+                self._fail(response, Response.TIMEOUT,
+                           _timeout_message(stopped, config, started))
                 planned = None
             if planned is not None:
                 self._fill_response(response, planned, names, columns, notes)
@@ -315,8 +332,10 @@ class PlannerNode(Node):
             logger.warning(f'plan: {response.message}')
         return response
 
-    def _plan_service_request(self, request: PlanTrajectory.Request, config: NodeConfig):
-        """Return (planned, names, columns, notes) for a service request."""
+    def _plan_service_request(self, request: PlanTrajectory.Request, config: NodeConfig,
+                              deadline: Optional[float] = None):
+        """Return (planned, names, columns, notes) for a service request (by ``deadline``)."""
+        stop = StopCondition(deadline=deadline) if deadline is not None else None
         scaling = {kind: scale_factor(f'{kind}_scaling', getattr(request, f'{kind}_scaling'))
                    for kind in ('velocity', 'acceleration', 'jerk', 'torque')}
         limits = config.limits.scaled(**scaling)
@@ -330,7 +349,7 @@ class PlannerNode(Node):
             notes += path.notes
             labels = [f'joint_path.points[{i}]' for i in range(path.waypoints.shape[0])]
             planned = plan_waypoints(self._robot, path.waypoints, path.start, path.goal,
-                                     settings, labels)
+                                     settings, labels, stop)
             return planned, path.names, path.columns, notes
         if len(request.cartesian_path.poses):
             names = list(request.joint_path.joint_names) or list(model_names)
@@ -340,7 +359,7 @@ class PlannerNode(Node):
             _, goal = point_state(request.goal_state, 'goal_state', names, columns,
                                   positions=False)
             planned = self._plan_cartesian(request.cartesian_path, config, settings, seed,
-                                           start, goal)
+                                           start, goal, stop)
             return planned, tuple(names), columns, notes
         raise RequestError('empty request: joint_path has no points and cartesian_path has '
                            'no poses')
@@ -463,20 +482,30 @@ class PlannerNode(Node):
         # a replan from the moving state must be ready before the splice: its own grid
         settings = self._settings(config, grid_points=config.replan_grid_points
                                   if splice is not None else 0)
+        # the earlier of the splice deadline and max_planning_time
+        limit = _time_limit(config, started)
+        deadline = _deadline(splice, now_ns) if splice is not None else None
+        timed = limit is not None and (deadline is None or limit < deadline)
+        if timed:
+            deadline = limit
         try:
             planned, names, columns, notes = self._plan_topic_request(request, config,
                                                                       settings, motion,
-                                                                      splice, now_ns)
+                                                                      splice, now_ns, deadline)
         except ValueError as error:
             self._status(request, False, 'INVALID_REQUEST', f'invalid request: {error}',
                          started=started)
             return
         except PlanningStopped as stopped:
-            # a newer request (it is planned next), or the splice instant passed: no plan
+            # a newer request (it is planned next), max_planning_time, or the splice instant
+            # passed: no plan
             if stopped.cancelled:
                 self._status(request, False, SUPERSEDED,
                              f'superseded by request {self._generation}: {stopped.reason}',
                              started=started)
+            elif timed:
+                self._status(request, False, 'TIMEOUT',
+                             _timeout_message(stopped, config, started), started=started)
             else:
                 self._status(request, False, LATE,
                              f'{stopped.reason} after {time.perf_counter() - started:.3f} s: '
@@ -493,8 +522,14 @@ class PlannerNode(Node):
         self._publish(request, planned, names, columns, motion, started, notes)
 
     def _plan_topic_request(self, request: TopicRequest, config: NodeConfig,
-                            settings: Settings, motion: Optional[Motion], splice, now_ns: int):
-        """Return (planned, names, columns, notes) for a topic request; ValueError if bad."""
+                            settings: Settings, motion: Optional[Motion], splice, now_ns: int,
+                            deadline: Optional[float] = None):
+        """
+        Return (planned, names, columns, notes) for a topic request; ValueError if bad.
+
+        Planning stops (PlanningStopped) at ``deadline`` or when a newer request arrives.
+        """
+        stop = StopCondition(deadline=deadline, cancelled=self._superseded(request))
         model_names = self._robot.joint_names
         notes: list[str] = []
         if request.source == 'joint_path':
@@ -506,24 +541,22 @@ class PlannerNode(Node):
                     notes.append('velocities/accelerations of the first point are ignored: '
                                  'the plan starts from the trajectory in execution')
                 planned = plan_from_splice(self._robot, splice, path.waypoints, path.goal,
-                                           settings, _deadline(splice, now_ns),
-                                           self._superseded(request))
+                                           settings, stop.deadline, stop.cancelled)
             else:
                 labels = [f'joint_path.points[{i}]' for i in range(path.waypoints.shape[0])]
                 planned = plan_waypoints(self._robot, path.waypoints, path.start, path.goal,
-                                         settings, labels,
-                                         StopCondition(cancelled=self._superseded(request)))
+                                         settings, labels, stop)
         else:
             names, columns = tuple(model_names), tuple(range(len(model_names)))
             if motion is not None and splice is not None:
                 names, columns = motion.joint_names, motion.columns
             planned = self._plan_cartesian_topic(request, config, settings, motion,
-                                                 splice, now_ns)
+                                                 splice, now_ns, stop)
         return planned, names, columns, notes + planned.notes
 
     def _plan_cartesian_topic(self, request: TopicRequest, config: NodeConfig,
                               settings: Settings, motion: Optional[Motion], splice,
-                              now_ns: int) -> Planned:
+                              now_ns: int, stop: StopCondition) -> Planned:
         """Plan a Cartesian topic request: from the splice, else from the arm's known position."""
         msg = request.msg
         if splice is not None:
@@ -535,13 +568,13 @@ class PlannerNode(Node):
                                      config.ik, config.base_placement)[1:]
             ik_time = time.perf_counter() - started
             planned = plan_from_splice(self._robot, splice, waypoints, BoundaryState(), settings,
-                                       _deadline(splice, now_ns), self._superseded(request))
+                                       stop.deadline, stop.cancelled)
             planned.ik_time = ik_time
             planned.total_time += ik_time
             return planned
         seed = self._idle_position(config, motion, now_ns)
         return self._plan_cartesian(msg, config, settings, seed, BoundaryState(), BoundaryState(),
-                                    StopCondition(cancelled=self._superseded(request)))
+                                    stop)
 
     def _idle_position(self, config: NodeConfig, motion: Optional[Motion],
                        now_ns: int) -> np.ndarray:

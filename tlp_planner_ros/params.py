@@ -128,6 +128,9 @@ def parameter_specs(panda: bool = True) -> list[ParamSpec]:
         ParamSpec('replan_blend_attempts', 4,
                   'a replan that is infeasible is tried again with the blend time doubled, '
                   'this many attempts in all', integer_range=(1, 20)),
+        ParamSpec('max_planning_time', 0.0,
+                  'a plan (service or topic request) still running after this long stops '
+                  'with TIMEOUT [s] (0: no limit)', float_range=(0.0, 3600.0)),
         ParamSpec('joint_state_timeout', 1.0,
                   'an idle Cartesian request starts from the latest JointState only if it is '
                   'at most this old [s]', float_range=(0.001, 3600.0)),
@@ -199,6 +202,7 @@ class NodeConfig:
     replan_grid_points: int
     replan_blend_time: float
     replan_blend_attempts: int
+    max_planning_time: float
     joint_state_timeout: float
     stream_commands: bool
     end_effector_frame: str
@@ -430,6 +434,8 @@ def build_config(values: Mapping[str, Any], robot: RobotModel) -> NodeConfig:
                                   0.0, 10.0),
         replan_blend_attempts=_whole('replan_blend_attempts',
                                      values.get('replan_blend_attempts', 4), 1, 20),
+        max_planning_time=_number('max_planning_time', values.get('max_planning_time', 0.0),
+                                  0.0, 3600.0),
         joint_state_timeout=_number('joint_state_timeout',
                                     values.get('joint_state_timeout', 1.0), 0.0, 3600.0),
         stream_commands=stream, end_effector_frame=frame, end_effector_id=frame_id,
