@@ -204,6 +204,9 @@ class _Seeds:
         """
         Solve the coarse (6) and, unless ``mode`` is None, (7) or (12) (``mode``).
 
+        The coarse third-order program is not solved when the coarse (6) already sends the
+        fine one to the interior method (:meth:`interior`).
+
         With ``options.overlap_seeds`` the coarse third-order program is solved on a worker
         thread while the caller goes on with the fine (6), which does not need it (HiGHS
         releases the GIL while it solves); :meth:`for_third` waits for it.
@@ -271,8 +274,9 @@ class _Seeds:
         simplex's cost on the fine grid grows with how often the binding limits change
         along the path, the interior method's does not), or was infeasible: on replans
         from a moving state the coarse grid often cannot meet the boundary state where the
-        fine one can, and the fine simplex then has no seed (a replanned Franka (7) at 1000
-        points: 4 240 iterations, 590 ms; with the interior method 117 ms). On an
+        fine one can, and the fine simplex then lacks the coarse binding rows (a replanned
+        Franka (7) at 1000 points: 4 240 iterations, 590 ms, session 4; with the interior
+        method 117 ms). On an
         infeasible fine program the method gives up once its residual stops falling. Small
         grids (no coarse grid) keep the simplex (on the Franka replans at 250 points the
         method made the 17 replans 6-7 % slower in total; at 1000 points 5-10 % faster).
