@@ -120,7 +120,7 @@ def call(node, service: str, request, timeout: float) -> tuple[Any, float]:
 def response_summary(response, round_trip: float) -> dict[str, Any]:
     """JSON-ready summary of a PlanTrajectory response (the offline summary's keys)."""
     from .conversions import to_seconds
-    codes = {0: 'SUCCESS', 1: 'INVALID_REQUEST', 2: 'INFEASIBLE', 3: 'INTERNAL_ERROR'}
+    from .node import CODE_NAMES as codes
     points = response.trajectory.points
     return {
         'feasible': bool(response.success),
