@@ -686,6 +686,7 @@ def test_interior_method_gives_up_on_an_infeasible_program(programs):
     infeasible = replace(lp, row_lower=row_lower, row_upper=row_upper)
     inner = solve_interior(infeasible)
     assert not inner.converged and 'infeasible' in inner.reason
+    assert inner.iterations <= 12  # a residual stuck at 1: given up at iteration 10
     result = solve(infeasible, LAZY, interior=True)
     assert result.status == 'Infeasible' and 'not converged' in result.interior
 
@@ -725,6 +726,31 @@ def test_interior_newton_band_is_the_weighted_normal_matrix(programs):
     places = system._flat(position[normal.row], position[normal.col])
     np.testing.assert_allclose(band[places], normal.data, rtol=1e-12, atol=0.0)
     assert np.abs(band).sum() == pytest.approx(np.abs(normal.data).sum(), rel=1e-12)
+
+
+def test_interior_rows_of_negligible_weight_are_set_aside(programs, monkeypatch):
+    """The second reduction (weights z / s) carries fewer rows to the same optimum, no restart."""
+    from tlp_planner_ros.core import ipm
+    lp = programs['franka']['(7)']
+    carried = []
+    factorise = ipm._BandSystem.factorise
+
+    def counted(system, weights, diagonal):
+        carried.append(weights.size)
+        return factorise(system, weights, diagonal)
+
+    monkeypatch.setattr(ipm._BandSystem, 'factorise', counted)
+    weighed = solve_interior(lp)
+    with_weights = list(carried)
+    carried.clear()
+    monkeypatch.setattr(ipm, '_WEIGH_GAP', 0.0)  # never
+    unweighed = solve_interior(lp)
+    assert weighed.converged and unweighed.converged
+    assert sum(with_weights) < 0.9 * sum(carried), (sum(with_weights), sum(carried))
+    assert min(with_weights) < 0.5 * min(carried)
+    assert abs(weighed.iterations - unweighed.iterations) <= 2  # no restart
+    assert lp.cost @ weighed.x == pytest.approx(lp.cost @ unweighed.x, rel=1e-9)
+    assert _max_violation(lp, weighed.x) <= 1e-8
 
 
 def test_interior_rows_set_aside_too_early_restart_the_method(programs, monkeypatch):
