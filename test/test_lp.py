@@ -691,6 +691,30 @@ def test_interior_method_gives_up_on_an_infeasible_program(programs):
     assert result.status == 'Infeasible' and 'not converged' in result.interior
 
 
+def test_interior_stall_rule_on_recorded_residuals():
+    """
+    The stall rule on residuals like those recorded on replans (session 5).
+
+    An infeasible program's plateau is given up three iterations into it (13; the
+    five-iteration rule alone: 15), a feasible fast start (flat near 60, then falling) never.
+    """
+    from tlp_planner_ros.core.ipm import _stall_window
+
+    def first_stall(trajectory):
+        for iteration in range(len(trajectory)):
+            if _stall_window(iteration, trajectory[iteration], trajectory[:iteration + 1]):
+                return iteration
+        return None
+
+    infeasible = [0.3, 0.1, 0.02, 0.01, 6e-3, 3e-3, 1e-3, 7e-4, 5e-4, 3e-4, 2e-4] + [2e-4] * 20
+    fast_start = ([60.0] * 7 + [50.0] * 5 + [40.0, 40.0, 30.0, 20.0, 10.0, 8.0, 6.0, 4.0, 3.0,
+                                             2.0, 1.0, 0.8, 0.4, 0.3, 0.09, 0.03, 0.02, 9e-3,
+                                             7e-3, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7])
+    assert first_stall(infeasible) == 13
+    assert first_stall(fast_start) is None
+    assert first_stall([1.0] * 20) == 10  # a residual stuck high: the rule of 5 iterations
+
+
 def test_interior_method_declines_programs_it_cannot_take(programs):
     """A row coupling far grid points (no band) or an unbounded column: declined, said why."""
     lp = programs['butterfly']['(6)']
