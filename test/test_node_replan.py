@@ -39,6 +39,15 @@ def replanner(harness_factory):
     return harness, trajectories, statuses
 
 
+def _publish_and_wait_for_planning(harness, msg) -> None:
+    """Publish a joint path request and wait until the node's worker is planning it."""
+    harness.publish(JointTrajectory, 'joint_path', msg)
+    deadline = time.monotonic() + TIMEOUT
+    while harness.node.planning_request is None:
+        assert time.monotonic() < deadline, 'the topic request was never planned'
+        time.sleep(0.002)
+
+
 def _wait_status(statuses, count):
     """Wait for ``count`` status lines; return them parsed."""
     statuses.wait_for(lambda messages: len(messages) >= count)
@@ -127,11 +136,7 @@ def test_service_answers_while_a_topic_replan_runs(harness_factory):
     statuses = harness.subscribe(String, 'status')
     harness.wait_matched(lambda: harness.node.count_subscribers(harness.name('status')))
     node = harness.node
-    harness.publish(JointTrajectory, 'joint_path', joint_path(FRANKA_WAYPOINTS))
-    deadline = time.monotonic() + TIMEOUT
-    while node.planning_request is None:
-        assert time.monotonic() < deadline, 'the topic request was never planned'
-        time.sleep(0.002)
+    _publish_and_wait_for_planning(harness, joint_path(FRANKA_WAYPOINTS))
     answered = threading.Event()
     started = time.monotonic()
     response = harness.call(joint_request(FRANKA_WAYPOINTS[:3], grid_points=100))
@@ -153,12 +158,7 @@ def test_a_newer_request_stops_the_plan_in_progress(harness_factory):
     statuses = harness.subscribe(String, 'status')
     trajectories = harness.subscribe(JointTrajectory, 'trajectory')
     harness.wait_matched(lambda: harness.node.count_subscribers(harness.name('status')))
-    node = harness.node
-    harness.publish(JointTrajectory, 'joint_path', joint_path(FRANKA_WAYPOINTS))
-    deadline = time.monotonic() + TIMEOUT
-    while node.planning_request is None:
-        assert time.monotonic() < deadline, 'the topic request was never planned'
-        time.sleep(0.002)
+    _publish_and_wait_for_planning(harness, joint_path(FRANKA_WAYPOINTS))
     time.sleep(0.05)  # well inside the first plan (about a second at 2500 points)
     harness.publish(JointTrajectory, 'joint_path', joint_path(FRANKA_WAYPOINTS[:3]))
     lines = sorted(_wait_status(statuses, 2), key=lambda line: line['request'])

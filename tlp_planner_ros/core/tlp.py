@@ -287,10 +287,10 @@ class _Seeds:
         third-order programs took 3.2-3.8).
         """
         self._wait()
-        if self._interior_density is None or not (self._coarse or self._direct_interior):
-            return False
         if self._direct_interior:
             return True
+        if self._interior_density is None or not self._coarse:
+            return False
         return not self._third_feasible or self._third_density >= self._interior_density
 
     def _wait(self) -> None:
