@@ -58,7 +58,7 @@ def programs(models):
     """Build (6), (7), (10) and (12) for every case, linearised as Algorithm 1 does."""
     built = {}
     for name, model in models.items():
-        lp6 = second_order_lp(model, REST)
+        lp6 = second_order_lp(model, REST, velocity_midpoints=False)  # (6) as TLP solves it
         a_bar = solve(lp6, FULL).x[:model.points]
         lp7 = third_order_lp(model, REST, a_bar)
         a_tilde = np.maximum(solve(lp7, FULL).x[:model.points], 0.0)
@@ -232,6 +232,25 @@ def test_row_reduction_keeps_the_optimum_of_the_reference_cases(models, case):
     reduced7 = solve(third_order_lp(model, REST, a_bar), FULL)
     full7 = solve(third_order_lp(everything, REST, a_bar), FULL)
     assert reduced7.objective == pytest.approx(full7.objective, rel=1e-9)
+
+
+@pytest.mark.parametrize('case', CASES)
+def test_second_order_optimum_meets_the_velocity_bound_at_midpoints(models, case):
+    """(6) with midpoint rows: its linear a meets the bound there; without, it goes over."""
+    model = models[case]
+    bounded = np.isfinite(model.a_mid_max)
+    for midpoints in (True, False):
+        result = solve(second_order_lp(model, REST, velocity_midpoints=midpoints), FULL)
+        assert result.optimal
+        a = result.x[:model.points]
+        np.testing.assert_allclose(a[1:] - a[:-1], 2.0 * model.h * result.x[model.points:],
+                                   atol=1e-12 * a.max())
+        middle = 0.5 * (a[:-1] + a[1:])  # a is linear on an interval
+        excess = np.max(middle[bounded] / model.a_mid_max[bounded]) - 1.0
+        if midpoints:
+            assert excess <= 1e-6
+        else:
+            assert excess > 1e-4
 
 
 # -------------------------------------------------------------------- lazy rows, warm starts
@@ -465,7 +484,8 @@ def test_row_scaling_leaves_the_solution_unchanged(monkeypatch, models, programs
     model = models[case]
     scaled = programs[case][program]
     if program == '(6)':
-        raw = _unscaled(monkeypatch, lambda: second_order_lp(model, REST))
+        raw = _unscaled(monkeypatch, lambda: second_order_lp(model, REST,
+                                                             velocity_midpoints=False))
     else:
         a_tilde = np.maximum(solve(programs[case]['(7)'], FULL).x[:model.points], 0.0)
         raw = _unscaled(monkeypatch, lambda: third_order_lp(model, REST, a_tilde))
@@ -658,14 +678,33 @@ def test_interior_method_reaches_the_simplex_optimum(programs, case, program):
     assert _max_violation(lp, inner.x) <= 1e-8
 
 
+def test_a_dependent_binding_set_loses_a_member_of_the_dependency():
+    """Three binding rows on two columns, two of them parallel: one of the parallel goes."""
+    matrix = sp.csr_matrix(np.array([[1.0, 0.0], [2.0, 0.0], [0.0, 1.0]]))
+    none = np.zeros(3, dtype=bool)
+    kept = lp_module._independent(matrix, none, np.zeros(2, dtype=bool), np.arange(3), 2)
+    assert kept.size == 2 and 2 in kept
+    # a bound (index row count + column) can be the one too many
+    kept = lp_module._independent(matrix[[0, 2]], none[:2], np.zeros(2, dtype=bool),
+                                  np.array([0, 1, 3]), 2)
+    assert kept.size == 2 and 0 in kept  # row 1 (x1 <= 1) and the bound on x1 are parallel
+    # no surplus: nothing to do
+    np.testing.assert_array_equal(
+        lp_module._independent(matrix, none, np.zeros(2, dtype=bool), np.arange(2), 2),
+        np.arange(2))
+
+
 @pytest.mark.parametrize('case', ('butterfly', 'franka'))
-def test_basis_guessed_at_the_interior_point_needs_few_simplex_iterations(programs, case):
+def test_basis_guessed_at_the_interior_point_needs_few_simplex_iterations(monkeypatch, programs,
+                                                                          case):
     """
     From the interior point HiGHS reaches the same optimum in one round, at once or nearly.
 
-    On the Franka (7) the guessed basis is optimal. At 250 points the butterfly's (7) has a
-    degenerate optimum (the interior point is not at a vertex) and HiGHS takes 237
-    iterations, against 1 250 from the slack basis; at 500 and 1000 points it takes none.
+    On the Franka (7) the guessed basis is optimal. The butterfly's (7) has a degenerate
+    optimum (symmetric about the middle of the path: one binding row more than a vertex
+    needs); the rows that make the binding set dependent are found and one is left out
+    (``lp._independent``), and HiGHS takes 2 iterations; ranking by slack alone kept a
+    dependent set, a singular guess, and the slack basis took 245.
     """
     lp = programs[case]['(7)']
     seeded = solve(lp, LAZY, interior=True)
@@ -674,8 +713,13 @@ def test_basis_guessed_at_the_interior_point_needs_few_simplex_iterations(progra
     assert seeded.objective == pytest.approx(solve(lp, FULL).objective, rel=SOLVER_RTOL)
     if case == 'franka':
         assert seeded.iterations == 0, seeded.interior
-    else:
-        assert seeded.iterations < 0.5 * solve(lp, LAZY).iterations
+        return
+    assert seeded.iterations <= 10, seeded.interior
+    monkeypatch.setattr(lp_module, '_independent', lambda matrix, equality, fixed, tight,
+                        slots: tight)
+    by_slack = solve(lp, LAZY, interior=True)
+    assert by_slack.objective == pytest.approx(seeded.objective, rel=SOLVER_RTOL)
+    assert by_slack.iterations > 20 * max(seeded.iterations, 1)
 
 
 def test_interior_method_gives_up_on_an_infeasible_program(programs):

@@ -152,8 +152,11 @@ def test_third_program_never_loses_to_the_second_and_warm_starts(interior):
     solves = {s.name: s for s in result.solves}
     assert solves['(10)'].warm and not solves['(7)'].warm
     assert bool(solves['(7)'].interior) == interior
-    if interior:  # HiGHS finished from the basis guessed at the interior point at once
-        assert solves['(7)'].iterations == 0
+    if interior:  # HiGHS finishes from the basis guessed at the interior point
+        # the optimum is degenerate (symmetric about the middle of the path: one binding
+        # row too many, see lp._independent), so a few pivots remain (4); the slack basis
+        # took 1 240
+        assert solves['(7)'].iterations <= 10
     else:
         assert solves['(10)'].iterations < solves['(7)'].iterations
     assert solves['(10)'].objective >= solves['(7)'].objective - 1e-12

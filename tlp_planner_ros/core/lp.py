@@ -36,6 +36,7 @@ from typing import Optional, Sequence
 import highspy
 import numpy as np
 import scipy.sparse as sp
+from scipy.sparse.linalg import splu
 
 from .constraints import Constraint, SecondOrderRows, ThirdOrderRows
 from .geometry import PathSamples
@@ -369,7 +370,8 @@ def rest_jerk_bound(model: GridModel, node: int, h: float) -> float:
     return float((6.0 * h) ** (1.0 / 3.0) * np.min(f[positive] / t[positive]) ** (2.0 / 3.0))
 
 
-def second_order_lp(model: GridModel, boundary: ParameterBoundary) -> LinearProgram:
+def second_order_lp(model: GridModel, boundary: ParameterBoundary,
+                    velocity_midpoints: bool = True) -> LinearProgram:
     """
     Problem (6): maximise the integral of a with second-order rows only.
 
@@ -378,6 +380,13 @@ def second_order_lp(model: GridModel, boundary: ParameterBoundary) -> LinearProg
     third-order problem; discretised it is close to but not exactly a relaxation (a
     third-order profile's mean b over an interval need not meet the rows at its ends): on
     random 7-axis splines its optimum was 0.08 % below the third-order one.
+
+    ``velocity_midpoints``: also bound a at the interval midpoints, where it is the mean of
+    its end values (a is linear on an interval). Those rows make the optimum degenerate
+    wherever they bind on consecutive intervals (a zig-zag along the velocity bound can be
+    shifted, +e, -e, +e, ..., at no cost), so the vertex HiGHS returns depends on the
+    seeds and the scaling: TLP, which only linearises at this optimum, leaves them out
+    (see :func:`.tlp.solve_tlp`); the second-order optimum as a method keeps them.
     """
     points = model.points
     intervals = points - 1
@@ -393,7 +402,8 @@ def second_order_lp(model: GridModel, boundary: ParameterBoundary) -> LinearProg
     rows, cols, vals, upper, label, node_of, group = _second_order_block(
         model, nodes, a_col=nodes, b_col=points + ivals, start_row=intervals)
     rows_m, cols_m, vals_m, upper_m, node_m = _midpoint_block(
-        model, intervals + upper.size, (0.5, 0.0), points, np.zeros(intervals, dtype=bool))
+        model, intervals + upper.size, (1.0, 0.0), points,
+        np.full(intervals, not velocity_midpoints))
     rows = np.concatenate([rows, rows_m])
     cols = np.concatenate([cols, cols_m])
     vals = np.concatenate([vals, vals_m])
@@ -654,8 +664,8 @@ def _midpoint_block(model: GridModel, start_row: int, b_weights: tuple[float, fl
     COO entries of a(midpoint) <= a_mid_max on every interval with a finite bound.
 
     a at the midpoint of interval i is a_i + w0 h_i b_i + w1 h_i b_{i+1} for the
-    discretisation's weights (w0, w1): (1/2, 0) with interval b (second order), and
-    (3/4, 1/4) with node b (third order).
+    discretisation's weights (w0, w1), from a' = 2 b: (1, 0) with b constant on the
+    interval (second order, a linear), and (3/4, 1/4) with b linear (third order).
     """
     if model.a_mid_max is None:
         empty = np.zeros(0)
@@ -1032,6 +1042,8 @@ def _basis_at(lp: LinearProgram, rows: np.ndarray, point: np.ndarray, per_point:
                            width), 1e-300)
         closeness = np.concatenate([row_slack, np.where(fixed, np.inf, bound_slack)])
         tight = candidates[closeness[candidates] <= binding]
+        slots = point.size - int(equality.sum()) - int(fixed.sum())
+        tight = _independent(matrix, equality, fixed, tight, slots)
         candidates = np.setdiff1d(candidates, tight, assume_unique=True)
     chosen = candidates[:0]
     if per_point:
@@ -1059,6 +1071,61 @@ def _basis_at(lp: LinearProgram, rows: np.ndarray, point: np.ndarray, per_point:
     basis.row_status = list(_STATUS[row_status])
     basis.valid = True
     return basis
+
+
+# at most this many surplus binding rows or bounds are resolved by _independent
+_MAX_SURPLUS = 8
+
+
+def _independent(matrix: sp.csr_matrix, equality: np.ndarray, fixed: np.ndarray,
+                 tight: np.ndarray, slots: int) -> np.ndarray:
+    """
+    Return ``tight`` less the rows or bounds that make it linearly dependent.
+
+    ``tight`` indexes the binding rows of ``matrix`` (below its row count) and the binding
+    column bounds (row count + column) at a degenerate vertex: more of them than a basis
+    has room for (``slots``). Dropping the surplus by slack (all about 1e-12 at the interior
+    method's optimum) kept a dependent set: on the butterfly, symmetric about its middle,
+    22 jerk rows on both sides of the middle bound the same stretch, one of them too many,
+    and the guessed basis was singular (solution 7e25; the slack basis then took 1 240
+    iterations). The dependency is a vector y with y^T M = 0 over the rows M of the
+    equalities, the binding rows and bounds and the fixed columns; any member of its
+    support can go. y is the part of a fixed vector orthogonal to the range of M, found with
+    one sparse factorisation of M^T M (banded along the path). The member with the largest
+    |y| goes, once per surplus row, at most ``_MAX_SURPLUS`` times (beyond that the caller's
+    ranking by slack decides, and :func:`_factorises` checks the result).
+    """
+    count = matrix.shape[0]
+    columns = matrix.shape[1]
+    surplus = tight.size - slots
+    if surplus <= 0 or surplus > _MAX_SURPLUS:
+        return tight
+    fixed_rows = sp.csr_matrix((np.ones(int(fixed.sum())),
+                                (np.arange(int(fixed.sum())), np.flatnonzero(fixed))),
+                               shape=(int(fixed.sum()), columns))
+    equalities = matrix[np.flatnonzero(equality)]
+    probe = np.random.default_rng(0)
+    for _ in range(surplus):
+        rows, bounds = tight[tight < count], tight[tight >= count] - count
+        members = sp.vstack([
+            matrix[rows],
+            sp.csr_matrix((np.ones(bounds.size), (np.arange(bounds.size), bounds)),
+                          shape=(bounds.size, columns)),
+            equalities, fixed_rows]).tocsr()
+        gram = (members.T @ members).tocsc()
+        try:
+            solve = splu(gram)
+        except RuntimeError:  # the fixed part is dependent itself: leave it to the ranking
+            return tight
+        vector = probe.standard_normal(members.shape[0])
+        dependency = np.abs(vector - members @ solve.solve(members.T @ vector))
+        largest = float(np.max(dependency[:tight.size]))
+        if not largest > 1e-9 * max(float(np.max(dependency)), 1e-300) or largest < 1e-8:
+            return tight  # no dependency among them after all
+        # tight is ordered rows first, then bounds, like the members
+        ordered = np.concatenate([rows, bounds + count])
+        tight = np.delete(ordered, int(np.argmax(dependency[:tight.size])))
+    return tight
 
 
 def _factorises(highs: highspy.Highs, matrix: sp.csr_matrix, scale: np.ndarray) -> bool:

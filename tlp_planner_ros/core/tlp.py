@@ -204,6 +204,9 @@ class _Seeds:
         """
         Solve the coarse (6) and, unless ``mode`` is None, (7) or (12) (``mode``).
 
+        Without a third-order ``mode`` (the second-order optimum as a method) the programs
+        (6) bound a at the interval midpoints too (``velocity_midpoints``).
+
         The coarse third-order program is not solved when the coarse (6) already sends the
         fine one to the interior method (:meth:`interior`).
 
@@ -212,6 +215,7 @@ class _Seeds:
         releases the GIL while it solves); :meth:`for_third` waits for it.
         """
         self.model = model
+        self.velocity_midpoints = mode is None
         self.margin = options.coarse_margin
         self.second: Optional[np.ndarray] = None
         self._third_feasible = False  # the coarse third-order program
@@ -228,7 +232,7 @@ class _Seeds:
         coarse = model.coarsened(factor)
         fine_node = model.coarse_nodes(factor)
         runner = _Runner(coarse, options, stop)
-        lp = second_order_lp(coarse, boundary)
+        lp = second_order_lp(coarse, boundary, self.velocity_midpoints)
         bar = runner.run('coarse (6)', lp, _velocity_guess(coarse))
         if not bar.optimal:
             return
@@ -361,7 +365,7 @@ def _velocity_guess(model: GridModel) -> np.ndarray:
 
 def _second(runner: _Runner, seeds: _Seeds, boundary: ParameterBoundary, name: str):
     """Solve (6); return (lp, solution)."""
-    lp = second_order_lp(runner.model, boundary)
+    lp = second_order_lp(runner.model, boundary, seeds.velocity_midpoints)
     return lp, runner.run(name, lp, *seeds.for_second(lp))
 
 
