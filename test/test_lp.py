@@ -58,7 +58,7 @@ def programs(models):
     """Build (6), (7), (10) and (12) for every case, linearised as Algorithm 1 does."""
     built = {}
     for name, model in models.items():
-        lp6 = second_order_lp(model, REST, velocity_midpoints=False)  # (6) as TLP solves it
+        lp6 = second_order_lp(model, REST, midpoint_rows=False)  # (6) as TLP solves it
         a_bar = solve(lp6, FULL).x[:model.points]
         lp7 = third_order_lp(model, REST, a_bar)
         a_tilde = np.maximum(solve(lp7, FULL).x[:model.points], 0.0)
@@ -236,11 +236,11 @@ def test_row_reduction_keeps_the_optimum_of_the_reference_cases(models, case):
 
 @pytest.mark.parametrize('case', CASES)
 def test_second_order_optimum_meets_the_velocity_bound_at_midpoints(models, case):
-    """(6) with midpoint rows: its linear a meets the bound there; without, it goes over."""
+    """(6) with midpoint rows: its linear a meets the velocity bound there; without, over."""
     model = models[case]
     bounded = np.isfinite(model.a_mid_max)
     for midpoints in (True, False):
-        result = solve(second_order_lp(model, REST, velocity_midpoints=midpoints), FULL)
+        result = solve(second_order_lp(model, REST, midpoint_rows=midpoints), FULL)
         assert result.optimal
         a = result.x[:model.points]
         np.testing.assert_allclose(a[1:] - a[:-1], 2.0 * model.h * result.x[model.points:],
@@ -485,7 +485,7 @@ def test_row_scaling_leaves_the_solution_unchanged(monkeypatch, models, programs
     scaled = programs[case][program]
     if program == '(6)':
         raw = _unscaled(monkeypatch, lambda: second_order_lp(model, REST,
-                                                             velocity_midpoints=False))
+                                                             midpoint_rows=False))
     else:
         a_tilde = np.maximum(solve(programs[case]['(7)'], FULL).x[:model.points], 0.0)
         raw = _unscaled(monkeypatch, lambda: third_order_lp(model, REST, a_tilde))

@@ -81,3 +81,17 @@ def test_short_plateaus_are_kept_under_the_papers_minimum_length():
     smooth = plan(problem, PlannerOptions(plateau_min_length=1e6))
     assert smooth.plateaus and not any(p.replaced for p in smooth.plateaus)
     assert all(p.reason == 'shorter than L_min' for p in smooth.plateaus)
+
+
+def test_a_plateau_held_below_the_feedrate_by_an_axis_limit_is_kept():
+    """An axis velocity limit just under V holds the plateau: a cruise at V would break it."""
+    problem = _straight_problem()
+    limits = Limits.symmetric(2, velocity=[0.995 * FEEDRATE, 10.0 * FEEDRATE],
+                              acceleration=ACCELERATION, jerk=JERK, feedrate=FEEDRATE)
+    problem = PlanningProblem(path=problem.path, limits=limits, grid_points=problem.grid_points)
+    raw = plan(problem, PlannerOptions(remove_oscillations=False))
+    smooth = plan(problem)
+    assert smooth.plateaus and not any(p.replaced for p in smooth.plateaus)
+    assert any('velocity limit' in p.reason for p in smooth.plateaus), smooth.plateaus
+    assert smooth.verification.velocity == raw.verification.velocity
+    assert smooth.motion_time == raw.motion_time

@@ -118,6 +118,30 @@ def test_profile_that_stops_inside_an_interval_is_rejected():
         profile.interval_durations()
 
 
+def _one_interval(h: float, a0: float, a1: float, b0: float, c: float) -> Profile:
+    """Return a single regular interval with the given ends and s-ddot = b0 + c x."""
+    return Profile(s=np.array([0.0, h]), a=np.array([a0, a1]), b=np.array([b0]),
+                   c=np.array([c]), kind=np.array([REGULAR]), order=3)
+
+
+@pytest.mark.parametrize('h', (0.5, 0.95, 0.99, 0.999999))
+def test_an_interval_near_the_turning_point_of_its_closed_form_is_timed_exactly(h):
+    """Time a = 1 - x^2 (x = sin t): the guess lies past the turning point, tau = asin h."""
+    profile = _one_interval(h, 1.0, 1.0 - h * h, 0.0, -1.0)
+    assert profile.interval_durations()[0] == pytest.approx(np.arcsin(h), rel=1e-12)
+
+
+def test_an_interval_ending_at_zero_speed_while_braking_is_timed():
+    """Time a = (1 - x)(1 - x / 2): s-dot is zero at the end, s-ddot < 0 (x touches h)."""
+    profile = _one_interval(1.0, 1.0, 0.0, -0.75, 0.5)
+    # integral of (a(x))^(-1/2): with u = sqrt(1 - x), 2 sqrt(2) asinh(1)
+    expected = 2.0 * np.sqrt(2.0) * np.arcsinh(1.0)
+    assert profile.interval_durations()[0] == pytest.approx(expected, rel=1e-9)
+    end = profile.state(np.array([expected]))
+    assert end[0][0] == pytest.approx(1.0, abs=1e-12) and end[1][0] == pytest.approx(0.0)
+    assert end[2][0] == pytest.approx(-0.25, rel=1e-6)  # s-ddot = b0 + c h
+
+
 def test_sample_times_are_uniform_and_end_exactly():
     """Uniform at the rate, strictly increasing, last sample at the end, no tiny last step."""
     t = sample_times(0.01234, 1000.0)

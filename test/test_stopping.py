@@ -57,6 +57,13 @@ def test_a_cancelled_plan_stops_at_once(butterfly, fraction):
     assert 1 <= flag.late_calls <= 3, flag.late_calls
 
 
+def test_the_last_check_is_before_sampling(butterfly):
+    """Cancelled after the programs: stopped before the 1 kHz samples are made."""
+    problem, checks = butterfly
+    with pytest.raises(PlanningStopped, match='before sampling'):
+        plan(problem, stop=StopCondition(cancelled=_Flag(after=checks - 1)))
+
+
 def test_a_plan_past_its_deadline_stops_soon_after_it(butterfly):
     """A deadline inside the plan: PlanningStopped (not cancelled), soon after the deadline."""
     problem, _ = butterfly

@@ -123,6 +123,19 @@ def test_infeasible_start_is_reported_with_limit_place_and_step():
     assert 'ILM step' in result.message and 'grid point' in result.message
 
 
+def test_goal_reached_at_zero_speed_while_still_braking():
+    """A goal at zero feedrate with a backward acceleration (a turning point): planned, met."""
+    problem = _window_problem(50.0, (20.0, 0.0), (0.0, -200.0), grid_points=400)
+    result = plan(problem)
+    assert result.feasible, result.message
+    _assert_meets_boundary(problem, result)
+    # the discretisation's between-grid-point excess on this 400-point window, as elsewhere
+    assert result.verification.within({'acceleration': 0.05, 'jerk': 0.1,
+                                       'feedrate': 0.005})
+    assert result.motion_time == pytest.approx(result.profile.duration(), rel=1e-12)
+    assert result.profile.a[-1] == 0.0 and result.profile.b_end()[-1] < 0.0
+
+
 def test_boundary_states_off_the_tangent_or_over_a_limit_are_rejected():
     """A start velocity across the path, or a start beyond a limit, is a ValueError."""
     path = ButterflyPath(start=WINDOW[0], end=WINDOW[1])

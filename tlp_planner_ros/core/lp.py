@@ -371,7 +371,7 @@ def rest_jerk_bound(model: GridModel, node: int, h: float) -> float:
 
 
 def second_order_lp(model: GridModel, boundary: ParameterBoundary,
-                    velocity_midpoints: bool = True) -> LinearProgram:
+                    midpoint_rows: bool = True) -> LinearProgram:
     """
     Problem (6): maximise the integral of a with second-order rows only.
 
@@ -381,12 +381,15 @@ def second_order_lp(model: GridModel, boundary: ParameterBoundary,
     third-order profile's mean b over an interval need not meet the rows at its ends): on
     random 7-axis splines its optimum was 0.08 % below the third-order one.
 
-    ``velocity_midpoints``: also bound a at the interval midpoints, where it is the mean of
-    its end values (a is linear on an interval). Those rows make the optimum degenerate
-    wherever they bind on consecutive intervals (a zig-zag along the velocity bound can be
-    shifted, +e, -e, +e, ..., at no cost), so the vertex HiGHS returns depends on the
-    seeds and the scaling: TLP, which only linearises at this optimum, leaves them out
-    (see :func:`.tlp.solve_tlp`); the second-order optimum as a method keeps them.
+    ``midpoint_rows``: also impose the limits at the interval midpoints (when the model has
+    them), where a is the mean of its end values (a is linear on an interval). The
+    velocity rows there make the optimum degenerate wherever they bind on consecutive
+    intervals (a zig-zag along the velocity bound can be shifted, +e, -e, +e, ..., at no
+    cost), so the vertex HiGHS returns depends on the seeds and the scaling: TLP, which
+    only linearises at this optimum, leaves the midpoint rows out (all of them: the
+    midpoint second-order rows were pruned for a within the midpoint velocity bound,
+    :func:`second_order_activity`, which then no longer holds); the second-order optimum as
+    a method keeps them.
     """
     points = model.points
     intervals = points - 1
@@ -402,8 +405,7 @@ def second_order_lp(model: GridModel, boundary: ParameterBoundary,
     rows, cols, vals, upper, label, node_of, group = _second_order_block(
         model, nodes, a_col=nodes, b_col=points + ivals, start_row=intervals)
     rows_m, cols_m, vals_m, upper_m, node_m = _midpoint_block(
-        model, intervals + upper.size, (1.0, 0.0), points,
-        np.full(intervals, not velocity_midpoints))
+        model, intervals + upper.size, (1.0, 0.0), points, np.full(intervals, not midpoint_rows))
     rows = np.concatenate([rows, rows_m])
     cols = np.concatenate([cols, cols_m])
     vals = np.concatenate([vals, vals_m])
@@ -412,7 +414,7 @@ def second_order_lp(model: GridModel, boundary: ParameterBoundary,
     group = np.concatenate([group, 3 * nodes.size + np.arange(upper_m.size)])
     upper = np.concatenate([upper, upper_m])
     rows_s, cols_s, vals_s, upper_s, label_s, node_s, group_s = _midpoint_second_block(
-        model, intervals + upper.size, 2, points, np.zeros(intervals, dtype=bool))
+        model, intervals + upper.size, 2, points, np.full(intervals, not midpoint_rows))
     rows = np.concatenate([rows, rows_s])
     cols = np.concatenate([cols, cols_s])
     vals = np.concatenate([vals, vals_s])

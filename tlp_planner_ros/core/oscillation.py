@@ -21,7 +21,7 @@ and a plateau is kept as planned if they do not fit.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
+from typing import Optional, TYPE_CHECKING
 
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline
@@ -30,7 +30,10 @@ from .geometry import Path
 from .limits import Limits
 from .profile import Profile
 from .timeline import Piece, ProfilePiece, sample, State, Timeline
-from .verify import verify
+from .verify import CHECKED_KINDS, verify
+
+if TYPE_CHECKING:  # pragma: no cover - for the annotation only (keeps pin optional)
+    from .dynamics import RobotModel
 
 _SUBDIVISIONS = 8
 _GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(3)
@@ -188,7 +191,8 @@ def tangential_limits(limits: Limits) -> tuple[float, float]:
 
 
 def remove_oscillations(profile: Profile, path: Path, limits: Limits, tolerance: float = 0.01,
-                        min_length: Optional[float] = None, check_rate: float = 4000.0
+                        min_length: Optional[float] = None, check_rate: float = 4000.0,
+                        robot: Optional['RobotModel'] = None
                         ) -> tuple[Timeline, list[Plateau]]:
     """
     Replace every maximal-feedrate plateau of ``profile`` by a constant-feedrate cruise.
@@ -202,11 +206,12 @@ def remove_oscillations(profile: Profile, path: Path, limits: Limits, tolerance:
     * the transition into the cruise starts at the last grid point before the plateau from
       which V is reached from below (the paper's "as fast as possible" profile from a point
       already near V with positive acceleration must overshoot V); the exit mirrors this;
-    * every replacement is sampled at ``check_rate`` and checked with :func:`.verify.verify`:
-      when its transitions use more of the axis acceleration or jerk limits than the grid
-      profile it replaces (the tangential jerk adds to the curvature terms), the transitions
-      are retried at 80 % and 60 % of the jerk; failing that the plateau is left as
-      planned, with the reason recorded.
+    * every replacement is sampled at ``check_rate`` and checked with :func:`.verify.verify`
+      (torque too, with ``robot``): when it uses more of any limit than the grid profile it
+      replaces (the tangential jerk adds to the curvature terms; a cruise at the feedrate
+      limit breaks an axis velocity limit that held the grid profile just below it), the
+      transitions are retried at 80 % and 60 % of the jerk; failing that the plateau is
+      left as planned, with the reason recorded.
 
     Returns the timeline and the plateaus found, replaced or not.
     """
@@ -243,7 +248,7 @@ def remove_oscillations(profile: Profile, path: Path, limits: Limits, tolerance:
         for factor in (1.0, 0.8, 0.6):
             replacement = _plateau(path, profile, times, grid_feedrate, tangential, feedrate,
                                    jerk * factor, first, last, cursor, following, limits,
-                                   check_rate)
+                                   check_rate, robot)
             if isinstance(replacement, tuple):
                 break
         if not isinstance(replacement, tuple):
@@ -267,7 +272,8 @@ def _coasts_below(feedrate: float, acceleration: float, limit: float, jerk: floa
 
 def _plateau(path: Path, profile: Profile, times: np.ndarray, grid_feedrate: np.ndarray,
              tangential: np.ndarray, feedrate: float, jerk: float, first: int, last: int,
-             lowest: int, highest: int, limits: Limits, check_rate: float):
+             lowest: int, highest: int, limits: Limits, check_rate: float,
+             robot: Optional['RobotModel'] = None):
     """Build and check one replacement; return (entry, exit, piece) or the reason it fails."""
     entry = first
     while entry > lowest and not _coasts_below(grid_feedrate[entry], tangential[entry],
@@ -293,13 +299,16 @@ def _plateau(path: Path, profile: Profile, times: np.ndarray, grid_feedrate: np.
                           jerks=np.concatenate([j_in, [0.0], j_out[::-1]]),
                           position=0.0, feedrate=f1, acceleration=a1)
     piece = PlateauPiece(path, arc, motion)
-    new = verify(sample(Timeline([piece]), path, check_rate), limits)
+    new = verify(sample(Timeline([piece]), path, check_rate), limits, robot)
     old = verify(sample(Timeline([ProfilePiece(profile, times, entry, exit_)]), path,
-                        check_rate), limits)
-    for kind in ('acceleration', 'jerk'):
+                        check_rate), limits, robot)
+    for kind in CHECKED_KINDS:
         after, before = getattr(new, kind), getattr(old, kind)
         if after is not None and after > max(1.0, before) + 1e-3:
-            return f'transitions would use {after:.3f} of the {kind} limit'
+            return f'the replacement would use {after:.3f} of the {kind} limit'
+    if (new.feedrate_overshoot is not None
+            and new.feedrate_overshoot > old.feedrate_overshoot + 1e-4):
+        return f'the replacement would exceed the feedrate by {new.feedrate_overshoot:.2%}'
     return entry, exit_, piece
 
 

@@ -311,11 +311,11 @@ def plan(problem: PlanningProblem, options: PlannerOptions = PlannerOptions(),
         result.message = outcome.report.message()
         result.planning_time = time.perf_counter() - started
         return result
-    stop = outcome.profile.rest_interval()
-    if stop is not None:
+    rest = outcome.profile.rest_interval()
+    if rest is not None:
         # an optimum of the linearised programs that comes to rest inside the path: the
         # linearisation at a near-zero point (a <= 3 lambda) holds it there
-        interval, reason = stop
+        interval, reason = rest
         result.feasible = False
         result.message = (
             f'infeasible: the planned profile stops on interval {interval} (s = '
@@ -338,7 +338,7 @@ def plan(problem: PlanningProblem, options: PlannerOptions = PlannerOptions(),
             and np.isfinite(acceleration)):
         timeline, result.plateaus = remove_oscillations(
             outcome.profile, problem.path, limits, options.oscillation_tolerance,
-            options.plateau_min_length)
+            options.plateau_min_length, robot=problem.robot)
     else:
         timeline = Timeline.from_profile(outcome.profile)
     result.timeline = timeline

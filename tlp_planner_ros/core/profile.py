@@ -34,7 +34,9 @@ def _stumpff(z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     Return S(z), C(z) and cosh(sqrt z) (cos for z < 0), accurate near z = 0.
 
     The series where |z| < 1e-3, sinh and cosh only where z is larger, sin and cos only
-    where it is below -1e-3 (each sample needs one of the three).
+    where it is below -1e-3 (each sample needs one of the three). The closed forms go
+    through the half angle, C = 2 sinh^2(r / 2) / r^2 (2 sin^2(r / 2) / r^2), which does not
+    cancel as (cosh r - 1) / r^2 does just above the switch (3e-13 relative there).
     """
     z = np.asarray(z, dtype=float)
     big_s = 1.0 + z / 6.0 * (1.0 + z / 20.0 * (1.0 + z / 42.0))
@@ -48,13 +50,13 @@ def _stumpff(z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         root = np.sqrt(magnitude)
         with np.errstate(over='ignore', invalid='ignore'):
             if hyperbolic:
-                odd, even = np.sinh(root), np.cosh(root)
-                big_c[index] = (even - 1.0) / magnitude
+                half_odd, half_even = np.sinh(0.5 * root), np.cosh(0.5 * root)
             else:
-                odd, even = np.sin(root), np.cos(root)
-                big_c[index] = (1.0 - even) / magnitude
-            big_s[index] = odd / root
-        cosh[index] = even
+                half_odd, half_even = np.sin(0.5 * root), np.cos(0.5 * root)
+            square = 2.0 * half_odd * half_odd  # cosh r - 1 (1 - cos r)
+            big_c[index] = square / magnitude
+            big_s[index] = 2.0 * half_odd * half_even / root
+            cosh[index] = 1.0 + square if hyperbolic else 1.0 - square
     return big_s, big_c, cosh
 
 
@@ -168,7 +170,8 @@ class Profile:
         guess = np.where(regular, 2.0 * h / np.where(denominator > 0, denominator, 1.0), 0.0)
         tau[regular] = _solve_interval_time(h[regular], v0[regular], self.b[regular],
                                             self.c[regular], guess[regular],
-                                            np.flatnonzero(regular), self.s)
+                                            np.flatnonzero(regular), self.s,
+                                            self.a[1:][regular] == 0.0)
         rest = ~regular
         far = np.where(self.kind == REST_START, self.a[1:], a0)
         tau[rest] = 3.0 * h[rest] / np.sqrt(far[rest])
@@ -211,9 +214,16 @@ class Profile:
 
 
 def _solve_interval_time(h: np.ndarray, v0: np.ndarray, b: np.ndarray, c: np.ndarray,
-                         guess: np.ndarray, indices: np.ndarray, grid: np.ndarray
-                         ) -> np.ndarray:
-    """Solve x(tau) = h on every interval at once: bracket, then safeguarded Newton."""
+                         guess: np.ndarray, indices: np.ndarray, grid: np.ndarray,
+                         touching: Optional[np.ndarray] = None) -> np.ndarray:
+    """
+    Solve x(tau) = h on every interval at once: bracket, then safeguarded Newton.
+
+    ``touching`` marks intervals that end at zero speed while braking (a goal at s-dot = 0
+    with s-ddot < 0): x only touches h there, at its turning point, a double root that
+    x(tau) = h resolves to sqrt(machine epsilon) only (2e-7 relative on a test interval), so
+    their time is that of x' = 0, a simple root.
+    """
     if h.size == 0:
         return h.copy()
     tau = np.empty_like(h)
@@ -221,6 +231,13 @@ def _solve_interval_time(h: np.ndarray, v0: np.ndarray, b: np.ndarray, c: np.nda
     tau[flat] = guess[flat]
     if np.all(flat):
         return tau
+    if touching is not None and np.any(touching & ~flat):
+        turning = touching & ~flat
+        tau[turning] = _turning_time(np.zeros(int(turning.sum())), guess[turning],
+                                     v0[turning], b[turning], c[turning])
+        flat = flat | turning
+        if np.all(flat):
+            return tau
     curved = ~flat
     tau[curved] = _newton_interval_time(h[curved], v0[curved], b[curved], c[curved],
                                         guess[curved], indices[curved], grid)
@@ -230,14 +247,34 @@ def _solve_interval_time(h: np.ndarray, v0: np.ndarray, b: np.ndarray, c: np.nda
 def _newton_interval_time(h: np.ndarray, v0: np.ndarray, b: np.ndarray, c: np.ndarray,
                           guess: np.ndarray, indices: np.ndarray, grid: np.ndarray
                           ) -> np.ndarray:
-    """Root of x(tau) = h by bracketing and Newton steps, bisection where Newton leaves."""
+    """
+    First root of x(tau) = h by bracketing and Newton steps, bisection where Newton leaves.
+
+    The bracket grows by doubling while x is below h and still rising. A time past the
+    turning point of x (x' <= 0: with c < 0 the closed form oscillates, and the guess
+    2 h / (v0 + v1) can lie beyond it) brackets the turning point instead, found by
+    bisection on the sign of x'; x reaches h before it, or exactly at it where the interval
+    ends at zero speed with s-ddot < 0 (x only touches h), or the profile stops.
+    """
     lo = np.zeros_like(h)
     hi = np.maximum(guess, 1e-300)
+    reach = h * (1.0 - 1e-11)
     for _ in range(80):
         with np.errstate(over='ignore', invalid='ignore'):
-            x, _, _, _ = _regular_state(hi, v0, b, c)
-        # a profile that stops exactly at the end of an interval only touches x = h
-        short = ~(x >= h * (1.0 - 1e-11))
+            x, xd, _, _ = _regular_state(hi, v0, b, c)
+        below = ~(x >= reach)
+        short = below & (xd > 0.0)
+        past = below & ~short
+        if np.any(past):
+            hi = np.where(past, _turning_time(lo, hi, v0, b, c, past), hi)
+            with np.errstate(over='ignore', invalid='ignore'):
+                x, _, _, _ = _regular_state(hi, v0, b, c)
+            stops = past & ~(x >= reach)
+            if np.any(stops):
+                bad = int(indices[np.flatnonzero(stops)[0]])
+                raise ValueError(f'profile stops inside interval {bad} (s = '
+                                 f'{grid[bad]:.6g} .. {grid[bad + 1]:.6g}): s-dot reaches '
+                                 'zero')
         if not np.any(short):
             break
         lo = np.where(short, hi, lo)
@@ -250,7 +287,10 @@ def _newton_interval_time(h: np.ndarray, v0: np.ndarray, b: np.ndarray, c: np.nd
     for _ in range(100):
         x, xd, _, _ = _regular_state(tau, v0, b, c)
         error = x - h
-        converged = np.abs(error) <= 1e-13 * h
+        # x within 1e-13 h of h, and tau within 1e-12 of the root: near a double root (an
+        # interval ending at zero speed while braking) the first holds far from it
+        converged = ((np.abs(error) <= 1e-13 * h) & (np.abs(error) <= 1e-12 * tau * xd)
+                     | (hi - lo <= 1e-15 * tau))
         if np.all(converged):
             break
         lo = np.where(error < 0.0, tau, lo)
@@ -260,6 +300,38 @@ def _newton_interval_time(h: np.ndarray, v0: np.ndarray, b: np.ndarray, c: np.nd
         bisect = ~np.isfinite(step) | (step < lo) | (step > hi)
         tau = np.where(converged, tau, np.where(bisect, 0.5 * (lo + hi), step))
     return tau
+
+
+def _turning_time(lo: np.ndarray, hi: np.ndarray, v0: np.ndarray, b: np.ndarray,
+                  c: np.ndarray, where: Optional[np.ndarray] = None) -> np.ndarray:
+    """
+    First time after ``lo`` where x' changes sign (x' > 0 at lo), by bisection.
+
+    ``hi`` is doubled first where x' is still positive there. Only the entries ``where``
+    (default all) are solved; the others keep ``hi``.
+    """
+    if where is None:
+        where = np.ones(lo.size, dtype=bool)
+    left, right = lo[where], hi[where]
+    v0, b, c = v0[where], b[where], c[where]
+    for _ in range(80):
+        with np.errstate(over='ignore', invalid='ignore'):
+            _, xd, _, _ = _regular_state(right, v0, b, c)
+        rising = xd > 0.0
+        if not np.any(rising):
+            break
+        left = np.where(rising, right, left)
+        right = np.where(rising, 2.0 * right, right)
+    for _ in range(64):
+        middle = 0.5 * (left + right)
+        with np.errstate(over='ignore', invalid='ignore'):
+            _, xd, _, _ = _regular_state(middle, v0, b, c)
+        rising = xd > 0.0
+        left = np.where(rising, middle, left)
+        right = np.where(rising, right, middle)
+    out = hi.copy()
+    out[where] = right
+    return out
 
 
 def sample_times(duration: float, rate: float) -> np.ndarray:

@@ -205,7 +205,7 @@ class _Seeds:
         Solve the coarse (6) and, unless ``mode`` is None, (7) or (12) (``mode``).
 
         Without a third-order ``mode`` (the second-order optimum as a method) the programs
-        (6) bound a at the interval midpoints too (``velocity_midpoints``).
+        (6) impose the limits at the interval midpoints too (``midpoint_rows``).
 
         The coarse third-order program is not solved when the coarse (6) already sends the
         fine one to the interior method (:meth:`interior`).
@@ -215,7 +215,7 @@ class _Seeds:
         releases the GIL while it solves); :meth:`for_third` waits for it.
         """
         self.model = model
-        self.velocity_midpoints = mode is None
+        self.midpoint_rows = mode is None
         self.margin = options.coarse_margin
         self.second: Optional[np.ndarray] = None
         self._third_feasible = False  # the coarse third-order program
@@ -232,7 +232,7 @@ class _Seeds:
         coarse = model.coarsened(factor)
         fine_node = model.coarse_nodes(factor)
         runner = _Runner(coarse, options, stop)
-        lp = second_order_lp(coarse, boundary, self.velocity_midpoints)
+        lp = second_order_lp(coarse, boundary, self.midpoint_rows)
         bar = runner.run('coarse (6)', lp, _velocity_guess(coarse))
         if not bar.optimal:
             return
@@ -365,7 +365,7 @@ def _velocity_guess(model: GridModel) -> np.ndarray:
 
 def _second(runner: _Runner, seeds: _Seeds, boundary: ParameterBoundary, name: str):
     """Solve (6); return (lp, solution)."""
-    lp = second_order_lp(runner.model, boundary, seeds.velocity_midpoints)
+    lp = second_order_lp(runner.model, boundary, seeds.midpoint_rows)
     return lp, runner.run(name, lp, *seeds.for_second(lp))
 
 
@@ -429,7 +429,7 @@ def boundary_linearisation(model: GridModel, previous: np.ndarray,
     to the profile's first-order prediction a_b + 2 b_b x (x the distance from the end),
     while that stays within a factor 2 of a_b and until a*_{p-1} reaches it (capped by the
     velocity bound). Any lambda > 0 keeps the linearised program inside the true one (the
-    tangent of the concave a^(-1/2) lies below it), so this changes how conservative the
+    tangent of the convex a^(-1/2) lies below it), so this changes how conservative the
     step is, never the feasibility of its result.
     """
     lam = np.array(previous, dtype=float, copy=True)
