@@ -14,7 +14,13 @@ that the only difference to TLP is the linearisation:
   form (5e) multiplied through by sqrt(a) > 0: sqrt(a_i) (r a_i + s b_i + t c_j) <= f;
 * ends at rest use the core's model: constant s-dddot over the first (last) interval,
   a_1 = 1.5 h_0 b_1, c = b_1 / (3 h_0) there, and the jerk at the rest point itself as a
-  bound on b_1.
+  bound on b_1;
+* every other interval traversable: a_j + h_j b_j >= 0, the middle Bernstein coefficient
+  of its quadratic a(x), so that a stays >= 0 between the grid points (the jerk rows,
+  multiplied by sqrt(a), loosen as a -> 0; without this row IPOPT's optimum for random
+  spline 0 dipped below zero inside an interval, a profile that never arrives). The core's
+  programs instead check their profiles for such stops and re-linearise
+  (:func:`.tlp._without_stops`).
 
 Rows are scaled by their limit (so that the constraint reads utilisation <= 1) and the
 objective, the trapezoidal integral of a (5a), by the starting point's value. IPOPT starts
@@ -139,6 +145,23 @@ def _rows(data: GridData) -> _Rows:
                            np.concatenate([n * scale, (0.75 * h[mid] * n + 0.5 * m) * scale,
                                            (0.25 * h[mid] * n + 0.5 * m) * scale]),
                            np.full(mid.size, -np.inf), g * scale))
+
+    # traversable intervals: the quadratic a(x) of an interval stays >= 0 between its grid
+    # points, imposed (sufficiently) on its middle Bernstein coefficient a_j + h_j b_j (its
+    # ends are bounded already). Without it IPOPT, whose jerk rows sqrt(a) (...) <= f
+    # loosen as a -> 0, met random spline 0 with a dip to a = -5.8e-5 inside an interval:
+    # no motion at all. Rest intervals have their own monotone model.
+    regular = np.ones(last, dtype=bool)
+    regular[0] &= not rest_start
+    regular[-1] &= not rest_goal
+    span = np.flatnonzero(regular)
+    if span.size:
+        size = model.a_max[span]
+        scale = 1.0 / np.where(np.isfinite(size) & (size > 0.0), size, 1.0)
+        row = np.arange(span.size)
+        blocks.append((np.concatenate([row, row]), np.concatenate([span, points + span]),
+                       np.concatenate([scale, h[span] * scale]), np.zeros(span.size),
+                       np.full(span.size, np.inf)))
 
     rows, cols, vals, lower, upper = [], [], [], [], []
     offset = 0
