@@ -29,10 +29,12 @@ SECTIONS = ('cases', 'acceleration', 'start', 'grid', 'memory', 'plots')
 METHOD_NOTES = {
     'TLP-ILM': 'the core planner, default options (`PlannerOptions()`: 10 ILM steps, '
                'oscillation removal, velocity and second-order rows at interval '
-               'midpoints), on the sampled '
-               'path.',
-    'LP baseline [2]': "the core's program (12): a-bar from (6), then one third-order LP "
-                       'with f a^(-1/2) replaced by f a-bar^(-1/2); raw profile.',
+               'midpoints in the third-order programs; its (6), only a linearisation point, '
+               'without midpoint rows, where they make the optimum degenerate), on the '
+               'sampled path.',
+    'LP baseline [2]': "the core's program (12): a-bar from (6) (TLP's, without midpoint "
+                       'rows), then one third-order LP with f a^(-1/2) replaced by '
+                       'f a-bar^(-1/2); raw profile.',
     'second-order (6)': "the core's program (6) alone (no jerk limit): the lower bound on "
                         "motion time in the core's discretisation (with midpoint velocity "
                         'and second-order rows); profile mapped as piecewise-linear a.',
@@ -55,7 +57,9 @@ METHOD_NOTES = {
               'a start acceleration cannot be imposed.',
     'IPOPT on (5)': "problem (5) in the core's third-order discretisation (a, b at the grid "
                     'points, c per interval, rows at both ends of each interval, midpoint '
-                    'velocity and second-order rows, the same rest-end model) with the exact '
+                    'velocity and second-order rows, the same rest-end model, and every other '
+                    'interval traversable, a_j + h_j b_j >= 0, so that a >= 0 between grid '
+                    'points) with the exact '
                     "sqrt(a) (r a + s b + t c) <= f, CasADi `nlpsol('ipopt')` (MUMPS), "
                     "started from the LP baseline and run to IPOPT's convergence; its (a, b) "
                     'timed with `Profile.third_order`. Planning time includes the LP start, '
