@@ -116,23 +116,20 @@ class _BandSystem:
         size = position.size
         self.storage_rows = 3 * bandwidth + 1
         length = self.storage_rows * size
-        first, second, product = _row_products(inequality)
+        places, product = _row_products(inequality, position, bandwidth)
         counts = np.diff(inequality.indptr)
         # the pairs come row by row and go to distinct band places: a CSC matrix (one
         # column per row) as it is, nothing to sort or sum
         self.gather = sp.csc_matrix(
-            (product, self._flat(position[first], position[second]),
-             np.concatenate([[0], np.cumsum(counts * counts)])),
+            (product, places, np.concatenate([[0], np.cumsum(counts * counts)])),
             shape=(length, inequality.shape[0]))
         variables = np.arange(columns)
         multipliers = columns + np.arange(equality.shape[0])
         self.diagonal = self._flat(position[variables], position[variables])
         self.multiplier_diagonal = self._flat(position[multipliers], position[multipliers])
-        base = np.zeros(length)
         rows, cols = position[columns + equality.row], position[equality.col]
-        np.add.at(base, self._flat(rows, cols), equality.data)
-        np.add.at(base, self._flat(cols, rows), equality.data)
-        self.base = base
+        self.base = np.bincount(np.concatenate([self._flat(rows, cols), self._flat(cols, rows)]),
+                                np.concatenate([equality.data, equality.data]), length)
         self._rhs = np.empty(size)
 
     def _flat(self, i: np.ndarray, j: np.ndarray) -> np.ndarray:
@@ -167,28 +164,35 @@ class _BandSystem:
         return solution[self.position[:self.columns]], solution[self.position[self.columns:]]
 
 
-def _row_products(matrix: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _row_products(matrix: sp.csr_matrix, position: np.ndarray, bandwidth: int
+                  ) -> tuple[np.ndarray, np.ndarray]:
     """
-    Return (column p, column q, a_rp a_rq) for every ordered pair of a row's entries.
+    Return (band place, a_rp a_rq) for every ordered pair (p, q) of a row's entries.
 
-    ``matrix`` has its rows sorted by their number of entries, so that handling the rows of
-    one length together still gives the pairs row by row (k^2 for a row of k entries), as
-    a CSC matrix with one column per row wants them.
+    The band place is that of entry (position p, position q) in the flattened LAPACK band
+    storage (:meth:`_BandSystem._flat`). ``matrix`` has its rows sorted by their number of
+    entries, so that handling the rows of one length together still gives the pairs row by
+    row (k^2 for a row of k entries), as a CSC matrix with one column per row wants them.
     """
     indptr, indices, data = matrix.indptr, matrix.indices, matrix.data
     counts = np.diff(indptr)
+    size = position.size
+    # band places fit 32 bits for any grid this method takes (3 bw + 1 rows of the size)
+    index_type = np.int32 if (3 * bandwidth + 1) * size < 2 ** 31 else np.int64
+    position = position.astype(index_type)
     parts = []
     for count in np.unique(counts[counts > 0]):  # a few row lengths (2 to 4 entries)
         rows = np.flatnonzero(counts == count)
-        entries = indptr[rows][:, None] + np.arange(count)
-        cols, vals = indices[entries], data[entries]
-        shape = (rows.size, count, count)
-        parts.append((np.broadcast_to(cols[:, :, None], shape).ravel(),
-                      np.broadcast_to(cols[:, None, :], shape).ravel(),
-                      (vals[:, :, None] * vals[:, None, :]).ravel()))
+        entries = indptr[rows][:, None] + np.arange(count, dtype=indptr.dtype)
+        places, vals = position[indices[entries]], data[entries]
+        # (2 bw + i - j) size + j for i = place p, j = place q, in one buffer
+        flat = places[:, :, None] - places[:, None, :]
+        flat += 2 * bandwidth
+        flat *= size
+        flat += places[:, None, :]
+        parts.append((flat.reshape(-1), (vals[:, :, None] * vals[:, None, :]).reshape(-1)))
     if not parts:
-        empty = np.zeros(0, dtype=np.intp)
-        return empty, empty, np.zeros(0)
+        return np.zeros(0, dtype=index_type), np.zeros(0)
     return tuple(np.concatenate(part) for part in zip(*parts))
 
 
