@@ -688,6 +688,10 @@ def test_a_dependent_binding_set_loses_a_member_of_the_dependency():
     kept = lp_module._independent(matrix[[0, 2]], none[:2], np.zeros(2, dtype=bool),
                                   np.array([0, 1, 3]), 2)
     assert kept.size == 2 and 0 in kept  # row 1 (x1 <= 1) and the bound on x1 are parallel
+    # the same with the banded factorisation (columns in a given order)
+    kept = lp_module._independent(matrix, none, np.zeros(2, dtype=bool), np.arange(3), 2,
+                                  np.array([1, 0]))
+    assert kept.size == 2 and 2 in kept
     # no surplus: nothing to do
     np.testing.assert_array_equal(
         lp_module._independent(matrix, none, np.zeros(2, dtype=bool), np.arange(2), 2),
@@ -716,7 +720,7 @@ def test_basis_guessed_at_the_interior_point_needs_few_simplex_iterations(monkey
         return
     assert seeded.iterations <= 10, seeded.interior
     monkeypatch.setattr(lp_module, '_independent', lambda matrix, equality, fixed, tight,
-                        slots: tight)
+                        slots, order=None: tight)
     by_slack = solve(lp, LAZY, interior=True)
     assert by_slack.objective == pytest.approx(seeded.objective, rel=SOLVER_RTOL)
     assert by_slack.iterations > 20 * max(seeded.iterations, 1)

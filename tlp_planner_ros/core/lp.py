@@ -31,10 +31,11 @@ from dataclasses import dataclass, field, replace
 import os
 import threading
 import time
-from typing import Optional, Sequence
+from typing import Callable, Optional, Sequence
 
 import highspy
 import numpy as np
+from scipy.linalg import cho_solve_banded, cholesky_banded
 import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
@@ -1045,7 +1046,10 @@ def _basis_at(lp: LinearProgram, rows: np.ndarray, point: np.ndarray, per_point:
         closeness = np.concatenate([row_slack, np.where(fixed, np.inf, bound_slack)])
         tight = candidates[closeness[candidates] <= binding]
         slots = point.size - int(equality.sum()) - int(fixed.sum())
-        tight = _independent(matrix, equality, fixed, tight, slots)
+        # columns along the path: a and b of grid point i next to each other
+        along = np.argsort(2 * lp.column_node + (np.arange(point.size) >= lp.structure[1]),
+                           kind='stable')
+        tight = _independent(matrix, equality, fixed, tight, slots, along)
         candidates = np.setdiff1d(candidates, tight, assume_unique=True)
     chosen = candidates[:0]
     if per_point:
@@ -1080,7 +1084,8 @@ _MAX_SURPLUS = 8
 
 
 def _independent(matrix: sp.csr_matrix, equality: np.ndarray, fixed: np.ndarray,
-                 tight: np.ndarray, slots: int) -> np.ndarray:
+                 tight: np.ndarray, slots: int, order: Optional[np.ndarray] = None
+                 ) -> np.ndarray:
     """
     Return ``tight`` less the rows or bounds that make it linearly dependent.
 
@@ -1093,9 +1098,11 @@ def _independent(matrix: sp.csr_matrix, equality: np.ndarray, fixed: np.ndarray,
     iterations). The dependency is a vector y with y^T M = 0 over the rows M of the
     equalities, the binding rows and bounds and the fixed columns; any member of its
     support can go. y is the part of a fixed vector orthogonal to the range of M, found with
-    one sparse factorisation of M^T M (banded along the path). The member with the largest
-    |y| goes, once per surplus row, at most ``_MAX_SURPLUS`` times (beyond that the caller's
-    ranking by slack decides, and :func:`_factorises` checks the result).
+    one factorisation of M^T M: banded Cholesky with the columns in ``order`` (along the
+    path; 0.5 ms on the butterfly), a sparse LU without it or when that band is wide. The
+    member with the largest |y| goes, once per surplus row, at most ``_MAX_SURPLUS`` times
+    (beyond that the caller's ranking by slack decides, and :func:`_factorises` checks the
+    result).
     """
     count = matrix.shape[0]
     columns = matrix.shape[1]
@@ -1114,13 +1121,11 @@ def _independent(matrix: sp.csr_matrix, equality: np.ndarray, fixed: np.ndarray,
             sp.csr_matrix((np.ones(bounds.size), (np.arange(bounds.size), bounds)),
                           shape=(bounds.size, columns)),
             equalities, fixed_rows]).tocsr()
-        gram = (members.T @ members).tocsc()
-        try:
-            solve = splu(gram)
-        except RuntimeError:  # the fixed part is dependent itself: leave it to the ranking
+        solve = _gram_solver(members, order)
+        if solve is None:  # the fixed part is dependent itself: leave it to the ranking
             return tight
         vector = probe.standard_normal(members.shape[0])
-        dependency = np.abs(vector - members @ solve.solve(members.T @ vector))
+        dependency = np.abs(vector - members @ solve(members.T @ vector))
         largest = float(np.max(dependency[:tight.size]))
         if not largest > 1e-9 * max(float(np.max(dependency)), 1e-300) or largest < 1e-8:
             return tight  # no dependency among them after all
@@ -1128,6 +1133,36 @@ def _independent(matrix: sp.csr_matrix, equality: np.ndarray, fixed: np.ndarray,
         ordered = np.concatenate([rows, bounds + count])
         tight = np.delete(ordered, int(np.argmax(dependency[:tight.size])))
     return tight
+
+
+def _gram_solver(members: sp.csr_matrix, order: Optional[np.ndarray],
+                 widest: int = 16) -> Optional[Callable[[np.ndarray], np.ndarray]]:
+    """Return a solver of (M^T M) w = r for M = ``members``, None if M^T M is singular."""
+    gram = (members.T @ members).tocoo()
+    if order is not None:
+        place = np.empty_like(order)
+        place[order] = np.arange(order.size)
+        i, j = place[gram.row], place[gram.col]
+        upper = i <= j
+        width = int(np.max(j[upper] - i[upper])) if np.any(upper) else 0
+        if width <= widest:
+            band = np.zeros((width + 1, order.size))
+            band[width + i[upper] - j[upper], j[upper]] = gram.data[upper]
+            try:
+                factor = cholesky_banded(band)
+            except np.linalg.LinAlgError:
+                return None
+
+            def banded(rhs: np.ndarray) -> np.ndarray:
+                solution = np.empty_like(rhs)
+                solution[order] = cho_solve_banded((factor, False), rhs[order])
+                return solution
+            return banded
+    try:
+        lu = splu(gram.tocsc())
+    except RuntimeError:
+        return None
+    return lu.solve
 
 
 def _factorises(highs: highspy.Highs, matrix: sp.csr_matrix, scale: np.ndarray) -> bool:
