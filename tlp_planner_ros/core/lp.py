@@ -1046,10 +1046,11 @@ def _basis_at(lp: LinearProgram, rows: np.ndarray, point: np.ndarray, per_point:
         closeness = np.concatenate([row_slack, np.where(fixed, np.inf, bound_slack)])
         tight = candidates[closeness[candidates] <= binding]
         slots = point.size - int(equality.sum()) - int(fixed.sum())
-        # columns along the path: a and b of grid point i next to each other
-        along = np.argsort(2 * lp.column_node + (np.arange(point.size) >= lp.structure[1]),
-                           kind='stable')
-        tight = _independent(matrix, equality, fixed, tight, slots, along)
+        if tight.size > slots:  # a degenerate vertex
+            # columns along the path: a and b of grid point i next to each other
+            along = np.argsort(2 * lp.column_node
+                               + (np.arange(point.size) >= lp.structure[1]), kind='stable')
+            tight = _independent(matrix, equality, fixed, tight, slots, along)
         candidates = np.setdiff1d(candidates, tight, assume_unique=True)
     chosen = candidates[:0]
     if per_point:
@@ -1099,7 +1100,8 @@ def _independent(matrix: sp.csr_matrix, equality: np.ndarray, fixed: np.ndarray,
     equalities, the binding rows and bounds and the fixed columns; any member of its
     support can go. y is the part of a fixed vector orthogonal to the range of M, found with
     one factorisation of M^T M: banded Cholesky with the columns in ``order`` (along the
-    path; 0.5 ms on the butterfly), a sparse LU without it or when that band is wide. The
+    path; the whole search 2.5 ms on the butterfly, 3.4 ms with a sparse LU), the sparse LU
+    without an order or when that band is wide. The
     member with the largest |y| goes, once per surplus row, at most ``_MAX_SURPLUS`` times
     (beyond that the caller's ranking by slack decides, and :func:`_factorises` checks the
     result).

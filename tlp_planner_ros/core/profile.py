@@ -231,14 +231,13 @@ def _solve_interval_time(h: np.ndarray, v0: np.ndarray, b: np.ndarray, c: np.nda
     tau[flat] = guess[flat]
     if np.all(flat):
         return tau
-    if touching is not None and np.any(touching & ~flat):
-        turning = touching & ~flat
+    turning = ~flat & touching if touching is not None else np.zeros_like(flat)
+    if np.any(turning):
         tau[turning] = _turning_time(np.zeros(int(turning.sum())), guess[turning],
                                      v0[turning], b[turning], c[turning])
-        flat = flat | turning
-        if np.all(flat):
-            return tau
-    curved = ~flat
+    curved = ~flat & ~turning
+    if not np.any(curved):
+        return tau
     tau[curved] = _newton_interval_time(h[curved], v0[curved], b[curved], c[curved],
                                         guess[curved], indices[curved], grid)
     return tau
@@ -271,18 +270,13 @@ def _newton_interval_time(h: np.ndarray, v0: np.ndarray, b: np.ndarray, c: np.nd
                 x, _, _, _ = _regular_state(hi, v0, b, c)
             stops = past & ~(x >= reach)
             if np.any(stops):
-                bad = int(indices[np.flatnonzero(stops)[0]])
-                raise ValueError(f'profile stops inside interval {bad} (s = '
-                                 f'{grid[bad]:.6g} .. {grid[bad + 1]:.6g}): s-dot reaches '
-                                 'zero')
+                raise _stops_inside(indices, grid, stops)
         if not np.any(short):
             break
         lo = np.where(short, hi, lo)
         hi = np.where(short, 2.0 * hi, hi)
     else:
-        bad = int(indices[np.flatnonzero(short)[0]])
-        raise ValueError(f'profile stops inside interval {bad} '
-                         f'(s = {grid[bad]:.6g} .. {grid[bad + 1]:.6g}): s-dot reaches zero')
+        raise _stops_inside(indices, grid, short)
     tau = np.clip(guess, lo, hi)
     for _ in range(100):
         x, xd, _, _ = _regular_state(tau, v0, b, c)
@@ -300,6 +294,13 @@ def _newton_interval_time(h: np.ndarray, v0: np.ndarray, b: np.ndarray, c: np.nd
         bisect = ~np.isfinite(step) | (step < lo) | (step > hi)
         tau = np.where(converged, tau, np.where(bisect, 0.5 * (lo + hi), step))
     return tau
+
+
+def _stops_inside(indices: np.ndarray, grid: np.ndarray, mask: np.ndarray) -> ValueError:
+    """Return the error for the first interval in ``mask`` that x never leaves."""
+    bad = int(indices[np.flatnonzero(mask)[0]])
+    return ValueError(f'profile stops inside interval {bad} '
+                      f'(s = {grid[bad]:.6g} .. {grid[bad + 1]:.6g}): s-dot reaches zero')
 
 
 def _turning_time(lo: np.ndarray, hi: np.ndarray, v0: np.ndarray, b: np.ndarray,
