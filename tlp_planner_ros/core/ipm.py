@@ -247,6 +247,18 @@ def _step(value: np.ndarray, change: np.ndarray) -> float:
     return 1.0 if ratio >= -1.0 else -1.0 / ratio
 
 
+def _dot(left: np.ndarray, right: np.ndarray) -> float:
+    """
+    Return the inner product of two row vectors, without BLAS.
+
+    OpenBLAS splits a dot product of more than 10 000 entries over its threads, and its
+    idle threads then spin for a while: over the interior method's rows (15 751 on the
+    butterfly (7), 36 022 on the Franka one) that kept a second core busy for the whole
+    plan (CPU time 1.9 x the wall time on the butterfly and Franka cases, no faster).
+    """
+    return float(np.einsum('i,i->', left, right))
+
+
 def _max_abs(values: np.ndarray) -> float:
     return float(np.max(np.abs(values))) if values.size else 0.0
 
@@ -399,10 +411,10 @@ def _run(system: _BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray,
         rp -= u
         rl = x - lo - wl
         ru = hi - x - wu
-        s_z = s @ z
+        s_z = _dot(s, z)
         mu = (s_z + wl @ vl + wu @ vu) / count
         primal = c @ x
-        dual = -(u @ z) - (e @ y) + lo @ vl - hi @ vu
+        dual = -_dot(u, z) - (e @ y) + lo @ vl - hi @ vu
         primal_residual = max(_max_abs(rp) / rhs_scale, _max_abs(re) / equality_scale,
                               _max_abs(rl), _max_abs(ru))
         dual_residual = _max_abs(rd) / cost_scale
@@ -471,7 +483,7 @@ def _run(system: _BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray,
         ap = min(_step(s, ds), _step(wl, dwl), _step(wu, dwu))
         ad = min(_step(z, dz), _step(vl, dvl), _step(vu, dvu))
         # (s + ap ds) . (z + ad dz), term by term, and the same for the bounds
-        mu_affine = (s_z + ad * (s @ dz) + ap * (ds @ z) + ap * ad * (ds @ dz)
+        mu_affine = (s_z + ad * _dot(s, dz) + ap * _dot(ds, z) + ap * ad * _dot(ds, dz)
                      + (wl + ap * dwl) @ (vl + ad * dvl)
                      + (wu + ap * dwu) @ (vu + ad * dvu)) / count
         target = (mu_affine / mu) ** 3 * mu
