@@ -29,6 +29,7 @@ tlp_planner:
     max_grid_points: 20000
     max_waypoints: 10000
     ilm_steps: 10
+    between_grid_points: true           # also hold the limits between grid points (false: at them only)
     oscillation_tolerance: 0.01
     interpolation_rate: 1000.0          # Hz: trajectory samples and the command stream
     # Topic-driven replanning.

@@ -296,6 +296,7 @@ class PlannerNode(Node):
                         grid_points=grid, ilm_steps=config.ilm_steps,
                         oscillation_tolerance=config.oscillation_tolerance,
                         sample_rate=config.interpolation_rate,
+                        between_grid_points=config.between_grid_points,
                         blend_time=config.replan_blend_time,
                         blend_attempts=config.replan_blend_attempts)
 

@@ -108,6 +108,9 @@ def parameter_specs(panda: bool = True) -> list[ParamSpec]:
         ParamSpec('max_waypoints', 10000, 'largest number of waypoints or poses per request',
                   integer_range=(2, 1000000)),
         ParamSpec('ilm_steps', 10, 'ILM steps M of Algorithm 1', integer_range=(1, 1000)),
+        ParamSpec('between_grid_points', True,
+                  'also hold every limit between the grid points (rows where the plan exceeds '
+                  'one inside an interval; false: at the grid points only, as the paper)'),
         ParamSpec('oscillation_tolerance', 0.01,
                   'feedrate oscillation tolerance (fraction of the feedrate limit)',
                   float_range=(0.0, 1.0), constraints='strictly between 0 and 1'),
@@ -198,6 +201,7 @@ class NodeConfig:
     ilm_steps: int
     oscillation_tolerance: float
     interpolation_rate: float
+    between_grid_points: bool
     replan_lead_time: float
     replan_grid_points: int
     replan_blend_time: float
@@ -417,6 +421,9 @@ def build_config(values: Mapping[str, Any], robot: RobotModel) -> NodeConfig:
     stream = values.get('stream_commands', False)
     if not isinstance(stream, bool):
         raise ValueError(f'stream_commands: expected true or false, got {stream!r}')
+    between = values.get('between_grid_points', True)
+    if not isinstance(between, bool):
+        raise ValueError(f'between_grid_points: expected true or false, got {between!r}')
     return NodeConfig(
         limits=limits, method=method, grid_points=grid, max_grid_points=max_grid,
         max_waypoints=_whole('max_waypoints', values.get('max_waypoints', 10000), 2, 1000000),
@@ -427,6 +434,7 @@ def build_config(values: Mapping[str, Any], robot: RobotModel) -> NodeConfig:
         interpolation_rate=_number('interpolation_rate',
                                    values.get('interpolation_rate', 1000.0), 1.0,
                                    MAX_INTERPOLATION_RATE),
+        between_grid_points=between,
         replan_lead_time=_number('replan_lead_time', values.get('replan_lead_time', 0.5),
                                  0.0, 60.0, True),
         replan_grid_points=replan_grid,

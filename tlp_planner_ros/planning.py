@@ -39,6 +39,7 @@ class Settings:
     ilm_steps: int = 10
     oscillation_tolerance: float = 0.01
     sample_rate: float = 1000.0
+    between_grid_points: bool = True
     blend_time: float = 0.2
     blend_attempts: int = 4
 
@@ -52,6 +53,7 @@ class Settings:
         return PlannerOptions(method=self.method, grid_points=None, ilm_steps=self.ilm_steps,
                               sample_rate=self.sample_rate,
                               oscillation_tolerance=self.oscillation_tolerance,
+                              between_grid_points=self.between_grid_points,
                               solver=SolverOptions(diagnose=diagnose))
 
 

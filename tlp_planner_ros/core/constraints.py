@@ -52,6 +52,9 @@ class Constraint(ABC):
     """A limit along the path; override whichever of the three orders it contributes to."""
 
     kind: str = 'constraint'
+    #: True when evaluating the coefficients costs a model evaluation per point (joint
+    #: torques): checked at fewer points between grid points (:mod:`.interior`)
+    costly: bool = False
 
     def velocity_bound(self, path: PathSamples) -> Optional[np.ndarray]:
         """Upper bound on a = s-dot^2 at each grid point, shape (N,), inf where unbounded."""

@@ -268,6 +268,7 @@ class TorqueConstraint(Constraint):
     """
 
     kind = 'torque'
+    costly = True
 
     def __init__(self, robot: RobotModel, upper: np.ndarray, lower: np.ndarray,
                  names: Sequence[str] = ()) -> None:

@@ -346,6 +346,38 @@ class LinearProgram:
     # the entries of ``matrix`` column by column: a permutation of ``matrix.data`` and each
     # column's start in it (None: found when needed); shared by programs of one template
     column_entries: Optional[tuple[np.ndarray, np.ndarray]] = None
+    # each column's largest coefficient in magnitude, when known (programs with rows
+    # appended: :meth:`with_rows`)
+    column_largest: Optional[np.ndarray] = None
+    #: rows appended by :meth:`with_rows`
+    appended: int = 0
+
+    def with_rows(self, matrix: sp.csr_matrix, upper: np.ndarray, label: np.ndarray,
+                  node: np.ndarray) -> 'LinearProgram':
+        """
+        Return the program with the inequality rows ``matrix`` x <= ``upper`` appended.
+
+        The rows are scaled as the others (by their largest coefficient) and each is a group
+        of its own. The new program :func:`continues` this one: a basis of this program, with
+        the new rows basic, is a basis of it, so it is warm started from this one's.
+        """
+        count = int(matrix.shape[0])
+        lower = np.full(count, -INF)
+        upper = np.array(upper, dtype=float)
+        rows = _scale_rows(sp.csr_matrix(matrix, copy=True), lower, upper, 0)
+        total = self.matrix.shape[0] + count
+        group_start = int(self.row_group.max()) + 1 if self.row_group.size else 0
+        largest = np.maximum(_column_largest(self), abs(rows).max(axis=0).toarray().ravel())
+        return replace(
+            self, matrix=sp.vstack([self.matrix, rows], format='csr'),
+            row_lower=np.concatenate([self.row_lower, lower]),
+            row_upper=np.concatenate([self.row_upper, upper]),
+            row_label=np.concatenate([self.row_label, label]),
+            row_node=np.concatenate([self.row_node, node]),
+            row_group=np.concatenate([self.row_group,
+                                      group_start + np.arange(count)]),
+            structure=self.structure + (('rows', total),), column_entries=None,
+            column_largest=largest, appended=self.appended + count)
 
     @property
     def column_node(self) -> np.ndarray:
@@ -353,6 +385,19 @@ class LinearProgram:
         points = int(self.structure[1])
         column = np.arange(self.cost.size)
         return np.where(column < points, column, column - points)
+
+
+def continues(previous: Optional[tuple], structure: tuple) -> bool:
+    """
+    Return True if a program of ``structure`` is one of ``previous`` or extends it.
+
+    A program extends another when it has all its rows, in the same order, and more after
+    them (:meth:`LinearProgram.with_rows`): the other's basis and working set carry over.
+    """
+    if previous is None or len(structure) < len(previous):
+        return False
+    return tuple(structure[:len(previous)]) == tuple(previous) and all(
+        isinstance(part, tuple) and part[:1] == ('rows',) for part in structure[len(previous):])
 
 
 def rest_jerk_bound(model: GridModel, node: int, h: float) -> float:
@@ -942,6 +987,20 @@ class LpSolution:
     interior: str = ''
 
 
+def _column_largest(lp: LinearProgram) -> np.ndarray:
+    """Return each column's largest coefficient in magnitude."""
+    if lp.column_largest is not None:
+        return lp.column_largest
+    if lp.column_entries is None:
+        return abs(lp.matrix).max(axis=0).toarray().ravel()
+    # a template's programs: the entries are grouped by column once for all
+    permutation, starts = lp.column_entries
+    largest = np.zeros(lp.matrix.shape[1])
+    used = starts[:-1] < starts[1:]
+    largest[used] = np.maximum.reduceat(np.abs(lp.matrix.data[permutation]), starts[:-1][used])
+    return largest
+
+
 def column_scale(lp: LinearProgram) -> np.ndarray:
     """
     Return power-of-two column factors that bring each column's largest coefficient near 1.
@@ -951,14 +1010,7 @@ def column_scale(lp: LinearProgram) -> np.ndarray:
     do and is switched off (it cost a tenth of the solve time, mostly in re-solving after
     unscaling). Powers of two scale without rounding.
     """
-    if lp.column_entries is None:
-        largest = abs(lp.matrix).max(axis=0).toarray().ravel()
-    else:  # a template's programs: the entries are grouped by column once for all
-        permutation, starts = lp.column_entries
-        largest = np.zeros(lp.matrix.shape[1])
-        used = starts[:-1] < starts[1:]
-        largest[used] = np.maximum.reduceat(np.abs(lp.matrix.data[permutation]),
-                                            starts[:-1][used])
+    largest = _column_largest(lp)
     scale = np.ones(largest.size)
     used = largest > 0.0
     scale[used] = np.exp2(np.round(-np.log2(largest[used])))
@@ -1237,15 +1289,17 @@ def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
 
     Each round adds, per group of rows bounding the same quantity from the same side at the
     same place (``LinearProgram.row_group``), only the most violated row.
-    ``warm_start`` from a program of the same shape (``LinearProgram.structure``) gives the
+    ``warm_start`` from a program of the same shape (``LinearProgram.structure``), or one
+    this program extends (:func:`continues`), gives the
     initial working set and basis; otherwise the working set starts with the tightest row of
     every group at ``initial_point`` (a guess of the solution, such as the previous
     program's), or empty. With ``seed_margin``, only groups whose tightest row is violated
     or within that relative margin of binding at ``initial_point`` are seeded (for guesses
     close to the solution; the slack is relative to |upper| plus the size of the row's terms
     there, since a row scaled near zero velocity has a tiny bound). ``seed_rows`` (a mask)
-    joins the initial working set, and with ``seed_basis`` the simplex starts from a basis
-    guessed at ``initial_point`` instead of the slack basis.
+    joins the initial working set (with a warm start: rows known to be violated, added to
+    the loaded basis before the first round), and with ``seed_basis`` the simplex starts
+    from a basis guessed at ``initial_point`` instead of the slack basis.
 
     A program that HiGHS neither solves to optimality nor proves infeasible with the
     columns scaled here (``options.scale_columns``) or from a guessed basis
@@ -1323,11 +1377,17 @@ def _solve(lp: LinearProgram, options: SolverOptions, warm_start: Optional[LpSol
     total_rows = lp.matrix.shape[0]
     equality = lp.row_label < 0
     same_shape = (warm_start is not None and warm_start.basis is not None
-                  and warm_start.structure == lp.structure)
+                  and continues(warm_start.structure, lp.structure))
+    # rows appended since the warm start's program (LinearProgram.with_rows)
+    appended = 0
+    if same_shape:
+        known = (warm_start.working.size if warm_start.working is not None
+                 else len(warm_start.basis.row_status))
+        appended = total_rows - known
     if not options.lazy_rows:
         working = np.ones(total_rows, dtype=bool)
     elif same_shape and warm_start.working is not None:
-        working = warm_start.working.copy()
+        working = np.concatenate([warm_start.working, np.zeros(appended, dtype=bool)])
     else:
         working = equality.copy()
         if initial_point is not None:
@@ -1340,7 +1400,7 @@ def _solve(lp: LinearProgram, options: SolverOptions, warm_start: Optional[LpSol
         if seed_rows is not None:
             working |= seed_rows
     use_basis = same_shape and (warm_start.working is None
-                                or np.array_equal(warm_start.working, working))
+                                or np.array_equal(warm_start.working, working[:known]))
     highs.setOptionValue('presolve', 'off' if use_basis or options.lazy_rows
                          or not options.presolve else 'on')
     started = time.perf_counter()
@@ -1352,7 +1412,21 @@ def _solve(lp: LinearProgram, options: SolverOptions, warm_start: Optional[LpSol
                            and np.all(order[1:] > order[:-1]) else lp.matrix[order])
     _pass(highs, lp, order, loaded, col_scale)
     if use_basis:
-        highs.setBasis(warm_start.basis)
+        basis = warm_start.basis
+        if not options.lazy_rows and appended:  # every row loaded: the new ones basic
+            basis = highspy.HighsBasis()
+            basis.col_status = warm_start.basis.col_status
+            basis.row_status = (list(warm_start.basis.row_status)
+                                + [highspy.HighsBasisStatus.kBasic] * appended)
+            basis.valid = True
+        highs.setBasis(basis)
+        if options.lazy_rows and seed_rows is not None:
+            # rows known to be violated: added now rather than after a first round
+            extra = np.flatnonzero(seed_rows & ~working)
+            if extra.size:
+                _add_rows(highs, lp, extra, col_scale)
+                working[extra] = True
+                order = np.concatenate([order, extra])
     elif seed_basis and initial_point is not None:
         rules = [(True, None), (False, None)]
         if binding is not None:

@@ -16,6 +16,7 @@ import numpy as np
 
 from .boundary import check_joint_states, check_within_limits, parameter_boundary
 from .constraints import Constraint, kinematic_constraints
+from .interior import InteriorPoints
 from .lp import GridModel, ParameterBoundary, SolverOptions
 from .oscillation import Plateau, remove_oscillations, tangential_limits
 from .problem import PlanningProblem
@@ -48,7 +49,9 @@ class PlannerOptions:
     and ``remove_oscillations`` is true (TLP only by default, so baselines show their raw
     profile). ``plateau_min_length`` overrides L_min of (15b). ``velocity_midpoints`` also
     bounds the velocity at interval midpoints (see :meth:`GridModel.build`).
-    ``sample_rate`` is the interpolation rate in Hz.
+    ``between_grid_points`` (TLP only) also holds every limit between the grid points: the
+    last program is solved again with rows wherever its profile exceeds a limit inside an
+    interval (:mod:`.interior`). ``sample_rate`` is the interpolation rate in Hz.
     """
 
     method: str = 'tlp'
@@ -59,6 +62,7 @@ class PlannerOptions:
     oscillation_tolerance: float = 0.01
     plateau_min_length: Optional[float] = None
     velocity_midpoints: bool = True
+    between_grid_points: bool = True
     boundary_tolerance: float = 1e-6
     solver: SolverOptions = field(default_factory=SolverOptions)
 
@@ -79,6 +83,9 @@ class PlannerOptions:
             _number('plateau_min_length', self.plateau_min_length,
                     "a length >= 0 (or None for the paper's L_min)", low=0.0,
                     inclusive=True)
+        for name in ('velocity_midpoints', 'between_grid_points'):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f'{name}: expected True or False, got {getattr(self, name)!r}')
         if not isinstance(self.solver, SolverOptions):
             raise ValueError(f'solver: expected SolverOptions, got {self.solver!r}')
 
@@ -290,15 +297,22 @@ def plan(problem: PlanningProblem, options: PlannerOptions = PlannerOptions(),
     midpoints = None
     if options.velocity_midpoints:
         midpoints = problem.path.evaluate(0.5 * (grid[:-1] + grid[1:]))
-    model = GridModel.build(geometry, build_constraints(problem), midpoints)
+    constraints = build_constraints(problem)
+    model = GridModel.build(geometry, constraints, midpoints)
     check_within_limits(model, boundary)
+    interior = None
+    if options.method == 'tlp' and options.between_grid_points:
+        def evaluate_interior() -> InteriorPoints:
+            return InteriorPoints.build(problem.path, constraints, grid)
+        interior = evaluate_interior
     stages['constraints'] = time.perf_counter() - started
 
     mark = time.perf_counter()
     if options.method == 'tlp':
         outcome = ALGORITHMS['tlp'](model, boundary, ilm_steps=options.ilm_steps,
                                     options=options.solver,
-                                    reference=_reference(problem, grid), stop=stop)
+                                    reference=_reference(problem, grid), stop=stop,
+                                    interior=interior)
     else:
         outcome = ALGORITHMS[options.method](model, boundary, options=options.solver,
                                              stop=stop)

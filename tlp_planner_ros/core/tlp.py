@@ -25,7 +25,8 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from .lp import (diagnose_infeasibility, GridModel, LinearProgram, LpSolution,
+from .interior import InteriorPoints
+from .lp import (continues, diagnose_infeasibility, GridModel, LinearProgram, LpSolution,
                  ParameterBoundary, second_order_lp, solve, SolverOptions, third_order_lp,
                  Violation)
 from .profile import Profile
@@ -135,13 +136,14 @@ class _Runner:
 
         ``guess`` (a point in the program's variables) seeds the working set otherwise,
         with ``margin`` as in :func:`.lp.solve`; ``interior``: try the interior-point
-        method first (cold starts only).
+        method first (cold starts only). ``rows`` joins the working set (warm started:
+        rows known to be violated).
         """
-        warm = self._last is not None and self._last.structure == lp.structure
+        warm = self._last is not None and continues(self._last.structure, lp.structure)
         result = solve(lp, self.options, warm_start=self._last if warm else None,
                        initial_point=None if warm else guess,
                        seed_margin=None if warm else margin,
-                       seed_rows=None if warm else rows,
+                       seed_rows=rows,
                        seed_basis=self.options.seed_basis and margin is not None,
                        interior=interior and not warm, stop=self.stop)
         if result.optimal:
@@ -336,6 +338,26 @@ class _Seeds:
         return guess, None, None
 
 
+class _Later:
+    """A value computed on the worker thread, or on first use without ``overlap``."""
+
+    def __init__(self, compute: Optional[Callable[[], object]], overlap: bool) -> None:
+        self._compute = compute
+        self._future: Optional[Future] = None
+        if compute is not None and overlap:
+            self._future = _worker().submit(compute)
+        self._done = compute is None
+        self._value: object = None
+
+    def value(self):
+        """Return the computed value, or None without a function; waits for the worker."""
+        if not self._done:
+            self._value = (self._future.result() if self._future is not None
+                           else self._compute())
+            self._done = True
+        return self._value
+
+
 _WORKER: Optional[ThreadPoolExecutor] = None
 _WORKER_LOCK = threading.Lock()
 
@@ -467,10 +489,10 @@ def _first_linearisation(model: GridModel, bar: LpSolution,
 
 
 def _without_stops(runner: _Runner, boundary: ParameterBoundary, lam: np.ndarray,
-                   result: LpSolution, damping: float = 0.5, attempts: int = 8
-                   ) -> LpSolution:
+                   lp: LinearProgram, result: LpSolution, damping: float = 0.5,
+                   attempts: int = 8) -> tuple[LinearProgram, LpSolution]:
     """
-    Return ``result``, or a re-linearised solution if its profile stops inside the path.
+    Return (``lp``, ``result``), re-linearised if the profile of ``result`` stops inside.
 
     A program linearised at lambda allows a <= 3 lambda only (the jerk rows of both signs
     need l(a; lambda) >= 0). Where the profile a of one program touches zero (far below
@@ -487,36 +509,91 @@ def _without_stops(runner: _Runner, boundary: ParameterBoundary, lam: np.ndarray
     model = runner.model
     a, b = _split_third(model, result.x)
     if Profile.third_order(model.s, a, b).rest_interval() is None:
-        return result
+        return lp, result
     lam = np.asarray(lam, dtype=float)
     for attempt in range(1, attempts + 1):
         lam = np.maximum(a, damping * lam)
-        damped = runner.run(f'damped re-linearisation {attempt}',
-                            third_order_lp(model, boundary, lam))
+        damped_lp = third_order_lp(model, boundary, lam)
+        damped = runner.run(f'damped re-linearisation {attempt}', damped_lp)
         if not damped.optimal:
-            return result
+            return lp, result
         a, b = _split_third(model, damped.x)
         if Profile.third_order(model.s, a, b).rest_interval() is None:
-            return damped
-    return result
+            return damped_lp, damped
+    return lp, result
+
+
+def _between_grid_points(runner: _Runner, interior: Optional[InteriorPoints],
+                         lp: LinearProgram, result: LpSolution, passes: int = 4
+                         ) -> tuple[LpSolution, int]:
+    """
+    Return ``result`` with the limits held between grid points too, and the rows added.
+
+    Each pass adds the rows :meth:`.interior.InteriorPoints.cuts` finds the profile
+    violates and solves the program again, warm started from the last basis with those
+    rows added to it (a few dual simplex pivots). Up to ``passes`` passes; a pass whose
+    program fails (which cannot happen in exact arithmetic unless the boundary state itself
+    breaks a limit inside its interval) keeps the last solution, and the verification of
+    the samples reports what is left.
+    """
+    if interior is None:
+        return result, lp.appended
+    model = runner.model
+    for attempt in range(1, passes + 1):
+        extended, fresh = _with_cuts(interior, lp, *_split_third(model, result.x))
+        if fresh is None:
+            break
+        tighter = runner.run(f'rows between grid points {attempt} ({fresh.sum()})', extended,
+                             rows=fresh)
+        if not tighter.optimal:
+            break
+        lp, result = extended, tighter
+    return result, lp.appended
+
+
+def _with_cuts(interior: Optional[InteriorPoints], lp: LinearProgram, a: np.ndarray,
+               b: np.ndarray) -> tuple[LinearProgram, Optional[np.ndarray]]:
+    """
+    Return ``lp`` with rows cutting off the profile (a, b) between grid points, and a mask.
+
+    The mask marks the new rows; without any, ``lp`` itself and None.
+    """
+    cuts = None if interior is None else interior.cuts(a, b, lp)
+    if cuts is None:
+        return lp, None
+    extended = lp.with_rows(*cuts)
+    fresh = np.zeros(extended.matrix.shape[0], dtype=bool)
+    fresh[lp.matrix.shape[0]:] = True
+    return extended, fresh
 
 
 def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10,
               options: SolverOptions = SolverOptions(),
               reference: Optional[np.ndarray] = None,
-              stop: Optional[StopCondition] = None) -> ProfileResult:
+              stop: Optional[StopCondition] = None,
+              interior: Optional[Callable[[], InteriorPoints]] = None) -> ProfileResult:
     """
     Algorithm 1: TLP, falling back to ILM with ``ilm_steps`` steps when (7) is infeasible.
 
     ``reference`` (NaN where unknown) replaces the linearisation point of (7) and of the
     last ILM step (the ones with the full boundary) where it is known. ``stop`` is checked
-    by every program (PlanningStopped).
+    by every program (PlanningStopped). With ``interior`` (a function that evaluates the
+    constraints between grid points, run on the worker thread while the first programs
+    are solved when ``options.overlap_seeds``) the last program gets rows wherever its
+    profile exceeds a limit between grid points (:func:`_between_grid_points`; their number
+    is ``objectives['rows_between_points']``).
     """
     if int(ilm_steps) < 1:
         raise ValueError(f'ilm_steps: expected at least 1, got {ilm_steps}')
     runner = _Runner(model, options, stop)
     seeds = _Seeds(model, boundary, options, 'tangent', stop)
-    lp6, bar = _second(runner, seeds, boundary, '(6)')
+    lp6 = second_order_lp(model, boundary, seeds.midpoint_rows)
+    seed = seeds.for_second(lp6)
+    # the constraints between grid points are evaluated on the worker thread while HiGHS,
+    # which releases the GIL, solves (6) (started earlier, they competed with the assembly
+    # of (6) for the GIL: 0.9 -> 7 ms)
+    between = _Later(interior, options.overlap_seeds)
+    bar = runner.run('(6)', lp6, *seed)
     if not bar.optimal:
         return runner.fail('tlp', 'second-order program (6)', lp6, bar)
     objectives = {'J_bar': bar.objective}
@@ -527,12 +604,22 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
         objectives['J_tilde'] = tilde.objective
         a_tilde, _ = _split_third(model, tilde.x)
         lp10 = third_order_lp(model, boundary, a_tilde)
-        star = runner.run('(10)', lp10)
+        # with rows where (7)'s profile exceeds a limit between grid points, linearised at
+        # it like the rest of (10): they join (10)'s first round instead of a pass after it
+        cut, fresh = _with_cuts(between.value(), lp10, a_tilde,
+                                _split_third(model, tilde.x)[1])
+        star = runner.run('(10)', cut, rows=fresh)
+        if star.optimal:
+            lp10 = cut
+        elif fresh is not None:  # those rows and the boundary state conflict: without them
+            star = runner.run('(10)', lp10)
         if not star.optimal:  # cannot happen in exact arithmetic: a-tilde is feasible in (10)
             return runner.fail('tlp', 'program (10)', lp10, star)
         # a stop is re-linearised from the point of (7), the program before the one that
         # held the profile at zero
-        star = _without_stops(runner, boundary, lam7, star)
+        lp10, star = _without_stops(runner, boundary, lam7, lp10, star)
+        star, objectives['rows_between_points'] = _between_grid_points(
+            runner, between.value(), lp10, star)
         objectives['J_star'] = star.objective
         a, b = _split_third(model, star.x)
         return ProfileResult(method='tlp', profile=Profile.third_order(model.s, a, b),
@@ -566,8 +653,11 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
         if not star.optimal:
             return runner.fail('tlp', 'incremental linearisation (11)', lp11, star, step,
                                ilm_steps)
-        star = _without_stops(runner, scaled, np.maximum(lam, bar0.x[:model.points]), star)
+        lp11, star = _without_stops(runner, scaled, np.maximum(lam, bar0.x[:model.points]),
+                                    lp11, star)
         previous = _split_third(model, star.x)[0]
+    star, objectives['rows_between_points'] = _between_grid_points(runner, between.value(),
+                                                                   lp11, star)
     objectives['J_star'] = star.objective
     a, b = _split_third(model, star.x)
     return ProfileResult(method='tlp', profile=Profile.third_order(model.s, a, b),

@@ -1,0 +1,143 @@
+"""Limits between grid points (core/interior.py): rows where the plan bulges over a limit."""
+
+import numpy as np
+import pytest
+
+from tlp_planner_ros.core.cases import butterfly_case, random_spline_case
+from tlp_planner_ros.core.constraints import kinematic_constraints
+from tlp_planner_ros.core.interior import InteriorPoints, TOLERANCE
+from tlp_planner_ros.core.limits import Limits
+from tlp_planner_ros.core.lp import (continues, GridModel, ParameterBoundary, solve,
+                                     SolverOptions, third_order_lp)
+from tlp_planner_ros.core.paths import SampledPath
+from tlp_planner_ros.core.planner import plan, PlannerOptions
+from tlp_planner_ros.core.tlp import solve_tlp
+
+GRID_ONLY = PlannerOptions(between_grid_points=False)
+
+
+def test_butterfly_jerk_held_between_grid_points():
+    """The butterfly's jerk bulged 3.9 % over its limit inside intervals; now it does not."""
+    problem = butterfly_case(1000)
+    grid_only = plan(problem, GRID_ONLY)
+    held = plan(problem)
+    assert grid_only.feasible and held.feasible
+    assert grid_only.verification.jerk > 1.03  # the defect this guards against
+    assert held.objectives['rows_between_points'] > 0
+    assert held.verification.within({'velocity': 1e-3, 'acceleration': 1e-3, 'jerk': 1e-3,
+                                     'feedrate': 1e-3})
+    assert held.motion_time == pytest.approx(grid_only.motion_time, rel=1e-4)
+    assert held.motion_time >= grid_only.motion_time
+
+
+def test_random_spline_every_kind_held_between_grid_points():
+    """On a 7-axis spline velocity, acceleration and jerk all bulged over; none does now."""
+    problem = random_spline_case(0)
+    grid_only = plan(problem, GRID_ONLY)
+    held = plan(problem)
+    assert grid_only.verification.acceleration > 1.005
+    assert grid_only.verification.jerk > 1.005
+    for kind in ('velocity', 'acceleration', 'jerk'):
+        assert getattr(held.verification, kind) <= 1.0 + 1e-3, kind
+    assert held.motion_time == pytest.approx(grid_only.motion_time, rel=5e-4)
+
+
+def test_other_methods_keep_the_paper_programs():
+    """The LP baseline and the second-order optimum are the paper's, rows at grid points."""
+    problem = butterfly_case(300)
+    for method in ('lp', 'second-order'):
+        default = plan(problem, PlannerOptions(method=method))
+        grid_only = plan(problem, PlannerOptions(method=method, between_grid_points=False))
+        assert default.motion_time == grid_only.motion_time
+        assert 'rows_between_points' not in default.objectives
+
+
+def _hump(h=0.5, excess=0.25):
+    """
+    Return a 1-axis straight line on 3 grid points and a profile peaking mid-interval.
+
+    On [0, h]: b goes from +1 to -1, so a(theta) = 1 + 2 h theta (1 - theta) peaks at the
+    midpoint, and the jerk sqrt(a) c (c = -2 / h) is largest in magnitude there. The jerk
+    limit is met at the grid points (a = 1) and exceeded where a > 1 + ``excess`` h.
+    """
+    s = np.array([0.0, h, 2 * h])
+    ones, zeros = np.ones((3, 1)), np.zeros((3, 1))
+    path = SampledPath(s, s[:, None], ones, zeros, zeros)
+    jerk = 2.0 / h * np.sqrt(1.0 + excess * h)
+    limits = Limits.symmetric(1, velocity=10.0, acceleration=10.0, jerk=jerk)
+    constraints = kinematic_constraints(limits)
+    model = GridModel.build(path.evaluate(s), constraints)
+    a = np.array([1.0, 1.0, 1.0])
+    b = np.array([1.0, -1.0, 1.0])  # on the second interval a dips instead: jerk within
+    return path, constraints, model, a, b, jerk
+
+
+def test_cuts_are_the_jerk_limit_where_the_profile_exceeds_it():
+    """Every fraction where |jerk| > J gets the tangent row, violated by the profile."""
+    h = 0.5
+    path, constraints, model, a, b, jerk = _hump(h)
+    interior = InteriorPoints.build(path, constraints, model.s)
+    lp = third_order_lp(model, ParameterBoundary(1.0, 1.0, 1.0, 1.0), a)
+    matrix, upper, label, node = interior.cuts(a, b, lp)
+    x = np.concatenate([a, b])
+    theta = np.arange(1, 8) / 8.0
+    a_theta = 1.0 + 2.0 * h * theta * (1.0 - theta)
+    over = 2.0 / h * np.sqrt(a_theta) > jerk * (1.0 + TOLERANCE)
+    # the first interval, where a(theta) > 1 + h / 4: fractions 2/8 .. 6/8, the lower limit
+    # (c < 0); on the second a(theta) <= 1, so |jerk| <= J
+    assert upper.size == over.sum() == 5
+    assert {lp.labels[k] for k in label} == {'jerk lower limit, axis 0'}
+    assert list(node) == [0] * 5
+    # at the profile the tangent row reads |c| - J / sqrt(a(theta)) > 0
+    residual = matrix @ x - upper
+    expected = np.sort(2.0 / h - jerk / np.sqrt(a_theta[over]))
+    assert np.sort(residual) == pytest.approx(expected, rel=1e-12)
+    assert np.all(residual > 0.0)
+
+
+def test_no_cuts_for_a_profile_within_its_limits():
+    """A profile that meets every limit between grid points needs no rows."""
+    path, constraints, model, a, b, _ = _hump(excess=0.3)
+    interior = InteriorPoints.build(path, constraints, model.s)
+    lp = third_order_lp(model, ParameterBoundary(1.0, 1.0, 1.0, 1.0), a)
+    assert interior.cuts(a, 0.4 * b, lp) is None  # a flatter hump
+
+
+def test_rows_appended_to_a_program_warm_start_from_its_basis():
+    """A program with cuts appended continues the last one: warm started, same optimum."""
+    problem = butterfly_case(400)
+    grid = problem.path.default_grid(problem.grid_points)
+    geometry = problem.path.evaluate(grid)
+    constraints = kinematic_constraints(problem.limits)
+    midpoints = problem.path.evaluate(0.5 * (grid[:-1] + grid[1:]))
+    model = GridModel.build(geometry, constraints, midpoints)
+    boundary = ParameterBoundary()
+    outcome = solve_tlp(model, boundary)
+    points = model.points
+    a = np.maximum(outcome.profile.a, 0.0)
+    lp = third_order_lp(model, boundary, a)
+    base = solve(lp)
+    b = base.x[points:]
+    interior = InteriorPoints.build(problem.path, constraints, grid)
+    cuts = interior.cuts(np.maximum(base.x[:points], 0.0), b, lp)
+    assert cuts is not None
+    extended = lp.with_rows(*cuts)
+    assert continues(lp.structure, extended.structure)
+    assert not continues(extended.structure, lp.structure)
+    assert extended.appended == cuts[1].size
+    fresh = np.zeros(extended.matrix.shape[0], dtype=bool)
+    fresh[lp.matrix.shape[0]:] = True
+    warm = solve(extended, warm_start=base, seed_rows=fresh)
+    cold = solve(extended, SolverOptions(lazy_rows=False))
+    assert warm.optimal and cold.optimal
+    # the same optimum to within the solver's tolerances (1e-7 on the rows)
+    assert warm.objective == pytest.approx(cold.objective, rel=1e-6)
+    assert warm.objective <= base.objective + 1e-12
+    assert warm.iterations < 0.2 * cold.iterations
+
+
+@pytest.mark.parametrize('value', ['yes', 1, None])
+def test_between_grid_points_must_be_a_bool(value):
+    """The option names itself when it is not True or False."""
+    with pytest.raises(ValueError, match=r'^between_grid_points: expected True or False'):
+        plan(butterfly_case(60), PlannerOptions(between_grid_points=value))

@@ -1,0 +1,259 @@
+"""
+Limits between grid points: rows where the planned profile exceeds a limit inside an interval.
+
+The programs impose their rows at the grid points (and the velocity and second-order rows
+at the interval midpoints too), but between them a, b and the path's derivatives keep
+changing, and a limit can bulge over: on the butterfly the 1 kHz samples of the plan
+reached 1.039 of the jerk limit in the middle of 17 intervals, on random 7-axis splines
+1.006 of an acceleration limit at the quarter points. :class:`InteriorPoints` evaluates every
+constraint at fixed fractions of every interval once per plan; :meth:`InteriorPoints.cuts`
+checks a third-order solution there and returns, for every limit and interval it exceeds, a
+row at the worst fraction (a cutting plane, linear in a_i, b_i, b_{i+1}), which the planner
+adds to its last program and solves again (warm started) until nothing is exceeded.
+
+On a regular interval of length h, at x = theta h (b affine in x, c = (b_{i+1} - b_i) / h):
+
+    a(theta) = a_i + h theta ((2 - theta) b_i + theta b_{i+1}),
+    b(theta) = (1 - theta) b_i + theta b_{i+1},
+
+so first- and second-order rows at theta are linear in the variables; a third-order row
+r a + s b + t c <= f a^(-1/2) is linearised with the tangent of a^(-1/2) at the profile's own
+a(theta), like the programs' rows (8): a point meeting it meets the true limit, and the
+profile the cut is made at violates it. Intervals next to an end at rest follow another
+model (constant jerk from rest, :mod:`.lp`) and are not checked.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional, Sequence
+
+import numpy as np
+import scipy.sparse as sp
+
+from .constraints import Constraint
+from .geometry import Path, PathSamples
+from .lp import _stack_rows, LinearProgram
+
+#: Fractions of every interval checked for the kinematic limits (the midpoint included: the
+#: programs have no third-order rows there).
+FRACTIONS = tuple(k / 8.0 for k in range(1, 8))
+#: Fractions checked for constraints whose coefficients cost a robot model evaluation each
+#: (``Constraint.costly``): the quarter points (their second-order rows hold at the midpoint).
+COSTLY_FRACTIONS = (0.25, 0.75)
+#: A limit counts as exceeded above 1 + this (relative to the limit, or to a thousandth of the
+#: size of a second-order row's terms if that is larger).
+TOLERANCE = 1e-4
+#: A cut row is added only when the profile violates it by more than this, the row scaled
+#: to a largest coefficient of 1 (HiGHS's primal feasibility tolerance): a row violated by
+#: less is met as well as the solver meets any of its rows, and adding it changes nothing.
+SOLVER_MARGIN = 1e-7
+# profiles slower than this (a = s-dot^2 relative to its largest value) are not cut for
+# their third-order rows: a^(-1/2) is not a useful linearisation there
+_SLOW = 1e-9
+
+
+class _PointSet:
+    """
+    Interior points of one evaluation: interval, fraction and the rows there.
+
+    Besides the rows (the model's order of labels; ``second`` and ``third`` give the model's
+    row index of each column), each set keeps them divided by their scale (a second-order
+    row by its bound, a thousandth of the column's largest bound at least; a third-order row
+    by f) with the tolerance folded into the bounds, and work buffers of their shape, so
+    that a check is a few passes over preallocated arrays (fresh arrays of this size cost
+    a page fault every 4 kB).
+    """
+
+    def __init__(self, grid: np.ndarray, interval: np.ndarray, theta: np.ndarray,
+                 a_max: Optional[np.ndarray],
+                 second: tuple[np.ndarray, np.ndarray, np.ndarray], second_rows: np.ndarray,
+                 third: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+                 third_rows: np.ndarray, tolerance: float) -> None:
+        self.interval = interval
+        self.theta = theta
+        # a(theta), b(theta) and c as weights on (a_i, b_i, b_{i+1}), per point
+        length = np.diff(grid)[interval]
+        ones, zeros = np.ones_like(theta), np.zeros_like(theta)
+        self.wa = np.stack([ones, length * theta * (2.0 - theta), length * theta ** 2], 1)
+        self.wb = np.stack([zeros, 1.0 - theta, theta], 1)
+        self.wc = np.stack([zeros, -1.0 / length, 1.0 / length], 1)
+        self.a_max = a_max
+        self.a_limit = None if a_max is None else a_max * (1.0 + tolerance)
+        self.n, self.m, self.g = second
+        self.second = second_rows
+        scale = np.abs(self.g)
+        if scale.size:
+            scale = np.maximum(scale, 1e-3 * scale.max(axis=0, keepdims=True))
+            scale = np.where(scale > 0.0, scale, 1.0)
+        self.n_scaled, self.m_scaled = self.n / scale, self.m / scale
+        self.g_limit = self.g / scale + tolerance
+        self.work2, self.spare2 = np.empty_like(self.g), np.empty_like(self.g)
+        self.flag2 = np.empty(self.g.shape, dtype=bool)
+        self.r, self.s3, self.t, self.f = third
+        self.third = third_rows
+        self.r_scaled = self.r / self.f
+        self.s_scaled = self.s3 / self.f
+        self.t_scaled = self.t / self.f
+        self.work3, self.spare3 = np.empty_like(self.f), np.empty_like(self.f)
+        self.flag3 = np.empty(self.f.shape, dtype=bool)
+
+
+@dataclass
+class InteriorPoints:
+    """
+    Every constraint evaluated at fractions of every interval of one grid.
+
+    ``sets`` holds one :class:`_PointSet` per group of constraints evaluated at the same
+    fractions (kinematic ones at :data:`FRACTIONS`, costly ones at
+    :data:`COSTLY_FRACTIONS`). ``second_labels`` and ``third_labels`` are the model's
+    (:class:`.lp.GridModel`), whose row order the sets index.
+    """
+
+    s: np.ndarray
+    sets: list[_PointSet]
+    second_labels: list[str]
+    third_labels: list[str]
+    tolerance: float = TOLERANCE
+
+    @classmethod
+    def build(cls, path: Path, constraints: Sequence[Constraint], grid: np.ndarray,
+              fractions: Sequence[float] = FRACTIONS,
+              costly_fractions: Sequence[float] = COSTLY_FRACTIONS,
+              tolerance: float = TOLERANCE) -> 'InteriorPoints':
+        """
+        Evaluate ``constraints`` (as given to :meth:`.lp.GridModel.build`) inside intervals.
+
+        The path is evaluated once, at ``fractions`` and ``costly_fractions`` together; each
+        constraint once, at its own fractions. Rows keep the model's order (every
+        constraint's rows in the order of the list), whose indices the sets record.
+        """
+        grid = np.asarray(grid, dtype=float)
+        h = np.diff(grid)
+        every = np.union1d(np.asarray(fractions, dtype=float),
+                           np.asarray(costly_fractions, dtype=float))
+        interval = np.repeat(np.arange(h.size), every.size)
+        theta = np.tile(every, h.size)
+        samples = path.evaluate(grid[interval] + theta * h[interval])
+        picks = (np.isin(theta, fractions), np.isin(theta, costly_fractions))
+        subsets = [PathSamples(*(getattr(samples, name)[pick] for name in
+                                 ('s', 'q', 'dq', 'ddq', 'dddq'))) for pick in picks]
+        found = [{'a_max': None, 'second': [], 'third': [], 'rows2': [], 'rows3': []}
+                 for _ in picks]
+        second_labels: list[str] = []
+        third_labels: list[str] = []
+        for constraint in constraints:
+            part = found[1 if constraint.costly else 0]
+            subset = subsets[1 if constraint.costly else 0]
+            bound = constraint.velocity_bound(subset)
+            if bound is not None:
+                part['a_max'] = bound if part['a_max'] is None else np.minimum(part['a_max'],
+                                                                               bound)
+            rows2 = constraint.second_order(subset)
+            if rows2 is not None:
+                part['second'].append(rows2)
+                part['rows2'] += range(len(second_labels), len(second_labels) + rows2.n.shape[1])
+                second_labels += list(rows2.labels)
+            rows3 = constraint.third_order(subset)
+            if rows3 is not None:
+                part['third'].append(rows3)
+                part['rows3'] += range(len(third_labels), len(third_labels) + rows3.r.shape[1])
+                third_labels += list(rows3.labels)
+        sets = []
+        for pick, subset, part in zip(picks, subsets, found):
+            if not (part['second'] or part['third'] or part['a_max'] is not None):
+                continue
+            empty = np.zeros((subset.size, 0))
+            n = m = g = r = s3 = t = f = empty
+            if part['second']:
+                (n, m, g), _, _ = _stack_rows(part['second'], ('n', 'm', 'g'))
+            if part['third']:
+                (r, s3, t, f), _, _ = _stack_rows(part['third'], ('r', 's', 't', 'f'))
+            bounded = part['a_max'] is not None and bool(np.any(np.isfinite(part['a_max'])))
+            sets.append(_PointSet(grid, interval[pick], theta[pick],
+                                  part['a_max'] if bounded else None, (n, m, g),
+                                  np.array(part['rows2'], dtype=int), (r, s3, t, f),
+                                  np.array(part['rows3'], dtype=int), tolerance))
+        return cls(s=grid, sets=sets, second_labels=second_labels, third_labels=third_labels,
+                   tolerance=tolerance)
+
+    def cuts(self, a: np.ndarray, b: np.ndarray, lp: LinearProgram
+             ) -> Optional[tuple[sp.csr_matrix, np.ndarray, np.ndarray, np.ndarray]]:
+        """
+        Return the rows that cut off the profile (a, b at the grid points) where it exceeds.
+
+        One row per limit and point where it is exceeded, as (matrix, upper, label, node)
+        for :meth:`.lp.LinearProgram.with_rows`, in the columns of the third-order program
+        ``lp`` (a_i, then b_i); None when nothing is
+        exceeded by more than the tolerance of :meth:`build`, or only within what the solver
+        tolerates
+        (:data:`SOLVER_MARGIN` on the row scaled to a largest coefficient of 1).
+        """
+        points = self.s.size
+        tolerance = self.tolerance
+        h = np.diff(self.s)
+        regular = np.ones(h.size, dtype=bool)
+        regular[0] = not (a[0] == 0.0 and b[0] == 0.0)
+        regular[-1] = not (a[-1] == 0.0 and b[-1] == 0.0)
+        slow = _SLOW * max(float(np.max(a)), 1e-300)
+        middle_label = len(self.second_labels)
+        parts = []
+        for group in self.sets:
+            i = group.interval
+            wa, wb, wc = group.wa, group.wb, group.wc
+            checked = regular[i]
+            a_i, b_i, b_next = a[i], b[i], b[i + 1]
+            a_p = a_i + wa[:, 1] * b_i + wa[:, 2] * b_next
+            b_p = wb[:, 1] * b_i + wb[:, 2] * b_next
+            c_p = wc[:, 2] * (b_next - b_i)
+            if group.a_max is not None:
+                p = np.flatnonzero(a_p > group.a_limit)
+                p = p[checked[p]]
+                parts.append((wa[p], group.a_max[p], np.full(p.size, middle_label), i[p]))
+            if group.n.shape[1]:
+                # n' a + m' b > g' with the rows divided by their scale, tolerance added
+                work = np.multiply(group.n_scaled, a_p[:, None], out=group.work2)
+                work += np.multiply(group.m_scaled, b_p[:, None], out=group.spare2)
+                flag = np.greater(work, group.g_limit, out=group.flag2)
+                p, k = np.nonzero(flag) if flag.any() else (i[:0], i[:0])
+                keep = checked[p]
+                p, k = p[keep], k[keep]
+                weights = group.n[p, k, None] * wa[p] + group.m[p, k, None] * wb[p]
+                parts.append((weights, group.g[p, k], group.second[k], i[p]))
+            if group.r.shape[1]:
+                moving = checked & (a_p > slow)
+                root = np.sqrt(np.where(moving, a_p, 1.0))
+                # sqrt(a) (r a + s b + t c) / f > 1 + tolerance
+                work = np.multiply(group.r_scaled, a_p[:, None], out=group.work3)
+                work += np.multiply(group.s_scaled, b_p[:, None], out=group.spare3)
+                work += np.multiply(group.t_scaled, c_p[:, None], out=group.spare3)
+                work *= root[:, None]
+                flag = np.greater(work, 1.0 + tolerance, out=group.flag3)
+                p, k = np.nonzero(flag) if flag.any() else (i[:0], i[:0])
+                keep = moving[p]
+                p, k = p[keep], k[keep]
+                # r a + s b + t c + 0.5 f lam^-1.5 a <= 1.5 f lam^-0.5, lam = a(theta) (8)
+                r, f = group.r[p, k], group.f[p, k]
+                lam_root = root[p]
+                slope = r + 0.5 * f / (lam_root ** 3)
+                weights = (slope[:, None] * wa[p] + group.s3[p, k, None] * wb[p]
+                           + group.t[p, k, None] * wc[p])
+                parts.append((weights, 1.5 * f / lam_root, middle_label + 1 + group.third[k],
+                              i[p]))
+        weights, upper, label, node = (np.concatenate(part) for part in zip(*parts))
+        if upper.size == 0:
+            return None
+        # the point's columns a_i, b_i, b_{i+1}; keep the rows the solver would see violated
+        columns = np.stack([node, points + node, points + node + 1], 1)
+        x = np.concatenate([a, b])
+        largest = np.maximum(np.abs(weights).max(axis=1), 1e-300)
+        excess = (np.einsum('pk,pk->p', weights, x[columns]) - upper) / largest
+        keep = excess > SOLVER_MARGIN
+        if not np.any(keep):
+            return None
+        weights, upper, label, node, columns = (array[keep] for array in
+                                                (weights, upper, label, node, columns))
+        count = upper.size
+        matrix = sp.csr_matrix((weights.ravel(), columns.ravel(),
+                                np.arange(0, 3 * count + 1, 3)), shape=(count, lp.cost.size))
+        return matrix, upper, label, node
