@@ -9,8 +9,9 @@ from tlp_planner_ros.core.interior import InteriorPoints, TOLERANCE
 from tlp_planner_ros.core.limits import Limits
 from tlp_planner_ros.core.lp import (continues, GridModel, ParameterBoundary, solve,
                                      SolverOptions, third_order_lp)
-from tlp_planner_ros.core.paths import SampledPath
+from tlp_planner_ros.core.paths import SampledPath, SplinePath
 from tlp_planner_ros.core.planner import plan, PlannerOptions
+from tlp_planner_ros.core.problem import PlanningProblem
 from tlp_planner_ros.core.tlp import solve_tlp
 
 GRID_ONLY = PlannerOptions(between_grid_points=False)
@@ -141,3 +142,24 @@ def test_between_grid_points_must_be_a_bool(value):
     """The option names itself when it is not True or False."""
     with pytest.raises(ValueError, match=r'^between_grid_points: expected True or False'):
         plan(butterfly_case(60), PlannerOptions(between_grid_points=value))
+
+
+def test_results_do_not_depend_on_the_time_scale_of_the_limits():
+    """Limits (k v, k^2 a, k^3 j) plan the same motion k times faster, even a slow one."""
+    path = SplinePath(np.array([[0, 0], [1, 0.5], [2, -0.5], [3, 0.5], [4, 0]], dtype=float))
+    results = []
+    for k in (1.0, 1000.0):
+        limits = Limits.symmetric(2, velocity=0.002 * k, acceleration=0.002 * k ** 2,
+                                  jerk=0.002 * k ** 3)
+        result = plan(PlanningProblem(path=path, limits=limits, grid_points=500),
+                      PlannerOptions(sample_rate=10.0 * k))
+        assert result.feasible
+        results.append(result)
+    slow, fast = results
+    # a = s-dot^2 about 1e-7 at k = 1: before the programs were scaled, HiGHS's absolute
+    # tolerance let the velocity go 15 % over its limit there
+    assert slow.motion_time == pytest.approx(1000.0 * fast.motion_time, rel=1e-9)
+    for kind in ('velocity', 'acceleration', 'jerk'):
+        assert getattr(slow.verification, kind) == pytest.approx(
+            getattr(fast.verification, kind), rel=1e-6), kind
+    assert slow.verification.velocity < 1.001

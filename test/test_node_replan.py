@@ -235,9 +235,11 @@ def test_a_plan_that_misses_its_splice_instant_is_not_published(replanner):
     trajectories.wait_for(lambda m: len(m) >= 1)
     _wait_status(statuses, 1)
     motion = node.motion
-    # grid nodes 7 ms apart, a plan of 600 grid points takes far longer than that
+    # the splice is the old plan's first grid node after now + 1 ms: 4-40 ms ahead, where
+    # the motion is slow near its start (a replan on 250 points, 20-40 ms, sometimes made
+    # it); a replan on 6000 points takes far longer
     assert node.set_parameters([Parameter('replan_lead_time', value=0.001),
-                                Parameter('grid_points', value=600)])[0].successful
+                                Parameter('replan_grid_points', value=6000)])[0].successful
     harness.publish(JointTrajectory, 'joint_path', joint_path([Q0, Q2]))
     status = _wait_status(statuses, 2)[1]
     assert status['code'] == 'LATE', status

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from tlp_planner_ros.core.profile import (_stumpff, Profile, REGULAR, REST_GOAL, REST_START,
-                                          sample_times)
+from tlp_planner_ros.core.profile import (_stumpff, Profile, ProfileStops, REGULAR,
+                                          REST_GOAL, REST_START, sample_times)
 
 
 def test_stumpff_series_and_closed_form_agree_at_the_switch():
@@ -151,3 +151,20 @@ def test_sample_times_are_uniform_and_end_exactly():
     assert t[-1] == pytest.approx(0.012) and np.min(np.diff(t)) > 0.5e-3
     with pytest.raises(ValueError, match='sample rate'):
         sample_times(1.0, 0.0)
+
+
+def test_interval_crossing_zero_before_its_end_is_a_stop():
+    """
+    Report an interval whose a(x) falls through zero as a stop, not an error of the input.
+
+    An LP solution can end an interval at a tiny negative a (here -3e-8, clipped to 0) with
+    s-ddot < 0 all along: the quadratic never gets to the end (fuzz case 410). The time
+    mapping used to raise a plain ValueError from its Newton iteration, which the planner
+    passed on as if the input were wrong.
+    """
+    s = np.array([0.0, 1.0, 2.0])
+    profile = Profile.third_order(s, np.array([1.7e-15, -3.06e-8, 1.0]),
+                                  np.array([-6.6e-9, -2.4e-8, 1.0]))
+    assert profile.rest_interval() == (0, 's-dot reaches zero between its grid points')
+    with pytest.raises(ProfileStops, match='profile stops on interval 0'):
+        profile.interval_durations()

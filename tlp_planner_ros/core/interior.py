@@ -120,13 +120,15 @@ class InteriorPoints:
     def build(cls, path: Path, constraints: Sequence[Constraint], grid: np.ndarray,
               fractions: Sequence[float] = FRACTIONS,
               costly_fractions: Sequence[float] = COSTLY_FRACTIONS,
-              tolerance: float = TOLERANCE) -> 'InteriorPoints':
+              tolerance: float = TOLERANCE, time_scale: float = 1.0) -> 'InteriorPoints':
         """
         Evaluate ``constraints`` (as given to :meth:`.lp.GridModel.build`) inside intervals.
 
         The path is evaluated once, at ``fractions`` and ``costly_fractions`` together; each
         constraint once, at its own fractions. Rows keep the model's order (every
-        constraint's rows in the order of the list), whose indices the sets record.
+        constraint's rows in the order of the list), whose indices the sets record. The
+        bounds are those of the model scaled by ``time_scale``
+        (:meth:`.lp.GridModel.time_scaled`), whose programs' a and b :meth:`cuts` takes.
         """
         grid = np.asarray(grid, dtype=float)
         h = np.diff(grid)
@@ -167,11 +169,13 @@ class InteriorPoints:
             n = m = g = r = s3 = t = f = empty
             if part['second']:
                 (n, m, g), _, _ = _stack_rows(part['second'], ('n', 'm', 'g'))
+                g = g * time_scale
             if part['third']:
                 (r, s3, t, f), _, _ = _stack_rows(part['third'], ('r', 's', 't', 'f'))
+                f = f * time_scale ** 1.5
             bounded = part['a_max'] is not None and bool(np.any(np.isfinite(part['a_max'])))
             sets.append(_PointSet(grid, interval[pick], theta[pick],
-                                  part['a_max'] if bounded else None, (n, m, g),
+                                  part['a_max'] * time_scale if bounded else None, (n, m, g),
                                   np.array(part['rows2'], dtype=int), (r, s3, t, f),
                                   np.array(part['rows3'], dtype=int), tolerance))
         return cls(s=grid, sets=sets, second_labels=second_labels, third_labels=third_labels,

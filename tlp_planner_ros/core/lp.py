@@ -172,6 +172,51 @@ class GridModel:
             g_mid=self.g[middle] if with_mid else None,
             mid_active=self.second_active[middle] if with_mid else None)
 
+    def time_scaled(self, factor: float) -> 'GridModel':
+        """
+        Return the model of the same motion ``sqrt(factor)`` times faster.
+
+        With time divided by k (``factor`` = k^2), a = s-dot^2 and b = s-ddot grow by k^2
+        and c by k^2, so first- and second-order bounds grow by k^2 and third-order ones by
+        k^3; the rows' coefficients stay. A power of 4 for ``factor`` keeps every value
+        exact. The programs solved on the scaled model give the scaled a and b.
+        """
+        factor = float(factor)
+        third = factor ** 1.5
+
+        def times(values: Optional[np.ndarray], by: float) -> Optional[np.ndarray]:
+            return None if values is None else values * by
+
+        return replace(self, a_max=self.a_max * factor, a_mid_max=times(self.a_mid_max, factor),
+                       b_lower=self.b_lower * factor, b_upper=self.b_upper * factor,
+                       g=self.g * factor, f=self.f * third, g_mid=times(self.g_mid, factor),
+                       templates={})
+
+    def time_scale(self) -> float:
+        """
+        Return the power of 4 that brings this model's a = s-dot^2 near 1 (:meth:`time_scaled`).
+
+        HiGHS's feasibility tolerance (1e-7) and the interior method's are absolute on rows
+        scaled to a largest coefficient of 1, and a slow motion has a of that size: a
+        spline planned at 0.002 rad/s went 15-32 % over its velocity limit, and the
+        butterfly at 2 mm/s was reported to stop, where the same motions with the limits
+        scaled by k, k^2, k^3 planned within them. The typical a is the median finite
+        velocity bound; without one, the median implied bound on |b| times the path's
+        length in s (a <= 2 |b| s); 1 without either.
+        """
+        bound = self.a_max[np.isfinite(self.a_max) & (self.a_max > 0.0)]
+        if bound.size:
+            typical = float(np.median(bound))
+        else:
+            reach = np.minimum(self.b_upper, -self.b_lower)
+            reach = reach[np.isfinite(reach) & (reach > 0.0)]
+            if not reach.size:
+                return 1.0
+            typical = float(np.median(reach)) * 2.0 * float(self.s[-1] - self.s[0])
+        if not (np.isfinite(typical) and typical > 0.0):
+            return 1.0
+        return float(4.0 ** np.round(-np.log(typical) / np.log(4.0)))
+
     def coarse_nodes(self, factor: int) -> np.ndarray:
         """Return the indices of the grid points :meth:`coarsened` keeps."""
         keep = np.arange(0, self.points, int(factor))
@@ -1077,10 +1122,11 @@ def _basis_at(lp: LinearProgram, rows: np.ndarray, point: np.ndarray, per_point:
     size = np.abs(upper) + abs(matrix) @ np.abs(point)
     row_slack = np.where(equality, np.inf, (upper - matrix @ point) / np.maximum(size, 1e-300))
     col_upper, col_lower = lp.col_upper, lp.col_lower
-    up_slack = np.where(col_upper < INF, (col_upper - point)
-                        / np.maximum(np.abs(col_upper), 1e-300), np.inf)
-    low_slack = np.where(col_lower > -INF, (point - col_lower)
-                         / np.maximum(np.abs(col_lower), 1e-300), np.inf)
+    with np.errstate(invalid='ignore'):  # inf / inf where a side is unbounded (discarded)
+        up_slack = np.where(col_upper < INF, (col_upper - point)
+                            / np.maximum(np.abs(col_upper), 1e-300), np.inf)
+        low_slack = np.where(col_lower > -INF, (point - col_lower)
+                             / np.maximum(np.abs(col_lower), 1e-300), np.inf)
     fixed = col_upper == col_lower  # always nonbasic
     count = matrix.shape[0]
     slack = np.concatenate([row_slack, np.where(fixed, np.inf, np.minimum(up_slack,
@@ -1343,6 +1389,13 @@ def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
                  'seed_margin': seed_margin, 'seed_rows': seed_rows, 'seed_basis': seed_basis,
                  'stop': stop}
     result = _solve(lp, options, **arguments)
+    if result.status.startswith(_NO_CONVERGENCE):
+        # a working set that kept growing is no verdict: the whole program decides
+        again = _solve(lp, replace(options, lazy_rows=False), None, None, None, None, False,
+                       stop=stop)
+        again.solve_time += result.solve_time
+        again.iterations += result.iterations
+        return again
     verdicts = (highspy.HighsModelStatus.kTimeLimit, highspy.HighsModelStatus.kInfeasible)
     final = result.status in [_highs().modelStatusToString(status) for status in verdicts]
     if result.optimal or final or not (options.scale_columns or seed_basis):
@@ -1352,6 +1405,13 @@ def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
     again.solve_time += result.solve_time
     again.iterations += result.iterations
     return again
+
+
+# a working set still growing after this many rounds takes every violated row, not only
+# the most violated of each group (a 1-axis path that reverses twice, at 1000 points, kept
+# adding rows for over 100 rounds)
+_GROUP_ROUNDS = 20
+_NO_CONVERGENCE = 'no convergence of the working set'
 
 
 def _solve(lp: LinearProgram, options: SolverOptions, warm_start: Optional[LpSolution],
@@ -1454,7 +1514,9 @@ def _solve(lp: LinearProgram, options: SolverOptions, warm_start: Optional[LpSol
         activity = lp.matrix @ x
         scale = options.row_tolerance * np.maximum(1.0, np.abs(lp.row_upper))
         excess = activity - lp.row_upper
-        violated = _most_violated(lp, np.flatnonzero(~working & (excess > scale)), excess)
+        violated = np.flatnonzero(~working & (excess > scale))
+        if rounds <= _GROUP_ROUNDS:
+            violated = _most_violated(lp, violated, excess)
         if violated.size == 0:
             break
         _add_rows(highs, lp, violated, col_scale)
@@ -1466,7 +1528,7 @@ def _solve(lp: LinearProgram, options: SolverOptions, warm_start: Optional[LpSol
                               cancelled=False)
     name = highs.modelStatusToString(status)
     if optimal and rounds > options.max_rounds:
-        optimal, name = False, f'no convergence of the working set in {options.max_rounds} rounds'
+        optimal, name = False, f'{_NO_CONVERGENCE} in {options.max_rounds} rounds'
     x = np.array(highs.getSolution().col_value) * col_scale if optimal else None
     return LpSolution(status=name, optimal=optimal, x=x,
                       objective=float(info.objective_function_value) if optimal else np.nan,

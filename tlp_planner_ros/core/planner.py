@@ -20,6 +20,7 @@ from .interior import InteriorPoints
 from .lp import GridModel, ParameterBoundary, SolverOptions
 from .oscillation import Plateau, remove_oscillations, tangential_limits
 from .problem import PlanningProblem
+from .profile import ProfileStops
 from .stopping import StopCondition
 from .timeline import sample, Timeline
 from .tlp import ALGORITHMS, InfeasibilityReport, SolveRecord
@@ -300,22 +301,28 @@ def plan(problem: PlanningProblem, options: PlannerOptions = PlannerOptions(),
     constraints = build_constraints(problem)
     model = GridModel.build(geometry, constraints, midpoints)
     check_within_limits(model, boundary)
+    # the programs see the motion on a time scale where a = s-dot^2 is near 1 (absolute
+    # solver tolerances), the profile is scaled back
+    scale = model.time_scale()
     interior = None
     if options.method == 'tlp' and options.between_grid_points:
         def evaluate_interior() -> InteriorPoints:
-            return InteriorPoints.build(problem.path, constraints, grid)
+            return InteriorPoints.build(problem.path, constraints, grid, time_scale=scale)
         interior = evaluate_interior
     stages['constraints'] = time.perf_counter() - started
 
     mark = time.perf_counter()
+    scaled_model, scaled_boundary = model.time_scaled(scale), boundary.scaled(scale)
     if options.method == 'tlp':
-        outcome = ALGORITHMS['tlp'](model, boundary, ilm_steps=options.ilm_steps,
+        reference = _reference(problem, grid)
+        outcome = ALGORITHMS['tlp'](scaled_model, scaled_boundary, ilm_steps=options.ilm_steps,
                                     options=options.solver,
-                                    reference=_reference(problem, grid), stop=stop,
-                                    interior=interior)
+                                    reference=None if reference is None else reference * scale,
+                                    stop=stop, interior=interior)
     else:
-        outcome = ALGORITHMS[options.method](model, boundary, options=options.solver,
-                                             stop=stop)
+        outcome = ALGORITHMS[options.method](scaled_model, scaled_boundary,
+                                             options=options.solver, stop=stop)
+    outcome = outcome.time_scaled(1.0 / scale)
     stages['programs'] = time.perf_counter() - mark
     result = PlanResult(feasible=outcome.feasible, message='', method=options.method,
                         grid_points=int(grid.size), ilm_steps=outcome.ilm_steps,
@@ -348,13 +355,20 @@ def plan(problem: PlanningProblem, options: PlannerOptions = PlannerOptions(),
     if remove is None:
         remove = options.method == 'tlp'
     acceleration, jerk = tangential_limits(limits)
-    if (remove and limits.feedrate is not None and np.isfinite(jerk)
-            and np.isfinite(acceleration)):
-        timeline, result.plateaus = remove_oscillations(
-            outcome.profile, problem.path, limits, options.oscillation_tolerance,
-            options.plateau_min_length, robot=problem.robot)
-    else:
-        timeline = Timeline.from_profile(outcome.profile)
+    try:
+        if (remove and limits.feedrate is not None and np.isfinite(jerk)
+                and np.isfinite(acceleration)):
+            timeline, result.plateaus = remove_oscillations(
+                outcome.profile, problem.path, limits, options.oscillation_tolerance,
+                options.plateau_min_length, robot=problem.robot)
+        else:
+            timeline = Timeline.from_profile(outcome.profile)
+    except ProfileStops as error:  # a stop rest_interval did not see: no input error
+        result.feasible = False
+        result.message = (f'infeasible: the planned {error}, so the goal is never reached '
+                          '(the programs found no way through this stretch at positive speed)')
+        result.planning_time = time.perf_counter() - started
+        return result
     result.timeline = timeline
     result.path = problem.path
     result.profile = outcome.profile

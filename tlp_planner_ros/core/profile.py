@@ -29,6 +29,15 @@ REST_START = 1
 REST_GOAL = 2
 
 
+# an interval whose quadratic a(x) ends below -this (relative to the largest a) crosses zero
+# inside; closer to zero it ends at rest (a goal reached at zero speed while braking)
+_CROSSING = 1e-9
+
+
+class ProfileStops(ValueError):
+    """The profile comes to rest inside the path: it cannot be timed (infeasible, not input)."""
+
+
 def _stumpff(z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """
     Return S(z), C(z) and cosh(sqrt z) (cos for z < 0), accurate near z = 0.
@@ -110,6 +119,11 @@ class Profile:
         return cls(s=np.asarray(s, dtype=float), a=a, b=b, c=np.zeros_like(b),
                    kind=np.full(b.size, REGULAR, dtype=np.int8), order=2)
 
+    def time_scaled(self, factor: float) -> 'Profile':
+        """Return the profile of the same path ``sqrt(factor)`` times faster (a, b, c times it)."""
+        return Profile(s=self.s, a=self.a * factor, b=self.b * factor, c=self.c * factor,
+                       kind=self.kind.copy(), order=self.order)
+
     @property
     def h(self) -> np.ndarray:
         """Interval lengths."""
@@ -141,6 +155,10 @@ class Profile:
             vertex = np.where(self.c > 0.0, -self.b / self.c, -1.0)
             lowest = a0 - self.b ** 2 / np.where(self.c > 0.0, self.c, 1.0)
         dips = regular & ~stopped & (vertex > 0.0) & (vertex < self.h) & (lowest <= 0.0)
+        # a(x) = a_i + 2 b x + c x^2 below zero at the interval's end: it crossed zero inside
+        # (a negative end value clipped to 0 by third_order, b and c left as they were)
+        end = a0 + self.h * (2.0 * self.b + self.c * self.h)
+        dips |= regular & ~stopped & (end < -_CROSSING * max(float(np.max(self.a)), 1e-300))
         far = np.where(self.kind == REST_START, self.a[1:], a0)
         rest = ~regular & (far <= 0.0)
         for mask, reason in ((stopped, 'is at rest at both ends'),
@@ -154,13 +172,13 @@ class Profile:
         """
         Time to traverse each interval [s].
 
-        Raises ValueError when the profile stops (see :meth:`rest_interval`).
+        Raises ProfileStops when the profile stops (see :meth:`rest_interval`).
         """
         stop = self.rest_interval()
         if stop is not None:
             bad, reason = stop
-            raise ValueError(f'profile stops on interval {bad} (s = {self.s[bad]:.6g} .. '
-                             f'{self.s[bad + 1]:.6g}): it {reason}')
+            raise ProfileStops(f'profile stops on interval {bad} (s = {self.s[bad]:.6g} .. '
+                               f'{self.s[bad + 1]:.6g}): it {reason}')
         h = self.h
         a0 = self.a[:-1]
         v0 = np.sqrt(a0)
@@ -296,11 +314,11 @@ def _newton_interval_time(h: np.ndarray, v0: np.ndarray, b: np.ndarray, c: np.nd
     return tau
 
 
-def _stops_inside(indices: np.ndarray, grid: np.ndarray, mask: np.ndarray) -> ValueError:
+def _stops_inside(indices: np.ndarray, grid: np.ndarray, mask: np.ndarray) -> ProfileStops:
     """Return the error for the first interval in ``mask`` that x never leaves."""
     bad = int(indices[np.flatnonzero(mask)[0]])
-    return ValueError(f'profile stops inside interval {bad} '
-                      f'(s = {grid[bad]:.6g} .. {grid[bad + 1]:.6g}): s-dot reaches zero')
+    return ProfileStops(f'profile stops inside interval {bad} '
+                        f'(s = {grid[bad]:.6g} .. {grid[bad + 1]:.6g}): s-dot reaches zero')
 
 
 def _turning_time(lo: np.ndarray, hi: np.ndarray, v0: np.ndarray, b: np.ndarray,

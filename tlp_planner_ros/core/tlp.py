@@ -116,6 +116,15 @@ class ProfileResult:
         """Return True when a profile was found."""
         return self.profile is not None
 
+    def time_scaled(self, factor: float) -> 'ProfileResult':
+        """Return the result for the model scaled by ``factor`` (``GridModel.time_scaled``)."""
+        if factor == 1.0:
+            return self
+        objectives = {name: value * factor if name.startswith('J_') else value
+                      for name, value in self.objectives.items()}
+        profile = None if self.profile is None else self.profile.time_scaled(factor)
+        return replace(self, profile=profile, objectives=objectives)
+
 
 class _Runner:
     """Solves programs in sequence, keeping the last basis for warm starts."""
