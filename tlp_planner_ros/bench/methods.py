@@ -100,10 +100,11 @@ class Method:
         return package_version(self.distribution)
 
 
-def _core(method: str) -> Callable[[PlanningProblem], Attempt]:
-    """Return a runner of the core planner with ``method`` and default options."""
+def _core(method: str, **options: Any) -> Callable[[PlanningProblem], Attempt]:
+    """Return a runner of the core planner with ``method`` and default ``options``."""
     def run(problem: PlanningProblem) -> Attempt:
-        result = plan(problem, PlannerOptions(method=method, solver=solver_options()))
+        result = plan(problem, PlannerOptions(method=method, solver=solver_options(),
+                                              **options))
         stages = dict(result.stage_times)
         solve = stages.get('constraints', 0.0) + stages.get('programs', 0.0)
         details = {
@@ -188,6 +189,9 @@ def _ipopt(problem: PlanningProblem) -> Attempt:
 
 METHODS: dict[str, Method] = {
     'tlp': Method('tlp', 'TLP-ILM', 'tlp_planner_ros', ('highspy',), 3, False, _core('tlp')),
+    # the limits at the grid points only, as the paper's programs and the peers have them
+    'tlp-grid': Method('tlp-grid', 'TLP-ILM, limits at grid points only', 'tlp_planner_ros',
+                       ('highspy',), 3, False, _core('tlp', between_grid_points=False)),
     'lp': Method('lp', 'LP baseline [2]', 'tlp_planner_ros', ('highspy',), 3, False,
                  _core('lp')),
     'second-order': Method('second-order', 'second-order (6)', 'tlp_planner_ros',

@@ -99,12 +99,28 @@ def _feasible(item: Optional[dict]) -> bool:
 
 
 def summarise(rows: list[dict]) -> dict[str, Any]:
-    """Compute every target of issue 5 from the rows, with the ratios to the peers."""
+    """
+    Compute every target of issue 5 from the rows, with the ratios to the peers.
+
+    The targets are those of TLP-ILM with its default options; ``grid_points_only`` has the
+    same figures for TLP-ILM with its limits at the grid points only (method 'tlp-grid'),
+    which is how the paper's programs and the peers hold them.
+    """
+    summary = _summary_of(rows, 'tlp')
+    if any(row['method'] == 'tlp-grid' for row in rows):
+        grid_only = _summary_of(rows, 'tlp-grid')
+        grid_only.pop('targets', None)
+        summary['grid_points_only'] = grid_only
+    return summary
+
+
+def _summary_of(rows: list[dict], subject: str) -> dict[str, Any]:
+    """Return the summary of :func:`summarise` for method ``subject`` against the others."""
     per_instance = []
     for case, seed in _instances(rows):
         get = {m: _find(rows, case=case, seed=seed, method=m)
-               for m in ('tlp', 'lp', 'second-order', 'copp', 'toppra', 'ipopt')}
-        tlp = get['tlp']
+               for m in (subject, 'lp', 'second-order', 'copp', 'toppra', 'ipopt')}
+        tlp = get[subject]
         entry: dict[str, Any] = {'case': case, 'seed': seed,
                                  'tlp_feasible': _feasible(tlp)}
         if _feasible(tlp):
@@ -165,8 +181,8 @@ def summarise(rows: list[dict]) -> dict[str, Any]:
         bounds[case] = {'over_second_order_median': statistics.median(core) if core else None,
                         'over_toppra_median': statistics.median(toppra) if toppra else None}
     summary['second_order_bound'] = bounds
-    butterfly = _find(rows, case='butterfly', method='tlp')
-    franka = _find(rows, case='franka', method='tlp')
+    butterfly = _find(rows, case='butterfly', method=subject)
+    franka = _find(rows, case='franka', method=subject)
     summary['absolute'] = {
         'random_median_ms': 1e3 * statistics.median(random_tlp) if random_tlp else None,
         'random_max_ms': 1e3 * max(random_tlp) if random_tlp else None,
@@ -300,6 +316,32 @@ def _targets(report: dict) -> list[str]:
                      '-' if value is None else f'{value:.1f} ms',
                      _verdict(None if value is None else value < t[target])])
     return _table(['target (issue 5)', 'target', 'measured', 'verdict'], body)
+
+
+def _grid_only(report: dict) -> list[str]:
+    """Return the figures of the targets for TLP-ILM with limits at grid points only."""
+    grid = report['summary'].get('grid_points_only')
+    if not grid:
+        return []
+    rc, vi, ab = grid['random_vs_copp'], grid['vs_ipopt'], grid['absolute']
+
+    def ms(value: Optional[float]) -> str:
+        return '-' if value is None else f'{value:.1f} ms'
+
+    body = [['random 7-axis: plans faster than copp (median over seeds)',
+             _times(rc.get('speedup_median'))],
+            ['random 7-axis: motion time above copp (worst seed)',
+             _pct(rc.get('motion_excess_max'), 3)],
+            ['motion time above IPOPT on (5) (worst case)', _pct(vi.get('motion_excess_max'), 3)],
+            ['plans faster than IPOPT (worst case)', _times(vi.get('speedup_min'))],
+            ['planning time, random 7-axis (median) / butterfly / Franka',
+             ' / '.join(ms(ab.get(key))
+                        for key in ('random_median_ms', 'butterfly_ms', 'franka_ms'))]]
+    intro = ('The same figures for TLP-ILM with its limits held at the grid points only '
+             "(`between_grid_points` off), as the paper's programs and the peers hold them "
+             '(their 1 kHz samples then exceed a limit between grid points by up to a few '
+             'per cent, see the utilisation columns):')
+    return ['', intro, ''] + _table(['figure', 'measured'], body)
 
 
 def _case_table(rows: list[dict], case: str, seed: Optional[int]) -> list[str]:
@@ -484,6 +526,7 @@ def markdown(report: dict) -> str:
              'has 2 shared cores: times are noisy, compare ratios from the same run.', '',
              '## Targets', '']
     lines += _targets(report)
+    lines += _grid_only(report)
     lines += ['', '## Reference cases', '']
     for case, seed in _instances(rows):
         if case == 'random':

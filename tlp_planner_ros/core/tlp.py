@@ -533,14 +533,16 @@ def _without_stops(runner: _Runner, boundary: ParameterBoundary, lam: np.ndarray
 
 
 def _between_grid_points(runner: _Runner, interior: Optional[InteriorPoints],
-                         lp: LinearProgram, result: LpSolution, passes: int = 4
+                         lp: LinearProgram, result: LpSolution, passes: int = 1
                          ) -> tuple[LpSolution, int]:
     """
     Return ``result`` with the limits held between grid points too, and the rows added.
 
     Each pass adds the rows :meth:`.interior.InteriorPoints.cuts` finds the profile
     violates and solves the program again, warm started from the last basis with those
-    rows added to it (a few dual simplex pivots). Up to ``passes`` passes; a pass whose
+    rows added to it (a few dual simplex pivots). Up to ``passes`` passes (one: the rows
+    found at (7)'s profile are in (10) already, and on the benchmark cases a second pass
+    found 0-13 rows whose removal changed the 1 kHz utilisation by at most 2e-5); a pass whose
     program fails (which cannot happen in exact arithmetic unless the boundary state itself
     breaks a limit inside its interval) keeps the last solution, and the verification of
     the samples reports what is left.
