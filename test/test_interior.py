@@ -158,7 +158,8 @@ def test_results_do_not_depend_on_the_time_scale_of_the_limits():
     slow, fast = results
     # a = s-dot^2 about 1e-7 at k = 1: before the programs were scaled, HiGHS's absolute
     # tolerance let the velocity go 15 % over its limit there
-    assert slow.motion_time == pytest.approx(1000.0 * fast.motion_time, rel=1e-9)
+    # the same to within the solver's tolerances (the two land on different scales)
+    assert slow.motion_time == pytest.approx(1000.0 * fast.motion_time, rel=1e-6)
     for kind in ('velocity', 'acceleration', 'jerk'):
         assert getattr(slow.verification, kind) == pytest.approx(
             getattr(fast.verification, kind), rel=1e-6), kind

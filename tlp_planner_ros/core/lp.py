@@ -56,6 +56,11 @@ _INTERIOR_BINDING = 1e-7
 
 MIDPOINT_LABEL = 'velocity limit between grid points'
 
+# typical a = s-dot^2 left as it is, and the value others are scaled to
+# (GridModel.time_scale)
+_TYPICAL_A = (1e-4, 1e2)
+_TYPICAL_A_TARGET = 1e-2
+
 # Relative floor for linearisation points that are zero away from a fixed end (only reached
 # when the second-order profile itself stops inside the path).
 _LINEARISATION_FLOOR = 1e-12
@@ -194,15 +199,18 @@ class GridModel:
 
     def time_scale(self) -> float:
         """
-        Return the power of 4 that brings this model's a = s-dot^2 near 1 (:meth:`time_scaled`).
+        Return the power of 4 (:meth:`time_scaled`) that brings a slow or fast model's a near 1e-2.
 
         HiGHS's feasibility tolerance (1e-7) and the interior method's are absolute on rows
         scaled to a largest coefficient of 1, and a slow motion has a of that size: a
-        spline planned at 0.002 rad/s went 15-32 % over its velocity limit, and the
-        butterfly at 2 mm/s was reported to stop, where the same motions with the limits
-        scaled by k, k^2, k^3 planned within them. The typical a is the median finite
-        velocity bound; without one, the median implied bound on |b| times the path's
-        length in s (a <= 2 |b| s); 1 without either.
+        spline planned at 0.002 rad/s (a about 1e-7) went 15-32 % over its velocity limit,
+        where the same motion with the limits scaled by k, k^2, k^3 planned within them.
+        The typical a is the median finite velocity bound; without one, the median implied
+        bound on |b| times the path's length in s (a <= 2 |b| s). Between 1e-4 and 1e2 the
+        model is left as it is (1): the benchmark cases lie there (butterfly 8e-3, random
+        splines 7e-4, Franka 0.6), and the interior method's start and stall rules were
+        tuned on them (scaled by 64, the butterfly's (12) stalled in it: 104 instead of
+        28 ms).
         """
         bound = self.a_max[np.isfinite(self.a_max) & (self.a_max > 0.0)]
         if bound.size:
@@ -215,7 +223,9 @@ class GridModel:
             typical = float(np.median(reach)) * 2.0 * float(self.s[-1] - self.s[0])
         if not (np.isfinite(typical) and typical > 0.0):
             return 1.0
-        return float(4.0 ** np.round(-np.log(typical) / np.log(4.0)))
+        if _TYPICAL_A[0] <= typical <= _TYPICAL_A[1]:
+            return 1.0
+        return float(4.0 ** np.round(np.log(_TYPICAL_A_TARGET / typical) / np.log(4.0)))
 
     def coarse_nodes(self, factor: int) -> np.ndarray:
         """Return the indices of the grid points :meth:`coarsened` keeps."""

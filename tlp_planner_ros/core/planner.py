@@ -341,9 +341,9 @@ def plan(problem: PlanningProblem, options: PlannerOptions = PlannerOptions(),
         result.message = (
             f'infeasible: the planned profile stops on interval {interval} (s = '
             f'{grid[interval]:.6g} .. {grid[interval + 1]:.6g}, grid points {interval} and '
-            f'{interval + 1}): it {reason}, so the goal is never reached; the third-order '
-            'programs found no way through this stretch at positive speed (typically a very '
-            'tight bend of the path between close waypoints)')
+            f'{interval + 1}): it {reason}, so the goal is never reached; the programs '
+            'found no way through this stretch at positive speed (typically a very tight bend '
+            'of the path between close waypoints, or a slow feed through a near-cusp)')
         result.planning_time = time.perf_counter() - started
         return result
 
