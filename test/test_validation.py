@@ -683,3 +683,24 @@ def test_repeated_panda_waypoints_removed_with_a_warning_and_planned():
     assert result.feasible and expected.feasible, result.message
     assert result.motion_time == pytest.approx(expected.motion_time, rel=1e-12)
     assert result.verification.torque <= 1.02
+
+
+def test_a_path_through_a_moving_state_plans_from_it_in_any_unit():
+    """
+    Plan a path built through a cruising state from that state, in nanometres too.
+
+    The consistency check of the state had an absolute floor of 1e-9: the rounding of q''
+    of a path whose positions are 1e6 (3e-8 nm/s^2 here) failed it (session 7 fuzzing).
+    """
+    waypoints = 1e6 * np.array([[0.274, -0.46, -0.918], [-0.967, 0.627, 0.826],
+                                [0.213, 0.459, 0.087], [0.87, 0.632, -0.995],
+                                [0.715, -0.933, 0.459], [-0.649, 0.726, 0.083]])
+    chord = waypoints[1] - waypoints[0]
+    velocity = 9.4e6 * chord / np.linalg.norm(chord)  # 9.4 mm/s in nm/s
+    acceleration = np.zeros(3)
+    path, _ = SplinePath.through_states(waypoints, velocity, acceleration)
+    limits = Limits.symmetric(3, velocity=2e7, acceleration=2e8, jerk=5e9)
+    problem = PlanningProblem(path=path, start=BoundaryState(velocity, acceleration),
+                              limits=limits, grid_points=500)
+    result = plan(problem, PlannerOptions(sample_rate=100.0))
+    assert result.feasible, result.message

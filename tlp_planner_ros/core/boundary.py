@@ -25,6 +25,10 @@ from .problem import BoundaryState
 LIMIT_TOLERANCE = 1e-6
 # Residuals below this (joint units per second or per second squared) are always accepted.
 ABSOLUTE_TOLERANCE = 1e-9
+# ... and below this times the path's size (its largest |q|) per s-dot / span (s-dot^2 /
+# span^2 for accelerations): the rounding of q', q'' of a path whose positions are large
+# numbers (a stage in nanometres: 3e-8 nm/s^2 in q'' s-dot^2 for waypoints of 1e6 nm)
+ROUNDING_TOLERANCE = 1e-10
 
 
 def _vector(name: str, value: Optional[np.ndarray], dof: int) -> np.ndarray:
@@ -44,13 +48,16 @@ def _vector(name: str, value: Optional[np.ndarray], dof: int) -> np.ndarray:
 
 
 def path_rates(where: str, dq: np.ndarray, ddq: np.ndarray, velocity: Optional[np.ndarray],
-               acceleration: Optional[np.ndarray], tolerance: float = 1e-6
-               ) -> tuple[float, float]:
+               acceleration: Optional[np.ndarray], tolerance: float = 1e-6,
+               size: float = 0.0, span: float = 1.0) -> tuple[float, float]:
     """
     Return (s-dot, s-ddot) for a joint state at a path point with tangent dq, curvature ddq.
 
     ``where`` ('start' or 'goal') is used in error messages. ``tolerance`` is the largest
-    accepted residual relative to the size of the state.
+    accepted residual relative to the size of the state; residuals below
+    :data:`ABSOLUTE_TOLERANCE`, or :data:`ROUNDING_TOLERANCE` times the path's ``size``
+    (its largest |q|) times s-dot / ``span`` (s-dot^2 / span^2 for the acceleration; span
+    is the parameter range of the path), are accepted too.
     """
     dof = dq.size
     qd = _vector(f'{where} velocity', velocity, dof)
@@ -61,7 +68,8 @@ def path_rates(where: str, dq: np.ndarray, ddq: np.ndarray, velocity: Optional[n
     sd = float(qd @ dq) / tangent2
     residual = np.linalg.norm(qd - dq * sd)
     scale = max(np.linalg.norm(qd), 1e-12)
-    if residual > tolerance * scale and residual > ABSOLUTE_TOLERANCE:
+    floor = max(ABSOLUTE_TOLERANCE, ROUNDING_TOLERANCE * size * abs(sd) / span)
+    if residual > tolerance * scale and residual > floor:
         angle = np.degrees(np.arccos(np.clip(abs(sd) * np.sqrt(tangent2) / scale, -1.0, 1.0)))
         raise ValueError(f'{where} velocity is not along the path tangent: it is {angle:.3g} '
                          f'degrees off (residual {residual:.3g})')
@@ -71,8 +79,9 @@ def path_rates(where: str, dq: np.ndarray, ddq: np.ndarray, velocity: Optional[n
     residual = np.linalg.norm(qdd - ddq * sd * sd - dq * sdd)
     scale = max(np.linalg.norm(qdd), np.linalg.norm(ddq) * sd * sd,
                 np.linalg.norm(dq) * abs(sdd), 1e-12)
-    # an absolute floor far below any servo resolution, for states that are almost at rest
-    if residual > tolerance * scale and residual > ABSOLUTE_TOLERANCE:
+    # a floor far below any servo resolution, for states that are almost at rest
+    floor = max(ABSOLUTE_TOLERANCE, ROUNDING_TOLERANCE * size * sd * sd / span ** 2)
+    if residual > tolerance * scale and residual > floor:
         raise ValueError(f'{where} acceleration is inconsistent with the path: the part '
                          f"normal to the path differs from q'' s-dot^2 by {residual:.3g}")
     return sd, sdd
@@ -96,10 +105,13 @@ def tangential_state(dq: np.ndarray, ddq: np.ndarray, feedrate: float,
 def parameter_boundary(path: PathSamples, start: BoundaryState, goal: BoundaryState,
                        tolerance: float = 1e-6) -> ParameterBoundary:
     """Convert start and goal joint states to (s-dot0^2, s-ddot0, s-dotf^2, s-ddotf)."""
+    span = float(path.s[-1] - path.s[0])
+    size = float(np.max(np.abs(path.q))) if span > 0.0 else 0.0
+    span = span if span > 0.0 else 1.0
     sd0, sdd0 = path_rates('start', path.dq[0], path.ddq[0], start.velocity,
-                           start.acceleration, tolerance)
+                           start.acceleration, tolerance, size, span)
     sdf, sddf = path_rates('goal', path.dq[-1], path.ddq[-1], goal.velocity,
-                           goal.acceleration, tolerance)
+                           goal.acceleration, tolerance, size, span)
     if sd0 == 0.0 and sdd0 < 0.0:
         raise ValueError('start: at rest with an acceleration pointing backwards along the path')
     if sdf == 0.0 and sddf > 0.0:
