@@ -9,21 +9,11 @@ docs/method.md) is to be removed.
 import pytest
 
 from tlp_planner_ros.core.limits import Limits
-from tlp_planner_ros.core.paths import ButterflyPath, SplinePath
+from tlp_planner_ros.core.paths import SplinePath
 from tlp_planner_ros.core.planner import plan, PlannerOptions
 from tlp_planner_ros.core.problem import PlanningProblem
 
 SLOW = PlannerOptions(sample_rate=100.0)
-
-
-@pytest.mark.xfail(strict=True, reason='slow feed through a near-cusp: (7) holds a = 0 '
-                   'beside it (docs/method.md, known limits)')
-def test_butterfly_plans_at_a_slow_feed():
-    """The butterfly planned at 100 mm/s plans at 2 mm/s too (moving slower is possible)."""
-    limits = Limits.symmetric(2, acceleration=800.0, jerk=3000.0, feedrate=2.0)
-    result = plan(PlanningProblem(path=ButterflyPath(), limits=limits, grid_points=1000),
-                  SLOW)
-    assert result.feasible, result.message
 
 
 @pytest.mark.xfail(strict=True, reason='a degenerate optimum of the second-order method puts '

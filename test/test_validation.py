@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from tlp_planner_ros.core import lp as lp_module
+from tlp_planner_ros.core import planner as planner_module
 from tlp_planner_ros.core import tlp as tlp_module
 from tlp_planner_ros.core.boundary import tangential_state
 from tlp_planner_ros.core.cases import butterfly_case, franka_case, FRANKA_WAYPOINTS
@@ -22,6 +23,7 @@ from tlp_planner_ros.core.limits import Limits
 from tlp_planner_ros.core.paths import ButterflyPath, SplinePath
 from tlp_planner_ros.core.planner import MAX_GRID_POINTS, plan, PlannerOptions
 from tlp_planner_ros.core.problem import BoundaryState, PlanningProblem
+from tlp_planner_ros.core.profile import Profile
 from tlp_planner_ros.core.request import load_request, problem_from_mapping
 
 NAN = float('nan')
@@ -704,3 +706,22 @@ def test_a_path_through_a_moving_state_plans_from_it_in_any_unit():
                               limits=limits, grid_points=500)
     result = plan(problem, PlannerOptions(sample_rate=100.0))
     assert result.feasible, result.message
+
+
+def test_a_motion_too_long_to_sample_is_refused_naming_the_rate():
+    """More samples than MAX_SAMPLES: a ValueError on sample_rate, before any is made."""
+    with pytest.raises(ValueError, match=r'^sample_rate: 2\d\.\d s of motion at 1e\+06 Hz would '
+                       r'be 2\.\d+e\+07 samples \(at most 5000000\); lower the rate') as error:
+        plan(butterfly_case(250), PlannerOptions(sample_rate=1e6))
+    assert 'of it on interval' not in str(error.value)
+
+
+def test_the_slowest_stretch_of_a_crawling_motion_is_named():
+    """When one interval takes most of a motion's time, the refusal says which one."""
+    s = np.linspace(0.0, 4.0, 5)
+    profile = Profile.second_order(s, np.array([1.0, 1e-10, 1e-10, 1.0, 1.0]), np.zeros(4))
+    message = planner_module._slowest_stretch(profile, s)
+    assert message == (', 100% of it on interval 1 (s = 1 .. 2, grid points 1 and 2), where '
+                       's-dot falls to 1e-05')
+    even = Profile.second_order(s, np.ones(5), np.zeros(4))
+    assert planner_module._slowest_stretch(even, s) == ''

@@ -343,7 +343,8 @@ def second_order_activity(n: np.ndarray, m: np.ndarray, g: np.ndarray,
     if n.shape[1] == 0:
         return a_max, np.zeros(n.shape, dtype=bool)
     pure_a = m == 0.0
-    with np.errstate(divide='ignore', invalid='ignore'):
+    # a tiny n (q'' near zero where |q'| is large) gives a bound beyond the floats: none
+    with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
         bound = np.where(pure_a & (n > 0.0), g / np.where(n > 0.0, n, 1.0), np.inf)
     a_max = np.minimum(a_max, bound.min(axis=1))
     # rows with m == 0 and n <= 0: n a <= g is a lower bound on a (kept) or always true.
@@ -351,7 +352,7 @@ def second_order_activity(n: np.ndarray, m: np.ndarray, g: np.ndarray,
     keep |= (n == 0.0) & (m == 0.0) & (g < 0.0)  # 0 <= g < 0: infeasible, let HiGHS see it
     a_end = np.where(np.isfinite(a_max), np.maximum(a_max, 0.0), 0.0)[:, None]
     finite_end = np.isfinite(a_max)[:, None]
-    with np.errstate(divide='ignore', invalid='ignore'):
+    with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
         at0 = np.where(pure_a, 0.0, g / np.where(pure_a, 1.0, m))
         at_end = np.where(pure_a, 0.0, (g - n * a_end) / np.where(pure_a, 1.0, m))
         slope = np.where(pure_a, 0.0, -n / np.where(pure_a, 1.0, m))
@@ -453,6 +454,73 @@ def continues(previous: Optional[tuple], structure: tuple) -> bool:
         return False
     return tuple(structure[:len(previous)]) == tuple(previous) and all(
         isinstance(part, tuple) and part[:1] == ('rows',) for part in structure[len(previous):])
+
+
+#: label of the rows that keep a profile moving between grid points (:func:`floor_rows`)
+FLOOR_LABEL = 's-dot^2 floor between grid points (kept moving)'
+
+
+def floor_rows(lp: LinearProgram, h: np.ndarray, value: np.ndarray
+               ) -> tuple[sp.csr_matrix, np.ndarray, np.ndarray]:
+    """
+    Return (matrix, intervals, weights): -(a_i + h_i b_i) on every interval not at rest.
+
+    a over interval i of a third-order profile is a quadratic whose Bernstein coefficients
+    are a_i, a_i + h_i b_i and a_(i+1): with all three above a floor, a is above it on the
+    whole interval (a floor at the grid points and the interval midpoints alone still let
+    a dip below zero between them). The weight of each row is min(value_i, value_(i+1)).
+    Intervals next to an end whose a is fixed at 0 (at rest) are left out.
+    """
+    points = int(lp.structure[1])
+    interval = np.arange(points - 1)
+    resting = (lp.col_upper[:points] == 0.0)
+    interval = interval[~resting[interval] & ~resting[interval + 1]]
+    row = np.arange(interval.size)
+    matrix = sp.csr_matrix(
+        (np.concatenate([-np.ones(interval.size), -h[interval]]),
+         (np.concatenate([row, row]), np.concatenate([interval, points + interval]))),
+        shape=(interval.size, lp.cost.size))
+    return matrix, interval, np.minimum(value[interval], value[interval + 1])
+
+
+def fraction_program(lp: LinearProgram, reference: np.ndarray, h: np.ndarray
+                     ) -> LinearProgram:
+    """
+    Return the program: the largest tau in [0, 1] with a >= tau reference, rows of ``lp``.
+
+    ``lp`` is a third-order program on a grid of spacing ``h``. The bound holds at the
+    grid points whose a is free (not fixed by the boundary) and whose reference is
+    positive, and between grid points (:func:`floor_rows`). Its optimum tells whether
+    ``lp`` has a profile that moves everywhere in the shape of ``reference`` (tau > 0), and
+    by how much. The new column tau comes last; the new rows are scaled like the others and
+    are always present.
+    """
+    points = int(lp.structure[1])
+    columns = lp.cost.size
+    node = np.arange(1, points - 1)
+    node = node[(lp.col_lower[node] != lp.col_upper[node]) & (reference[node] > 0.0)]
+    at_nodes = sp.csr_matrix((-np.ones(node.size), (np.arange(node.size), node)),
+                             shape=(node.size, columns))
+    middle, interval, weight = floor_rows(lp, h, reference)
+    rows = sp.hstack([sp.vstack([at_nodes, middle]),
+                      sp.csr_matrix(np.concatenate([reference[node], weight])[:, None])],
+                     format='csr')
+    count = rows.shape[0]
+    lower, upper = np.full(count, -INF), np.zeros(count)
+    rows = _scale_rows(rows, lower, upper, 0)
+    matrix = sp.vstack([sp.hstack([lp.matrix, sp.csr_matrix((lp.matrix.shape[0], 1))]), rows],
+                       format='csr')
+    return LinearProgram(
+        cost=np.concatenate([np.zeros(columns), [1.0]]), matrix=matrix,
+        row_lower=np.concatenate([lp.row_lower, lower]),
+        row_upper=np.concatenate([lp.row_upper, upper]),
+        col_lower=np.concatenate([lp.col_lower, [0.0]]),
+        col_upper=np.concatenate([lp.col_upper, [1.0]]),
+        row_label=np.concatenate([lp.row_label, np.full(count, -1)]),
+        row_node=np.concatenate([lp.row_node, node, interval]),
+        row_group=np.concatenate([lp.row_group, np.full(count, -1)]),
+        labels=list(lp.labels), order=lp.order,
+        structure=('fraction', points, lp.matrix.shape[0] + count))
 
 
 def rest_jerk_bound(model: GridModel, node: int, h: float) -> float:

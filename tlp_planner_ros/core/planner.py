@@ -20,7 +20,7 @@ from .interior import InteriorPoints
 from .lp import GridModel, ParameterBoundary, SolverOptions
 from .oscillation import Plateau, remove_oscillations, tangential_limits
 from .problem import PlanningProblem
-from .profile import ProfileStops
+from .profile import Profile, ProfileStops
 from .stopping import StopCondition
 from .timeline import sample, Timeline
 from .tlp import ALGORITHMS, InfeasibilityReport, SolveRecord
@@ -265,6 +265,25 @@ def _reference(problem: PlanningProblem, grid: np.ndarray) -> Optional[np.ndarra
     return reference
 
 
+def _slowest_stretch(profile: Profile, grid: np.ndarray) -> str:
+    """
+    Say where a very long motion spends its time, when one interval takes most of it.
+
+    A motion too long to sample is either long all along (a long path, low limits) or
+    crawls through one interval (s-dot near zero there: a profile that nearly stops, a
+    joint that must cover a long way there); the second is worth pointing at.
+    """
+    durations = profile.interval_durations()
+    slowest = int(np.argmax(durations))
+    share = float(durations[slowest] / np.sum(durations))
+    if share < 0.5:
+        return ''
+    speed = float(np.sqrt(max(min(profile.a[slowest], profile.a[slowest + 1]), 0.0)))
+    return (f', {share:.0%} of it on interval {slowest} (s = {grid[slowest]:.6g} .. '
+            f'{grid[slowest + 1]:.6g}, grid points {slowest} and {slowest + 1}), where s-dot '
+            f'falls to {speed:.3g}')
+
+
 def plan(problem: PlanningProblem, options: PlannerOptions = PlannerOptions(),
          stop: Optional[StopCondition] = None) -> PlanResult:
     """
@@ -376,7 +395,8 @@ def plan(problem: PlanningProblem, options: PlannerOptions = PlannerOptions(),
     if samples > MAX_SAMPLES:
         raise ValueError(f'sample_rate: {timeline.duration:.1f} s of motion at '
                          f'{options.sample_rate:g} Hz would be {samples:.3g} samples (at most '
-                         f'{MAX_SAMPLES}); lower the rate or split the path')
+                         f'{MAX_SAMPLES}){_slowest_stretch(outcome.profile, grid)}; lower the '
+                         'rate or split the path')
     result.trajectory = sample(timeline, problem.path, options.sample_rate)
     stages['sampling'] = time.perf_counter() - mark
     result.planning_time = time.perf_counter() - started

@@ -26,9 +26,10 @@ from typing import Callable, Optional
 import numpy as np
 
 from .interior import InteriorPoints
-from .lp import (continues, diagnose_infeasibility, GridModel, LinearProgram, LpSolution,
-                 ParameterBoundary, second_order_lp, solve, SolverOptions, third_order_lp,
-                 Violation)
+from .lp import (continues, diagnose_infeasibility, FLOOR_LABEL, floor_rows,
+                 fraction_program, GridModel,
+                 LinearProgram, LpSolution, ParameterBoundary, second_order_lp, solve,
+                 SolverOptions, third_order_lp, Violation)
 from .profile import Profile
 from .stopping import StopCondition
 
@@ -512,24 +513,89 @@ def _without_stops(runner: _Runner, boundary: ParameterBoundary, lam: np.ndarray
     ``lam``, a point above the stop (that of (7), or the second-order optimum for ILM
     steps), and programs are solved until the profile moves everywhere (any lambda > 0
     keeps a program inside the true one, so every such profile is feasible; this only trades
-    optimality for not stopping). After ``attempts`` programs ``result`` is returned as it
-    is, and the planner reports the stop.
+    optimality for not stopping). After ``attempts`` programs, a floor on a keeps the
+    profile moving (:func:`_kept_moving`); damping first, because where it works it gives
+    the shorter motion (Franka replans, session 8: the floor alone 3-46 % longer on 5 of
+    34). Where neither works ``result`` is returned as it is, and the planner reports the
+    stop.
     """
     model = runner.model
     a, b = _split_third(model, result.x)
     if Profile.third_order(model.s, a, b).rest_interval() is None:
         return lp, result
-    lam = np.asarray(lam, dtype=float)
+    lam = lam_start = np.asarray(lam, dtype=float)
     for attempt in range(1, attempts + 1):
         lam = np.maximum(a, damping * lam)
         damped_lp = third_order_lp(model, boundary, lam)
         damped = runner.run(f'damped re-linearisation {attempt}', damped_lp)
         if not damped.optimal:
-            return lp, result
+            break
         a, b = _split_third(model, damped.x)
         if Profile.third_order(model.s, a, b).rest_interval() is None:
             return damped_lp, damped
+    return _kept_moving(runner, boundary, np.asarray(lam_start, dtype=float), lp, result)
+
+
+def _stops(model: GridModel, result: LpSolution) -> bool:
+    """Return True if the profile of a third-order solution stops inside the path."""
+    a, b = _split_third(model, result.x)
+    return Profile.third_order(model.s, a, b).rest_interval() is not None
+
+
+def _kept_moving(runner: _Runner, boundary: ParameterBoundary, lam: np.ndarray,
+                 lp: LinearProgram, result: LpSolution, share: float = 0.5
+                 ) -> tuple[LinearProgram, LpSolution]:
+    """
+    Return (``lp``, ``result``) re-solved with a floor on a that keeps the profile moving.
+
+    The programs maximise the integral of a, which does not see a stop: a = 0 at one grid
+    point costs the objective one term and the motion forever. Where the optimum stops
+    (a path whose speed |q'| or curvature changes within a few grid points: the jerk rows
+    of a program linearised far above the slow profile they need there are very
+    conservative, and braking late through a zero scores best), the largest tau for which
+    the program linearised at ``lam`` (that of (7)) has a profile with a >= tau lam at
+    every free grid point is found (:func:`.lp.fraction_program`), and the program and its
+    re-linearisation (10) are solved with a >= ``share`` tau lam. Both programs stay inside
+    the true one, so their profiles are feasible; the floor only trades optimality for not
+    stopping. When tau is 0 (no profile in the shape of lam moves everywhere) the given
+    pair is returned and the planner reports the stop.
+    """
+    model = runner.model
+    linear = third_order_lp(model, boundary, lam)
+    fraction = runner.run('largest moving fraction', fraction_program(linear, lam, model.h))
+    if not fraction.optimal or fraction.x[-1] <= 0.0:
+        return lp, result
+    floor = share * fraction.x[-1] * lam
+    bounded = _with_floor(linear, floor, model.h)
+    first = runner.run('(7) kept moving', bounded, guess=fraction.x[:-1],
+                       margin=runner.options.coarse_margin)
+    if not first.optimal:
+        return lp, result
+    a, _ = _split_third(model, first.x)
+    again = _with_floor(third_order_lp(model, boundary, a), floor, model.h)
+    second = runner.run('(10) kept moving', again)
+    if second.optimal and not _stops(model, second):
+        return again, second
+    if not _stops(model, first):
+        return bounded, first
     return lp, result
+
+
+def _with_floor(lp: LinearProgram, floor: np.ndarray, h: np.ndarray) -> LinearProgram:
+    """
+    Return ``lp`` with a >= ``floor`` at the grid points whose a is free, and between them.
+
+    At the grid points as bounds on a, between them as rows (:func:`.lp.floor_rows`, the
+    smaller floor of the interval's ends; lazy like the others).
+    """
+    points = int(lp.structure[1])
+    lower = lp.col_lower.copy()
+    free = lower[:points] != lp.col_upper[:points]
+    lower[:points][free] = np.maximum(lower[:points][free],
+                                      np.minimum(floor[free], lp.col_upper[:points][free]))
+    floored = replace(lp, col_lower=lower, labels=list(lp.labels) + [FLOOR_LABEL])
+    matrix, interval, weight = floor_rows(lp, h, floor)
+    return floored.with_rows(matrix, -weight, np.full(interval.size, len(lp.labels)), interval)
 
 
 def _between_grid_points(runner: _Runner, interior: Optional[InteriorPoints],
@@ -628,9 +694,11 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
             return runner.fail('tlp', 'program (10)', lp10, star)
         # a stop is re-linearised from the point of (7), the program before the one that
         # held the profile at zero
+        stopped = star
         lp10, star = _without_stops(runner, boundary, lam7, lp10, star)
+        # a re-linearised program has none of the rows found at (7)'s profile: more passes
         star, objectives['rows_between_points'] = _between_grid_points(
-            runner, between.value(), lp10, star)
+            runner, between.value(), lp10, star, passes=1 if star is stopped else 3)
         objectives['J_star'] = star.objective
         a, b = _split_third(model, star.x)
         return ProfileResult(method='tlp', profile=Profile.third_order(model.s, a, b),
