@@ -9,6 +9,8 @@ fraction tau of the linearisation point that a moving profile can keep, and solv
 (10) again with a >= tau / 2 times it.
 """
 
+from typing import Optional
+
 import numpy as np
 import pytest
 from scipy.special import erf
@@ -80,11 +82,31 @@ def test_a_path_whose_speed_jumps_is_planned_slowly_through(height):
     assert bound.motion_time < result.motion_time < 1.5 * bound.motion_time
 
 
-@pytest.mark.xfail(strict=True, reason='a known limit (docs/method.md): a = s-dot^2 near '
-                   '1e-10 at the bump, below the solver tolerances, with a near 1 elsewhere')
-def test_a_path_whose_speed_jumps_a_hundred_thousand_fold_plans():
-    """|q'| 1e5 x larger over 6 grid points: a must fall 1e10 x there; it stops today."""
-    assert plan(_bump_problem(1e5), SLOW).feasible
+@pytest.mark.parametrize('height', [1e3, 1e4])
+def test_a_path_whose_bounds_span_eight_orders_is_planned_on_a_raised_time_scale(height):
+    """|q'| up to 1e4 x: bounds on a from 1e-8 to 1, raised (GridModel.time_scale)."""
+    result = plan(_bump_problem(height), SLOW)
+    assert result.feasible, result.message
+    assert result.verification.within({'velocity': 1e-2, 'acceleration': 1e-3,
+                                       'jerk': 1e-3}), result.verification
+    assert 'warning' not in result.message
+
+
+def test_limits_exceeded_on_the_samples_are_named_in_the_message():
+    """|q'| up to 1e5 x (bounds on a 1e10 apart) plans, 17 % over the velocity limit: said."""
+    result = plan(_bump_problem(1e5), SLOW)
+    assert result.feasible, result.message
+    assert result.verification.velocity > 1.1
+    assert '; warning: the samples exceed velocity 1.' in result.message
+    assert 'x its limit (axis 0 at t = ' in result.message
+
+
+@pytest.mark.xfail(strict=True, reason='a known limit (docs/method.md): bounds on a 1e10 '
+                   'apart, the solver tolerances absolute')
+def test_a_path_whose_speed_jumps_a_hundred_thousand_fold_keeps_its_limits():
+    """|q'| 1e5 x larger over 6 grid points: a must fall 1e10 x there."""
+    result = plan(_bump_problem(1e5), SLOW)
+    assert result.feasible and result.verification.within(1e-2)
 
 
 def test_butterfly_plans_at_a_slow_feed():
@@ -149,6 +171,18 @@ def test_fraction_program_finds_the_largest_moving_fraction():
     assert not solve(tighter).optimal
 
 
-def _model(grid: np.ndarray) -> GridModel:
-    problem = _bump_problem(0.0)
+def _model(grid: np.ndarray, problem: Optional[PlanningProblem] = None) -> GridModel:
+    problem = problem or _bump_problem(0.0)
     return GridModel.build(problem.path.evaluate(grid), build_constraints(problem))
+
+
+@pytest.mark.parametrize('height, scale', [(0.0, 1.0), (10.0, 1.0), (3e3, 64.0), (1e4, 64.0)])
+def test_time_scale_raises_the_smallest_bound_while_the_typical_one_allows(height, scale):
+    """Smallest bound below 1e-5: times a power of 4, the median kept at most 1e2."""
+    problem = _bump_problem(height)
+    model = _model(problem.path.default_grid(1000), problem)
+    assert model.time_scale() == scale
+    scaled = model.time_scaled(scale).a_max
+    assert np.median(scaled) <= 1e2
+    if scale > 1.0:
+        assert np.min(model.a_max) < 1e-5 and np.median(scaled) * 4.0 > 1e2

@@ -60,6 +60,8 @@ MIDPOINT_LABEL = 'velocity limit between grid points'
 # (GridModel.time_scale)
 _TYPICAL_A = (1e-4, 1e2)
 _TYPICAL_A_TARGET = 1e-2
+# and the smallest bound on a raised to at least this, as far as the typical a allows
+_SMALLEST_A = 1e-5
 
 # Relative floor for linearisation points that are zero away from a fixed end (only reached
 # when the second-order profile itself stops inside the path).
@@ -210,7 +212,10 @@ class GridModel:
         model is left as it is (1): the benchmark cases lie there (butterfly 8e-3, random
         splines 7e-4, Franka 0.6), and the interior method's start and stall rules were
         tuned on them (scaled by 64, the butterfly's (12) stalled in it: 104 instead of
-        28 ms).
+        28 ms). The smallest bound is then raised to 1e-5 where the typical one can stay
+        at most 1e2: a 1-axis path whose |q'| grows 3000 x over a few grid points (bounds
+        from 1.1e-7 to 1) went 13.6 % over its velocity limit there, 0.4 % scaled by 100
+        (session 8); the benchmark cases' smallest bounds are 2e-4 .. 0.3.
         """
         bound = self.a_max[np.isfinite(self.a_max) & (self.a_max > 0.0)]
         if bound.size:
@@ -223,9 +228,17 @@ class GridModel:
             typical = float(np.median(reach)) * 2.0 * float(self.s[-1] - self.s[0])
         if not (np.isfinite(typical) and typical > 0.0):
             return 1.0
-        if _TYPICAL_A[0] <= typical <= _TYPICAL_A[1]:
-            return 1.0
-        return float(4.0 ** np.round(np.log(_TYPICAL_A_TARGET / typical) / np.log(4.0)))
+        scale = 1.0
+        if not _TYPICAL_A[0] <= typical <= _TYPICAL_A[1]:
+            scale = float(4.0 ** np.round(np.log(_TYPICAL_A_TARGET / typical) / np.log(4.0)))
+        if bound.size and float(bound.min()) * scale < _SMALLEST_A:
+            # a local bound far below the typical one (a path whose speed |q'| jumps near a
+            # singularity): raised, but the typical a kept at most 1e2
+            low = float(bound.min()) * scale
+            wanted = np.ceil(np.log(_SMALLEST_A / low) / np.log(4.0))
+            room = np.floor(np.log(_TYPICAL_A[1] / (typical * scale)) / np.log(4.0))
+            scale *= float(4.0 ** max(0.0, min(wanted, room)))
+        return scale
 
     def coarse_nodes(self, factor: int) -> np.ndarray:
         """Return the indices of the grid points :meth:`coarsened` keeps."""

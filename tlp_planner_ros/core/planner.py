@@ -36,6 +36,8 @@ MIN_GRID_POINTS = 4
 # A sampled trajectory longer than this (83 min at 1 kHz, about 1.5 GB for 7 axes) is
 # refused rather than allocated.
 MAX_SAMPLES = 5_000_000
+# A limit exceeded on the samples by more than this fraction is named in the message.
+LIMIT_WARNING = 1e-2
 
 
 @dataclass(frozen=True)
@@ -410,5 +412,30 @@ def plan(problem: PlanningProblem, options: PlannerOptions = PlannerOptions(),
         plateau_note = f', {replaced} feedrate plateau(s) smoothed'
     ilm_note = f' using {outcome.ilm_steps} ILM steps' if outcome.ilm_steps else ''
     result.message = (f'planned {result.motion_time:.4f} s of motion on {grid.size} grid '
-                      f'points in {result.planning_time * 1e3:.1f} ms{ilm_note}{plateau_note}')
+                      f'points in {result.planning_time * 1e3:.1f} ms{ilm_note}{plateau_note}'
+                      f'{_excess_note(result.verification)}')
     return result
+
+
+def _excess_note(check: Verification) -> str:
+    """
+    Say which limits the samples exceed by more than LIMIT_WARNING, and where ('' if none).
+
+    The programs hold the limits at the grid points and, with rows, between them, within
+    the solver's tolerances; what is left shows on the samples (0.1 % on the benchmark
+    cases). More than that is worth a line in the message, not only in the utilisation
+    (a path whose bounds on s-dot^2 span ten orders of magnitude: 17 %, session 8).
+    """
+    notes = []
+    for kind in ('velocity', 'acceleration', 'jerk', 'torque'):
+        peak = check.peaks.get(kind)
+        ratio = getattr(check, kind)
+        if ratio is not None and peak is not None and ratio > 1.0 + LIMIT_WARNING:
+            notes.append(f'{kind} {ratio:.3g} x its limit (axis {peak.axis} at '
+                         f't = {peak.time:.4g} s)')
+    if check.feedrate_overshoot is not None and check.feedrate_overshoot > LIMIT_WARNING:
+        notes.append(f'feedrate {1.0 + check.feedrate_overshoot:.3g} x its limit (at '
+                     f't = {check.feedrate_time:.4g} s)')
+    if not notes:
+        return ''
+    return '; warning: the samples exceed ' + ', '.join(notes)
