@@ -19,7 +19,7 @@ from tlp_planner_ros.core.geometry import Path, PathSamples
 from tlp_planner_ros.core.limits import Limits
 from tlp_planner_ros.core.lp import (floor_rows, fraction_program, GridModel,
                                      ParameterBoundary, solve, third_order_lp)
-from tlp_planner_ros.core.paths import ButterflyPath
+from tlp_planner_ros.core.paths import ButterflyPath, SplinePath
 from tlp_planner_ros.core.planner import build_constraints, plan, PlannerOptions
 from tlp_planner_ros.core.problem import PlanningProblem
 from tlp_planner_ros.core.profile import Profile
@@ -186,3 +186,18 @@ def test_time_scale_raises_the_smallest_bound_while_the_typical_one_allows(heigh
     assert np.median(scaled) <= 1e2
     if scale > 1.0:
         assert np.min(model.a_max) < 1e-5 and np.median(scaled) * 4.0 > 1e2
+
+
+def test_second_order_method_plans_a_reversing_axis():
+    """The second-order bound exists wherever TLP plans (a degenerate optimum had a = 0)."""
+    problem = PlanningProblem(path=SplinePath([[-0.4], [-0.2], [-0.6], [0.4], [0.3]]),
+                              limits=Limits.symmetric(1, velocity=0.15, acceleration=1.0,
+                                                      jerk=0.2),
+                              grid_points=20)
+    planned = plan(problem, SLOW)
+    assert planned.feasible, planned.message
+    result = plan(problem, PlannerOptions(method='second-order', sample_rate=100.0))
+    assert result.feasible, result.message
+    assert [record.name for record in result.solves][-1] == '(6) kept moving'
+    assert result.motion_time < planned.motion_time
+    assert result.verification.acceleration <= 1.0 + 1e-6  # no jerk limit, v at grid points

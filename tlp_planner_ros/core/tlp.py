@@ -422,8 +422,35 @@ def solve_second_order(model: GridModel, boundary: ParameterBoundary,
         return runner.fail('second-order', 'second-order program (6)', lp, result)
     points = model.points
     profile = Profile.second_order(model.s, result.x[:points], result.x[points:])
+    if profile.rest_interval() is not None:
+        # a degenerate optimum with a = 0 at a grid point (a midpoint row lets the neighbour
+        # take the whole bound): an optimum as good or nearly, kept moving
+        lp, result = _second_kept_moving(runner, lp, result)
+        profile = Profile.second_order(model.s, result.x[:points], result.x[points:])
     return ProfileResult(method='second-order', profile=profile,
                          objectives={'J_bar': result.objective}, solves=runner.solves)
+
+
+def _second_kept_moving(runner: _Runner, lp: LinearProgram, result: LpSolution,
+                        share: float = 0.5) -> tuple[LinearProgram, LpSolution]:
+    """
+    Return (6) re-solved with a floor on a where its optimum stops, else (``lp``, ``result``).
+
+    As :func:`_kept_moving` for the third-order programs, with the velocity bounds (capped
+    at the largest a of the optimum) as the shape of the floor.
+    """
+    model = runner.model
+    top = float(np.max(result.x[:model.points]))
+    reference = np.minimum(np.where(np.isfinite(model.a_max), model.a_max, top), top)
+    fraction = runner.run('largest moving fraction', fraction_program(lp, reference, model.h))
+    if not fraction.optimal or fraction.x[-1] <= 0.0:
+        return lp, result
+    floored = _with_floor(lp, share * fraction.x[-1] * reference, model.h)
+    moving = runner.run('(6) kept moving', floored, guess=fraction.x[:-1],
+                        margin=runner.options.coarse_margin)
+    if not moving.optimal:
+        return lp, result
+    return floored, moving
 
 
 def solve_lp_baseline(model: GridModel, boundary: ParameterBoundary,
