@@ -547,20 +547,20 @@ def _without_stops(runner: _Runner, boundary: ParameterBoundary, lam: np.ndarray
     stop.
     """
     model = runner.model
-    a, b = _split_third(model, result.x)
-    if Profile.third_order(model.s, a, b).rest_interval() is None:
+    if not _stops(model, result):
         return lp, result
-    lam = lam_start = np.asarray(lam, dtype=float)
+    start = np.asarray(lam, dtype=float)
+    lam, a = start, _split_third(model, result.x)[0]
     for attempt in range(1, attempts + 1):
         lam = np.maximum(a, damping * lam)
         damped_lp = third_order_lp(model, boundary, lam)
         damped = runner.run(f'damped re-linearisation {attempt}', damped_lp)
         if not damped.optimal:
             break
-        a, b = _split_third(model, damped.x)
-        if Profile.third_order(model.s, a, b).rest_interval() is None:
+        if not _stops(model, damped):
             return damped_lp, damped
-    return _kept_moving(runner, boundary, np.asarray(lam_start, dtype=float), lp, result)
+        a = _split_third(model, damped.x)[0]
+    return _kept_moving(runner, boundary, start, lp, result)
 
 
 def _stops(model: GridModel, result: LpSolution) -> bool:
