@@ -3,12 +3,14 @@
 import numpy as np
 import pytest
 
+from tlp_planner_ros.core import oscillation
 from tlp_planner_ros.core.limits import Limits
-from tlp_planner_ros.core.oscillation import (JerkSegments, minimum_plateau_length,
-                                              reach_cruise)
+from tlp_planner_ros.core.oscillation import (check_times, JerkSegments,
+                                              minimum_plateau_length, reach_cruise)
 from tlp_planner_ros.core.paths import SplinePath
 from tlp_planner_ros.core.planner import plan, PlannerOptions
 from tlp_planner_ros.core.problem import PlanningProblem
+from tlp_planner_ros.core.profile import sample_times
 
 FEEDRATE, ACCELERATION, JERK = 100.0, 800.0, 3000.0
 
@@ -95,3 +97,38 @@ def test_a_plateau_held_below_the_feedrate_by_an_axis_limit_is_kept():
     assert any('velocity limit' in p.reason for p in smooth.plateaus), smooth.plateaus
     assert smooth.verification.velocity == raw.verification.velocity
     assert smooth.motion_time == raw.motion_time
+
+
+def test_check_times_are_the_rate_unless_that_is_too_many():
+    """Short stretches: the uniform times of the rate; long ones: at most the caps."""
+    knots = np.array([0.0, 0.01, 0.5, 0.51])
+    np.testing.assert_array_equal(check_times(knots, 4000.0, np.full(3, 10_000)),
+                                  sample_times(0.51, 4000.0))
+    knots = np.array([0.0, 0.01, 1266.0, 1266.01])
+    times = check_times(knots, 4000.0, np.array([256, 256 * 100, 256]))
+    assert times.size <= 256 * 102 + 1
+    assert np.all(np.diff(times) > 0.0) and times[0] == 0.0 and times[-1] == 1266.01
+    assert np.all(np.isin(knots, times))
+    # the short transitions keep the rate; the cruise gets its cap
+    assert np.sum(times < 0.01) == 40 and np.sum((times >= 0.01) & (times < 1266.0)) == 25_600
+
+
+def test_a_slow_feed_plateau_is_checked_with_bounded_samples(monkeypatch):
+    """A 21-minute plateau (1 mm/min-class feed): replaced, checked on ~1e5 samples, not 1e7."""
+    waypoints = np.array([[0.0, 0.0], [0.5, 0.3], [1.0, 0.0]])
+    limits = Limits.symmetric(2, acceleration=1.0, jerk=10.0, feedrate=1e-3)
+    counts = []
+    original = oscillation.sample_at
+
+    def counting(timeline, path, t):
+        counts.append(len(t))
+        return original(timeline, path, t)
+
+    monkeypatch.setattr(oscillation, 'sample_at', counting)
+    result = plan(PlanningProblem(path=SplinePath(waypoints), limits=limits, grid_points=100))
+    assert result.feasible, result.message
+    assert result.motion_time > 1200.0
+    assert any(p.replaced for p in result.plateaus)
+    assert counts and max(counts) <= 256 * 100 + 64
+    # 0.09 % on the grid profile between the rest start and the plateau (known limits)
+    assert result.verification.feedrate_overshoot <= 2e-3

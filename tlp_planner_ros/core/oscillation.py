@@ -29,13 +29,17 @@ from scipy.interpolate import CubicHermiteSpline
 from .geometry import Path
 from .limits import Limits
 from .profile import Profile
-from .timeline import Piece, ProfilePiece, sample, State, Timeline
+from .profile import sample_times
+from .timeline import Piece, ProfilePiece, sample_at, State, Timeline
 from .verify import CHECKED_KINDS, verify
 
 if TYPE_CHECKING:  # pragma: no cover - for the annotation only (keeps pin optional)
     from .dynamics import RobotModel
 
 _SUBDIVISIONS = 8
+#: A plateau replacement and the profile it replaces are checked at ``check_rate``, with at
+#: most this many samples per grid interval (per transition segment) when that is fewer
+CHECKS_PER_INTERVAL = 256
 _GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(3)
 
 
@@ -299,9 +303,17 @@ def _plateau(path: Path, profile: Profile, times: np.ndarray, grid_feedrate: np.
                           jerks=np.concatenate([j_in, [0.0], j_out[::-1]]),
                           position=0.0, feedrate=f1, acceleration=a1)
     piece = PlateauPiece(path, arc, motion)
-    new = verify(sample(Timeline([piece]), path, check_rate), limits, robot)
-    old = verify(sample(Timeline([ProfilePiece(profile, times, entry, exit_)]), path,
-                        check_rate), limits, robot)
+    intervals = exit_ - entry
+    knots = np.concatenate([[0.0], np.cumsum(motion.durations)])
+    caps = np.full(motion.durations.size, CHECKS_PER_INTERVAL)
+    caps[d_in.size] *= intervals  # the cruise
+    new = verify(sample_at(Timeline([piece]), path, check_times(knots, check_rate, caps)),
+                 limits, robot)
+    old_piece = ProfilePiece(profile, times, entry, exit_)
+    old = verify(sample_at(Timeline([old_piece]), path,
+                           check_times(times[entry:exit_ + 1] - times[entry], check_rate,
+                                       np.full(intervals, CHECKS_PER_INTERVAL))),
+                 limits, robot)
     for kind in CHECKED_KINDS:
         after, before = getattr(new, kind), getattr(old, kind)
         if after is not None and after > max(1.0, before) + 1e-3:
@@ -310,6 +322,28 @@ def _plateau(path: Path, profile: Profile, times: np.ndarray, grid_feedrate: np.
             and new.feedrate_overshoot > old.feedrate_overshoot + 1e-4):
         return f'the replacement would exceed the feedrate by {new.feedrate_overshoot:.2%}'
     return entry, exit_, piece
+
+
+def check_times(knots: np.ndarray, rate: float, caps: np.ndarray) -> np.ndarray:
+    """
+    Return check times over [knots[0], knots[-1]]: at ``rate``, unless that is too many.
+
+    A stretch is checked at ``rate`` (uniform from its start, :func:`.profile.sample_times`)
+    when that takes at most sum(``caps``) samples; otherwise each segment between ``knots``
+    gets its own uniform samples at ``rate``, at most ``caps`` of them (a plateau of a slow
+    feed, 1 266 s long, was checked with 5e6 samples at 4 kHz, three times: 7.6 s of a
+    plan). The knots themselves are always among the times.
+    """
+    knots = np.asarray(knots, dtype=float)
+    length = float(knots[-1] - knots[0])
+    if length * rate <= float(np.sum(caps)):
+        return knots[0] + sample_times(length, rate)
+    spans = np.diff(knots)
+    count = np.clip(np.ceil(spans * rate), 1, caps).astype(int)
+    first = np.repeat(np.cumsum(count) - count, count)
+    within = np.arange(int(count.sum())) - first
+    return np.append(np.repeat(knots[:-1], count) + within * np.repeat(spans / count, count),
+                     knots[-1])
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:

@@ -83,13 +83,18 @@ class Timeline:
 
 
 def sample(timeline: Timeline, path: Path, rate: float = 1000.0) -> SampledTrajectory:
+    """Sample the motion at ``rate`` Hz (plus the exact end) in joint space (:func:`sample_at`)."""
+    return sample_at(timeline, path, sample_times(timeline.duration, rate))
+
+
+def sample_at(timeline: Timeline, path: Path, t: np.ndarray) -> SampledTrajectory:
     """
-    Sample the motion at ``rate`` Hz (plus the exact end) in joint space.
+    Sample the motion at the increasing times ``t`` (0 to its duration) in joint space.
 
     qd = q' s-dot, qdd = q'' s-dot^2 + q' s-ddot,
     qddd = q''' s-dot^3 + 3 q'' s-dot s-ddot + q' s-dddot.
     """
-    t = sample_times(timeline.duration, rate)
+    t = np.asarray(t, dtype=float)
     s, sd, sdd, sddd = timeline.state(t)
     start, end = path.domain
     s = np.clip(s, start, end)
