@@ -17,8 +17,9 @@ Q2 = Q1 + np.array([0.2, 0.0, 0.1, 0.1, -0.2, 0.1, 0.2])
 
 # Slow, long motions (about 4 s at 0.4 rad/s) with small grids, so that replans are quick
 # and land mid-motion. The lead time leaves room for a replan's blend retries on a loaded
-# machine (0.3 s made the last of three back-to-back requests LATE once in a full run).
-LEAD_TIME = 0.5
+# machine (0.3 s made the last of three back-to-back requests LATE once in a full run, 0.5 s
+# once in 6 runs of this file in session 8).
+LEAD_TIME = 0.8
 OVERRIDES = {'grid_points': 200, 'replan_grid_points': 180, 'limits.velocity': 0.4,
              'replan_lead_time': LEAD_TIME, 'replan_blend_time': 0.2}
 

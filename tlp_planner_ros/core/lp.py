@@ -199,6 +199,28 @@ class GridModel:
                        g=self.g * factor, f=self.f * third, g_mid=times(self.g_mid, factor),
                        templates={})
 
+    def cruise_bound(self, jerk_only: bool = False) -> np.ndarray:
+        """
+        Return the largest a that can be held at each grid point at constant speed.
+
+        The velocity bound, a <= g / n of every second-order row with n > 0 at b = 0 (the
+        curvature terms of the acceleration and torque limits), and a <= (f / r)^(2/3) of
+        every third-order row with r > 0 at b = c = 0 (those of the jerk limits; with
+        ``jerk_only`` these alone); inf where nothing bounds a.
+        """
+        with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
+            second = np.where((self.n > 0.0) & (self.g > 0.0),
+                              self.g / np.where(self.n > 0.0, self.n, 1.0), np.inf)
+            third = np.where((self.r > 0.0) & (self.f > 0.0),
+                             (self.f / np.where(self.r > 0.0, self.r, 1.0)) ** (2.0 / 3.0),
+                             np.inf)
+        bound = np.full(self.points, np.inf) if jerk_only else self.a_max.copy()
+        if second.shape[1] and not jerk_only:
+            bound = np.minimum(bound, second.min(axis=1))
+        if third.shape[1]:
+            bound = np.minimum(bound, third.min(axis=1))
+        return bound
+
     def time_scale(self) -> float:
         """
         Return the power of 4 (:meth:`time_scaled`) that brings a slow or fast model's a near 1e-2.
@@ -207,17 +229,23 @@ class GridModel:
         scaled to a largest coefficient of 1, and a slow motion has a of that size: a
         spline planned at 0.002 rad/s (a about 1e-7) went 15-32 % over its velocity limit,
         where the same motion with the limits scaled by k, k^2, k^3 planned within them.
-        The typical a is the median finite velocity bound; without one, the median implied
-        bound on |b| times the path's length in s (a <= 2 |b| s). Between 1e-4 and 1e2 the
-        model is left as it is (1): the benchmark cases lie there (butterfly 8e-3, random
-        splines 7e-4, Franka 0.6), and the interior method's start and stall rules were
+        The typical a is the median of the finite bounds of :meth:`cruise_bound` (the a
+        the machine can hold at each grid point); without one, the median implied bound on
+        |b| times the path's length in s (a <= 2 |b| s). Between 1e-4 and 1e2 the model is
+        left as it is (1): the benchmark cases lie there (butterfly 2e-3, random splines
+        6e-4 .. 7e-4, Franka 0.3), and the interior method's start and stall rules were
         tuned on them (scaled by 64, the butterfly's (12) stalled in it: 104 instead of
         28 ms). The smallest bound is then raised to 1e-5 where the typical one can stay
         at most 1e2: a 1-axis path whose |q'| grows 3000 x over a few grid points (bounds
         from 1.1e-7 to 1) went 13.6 % over its velocity limit there, 0.4 % scaled by 100
-        (session 8); the benchmark cases' smallest bounds are 2e-4 .. 0.3.
+        (session 8); the benchmark cases' smallest bounds are 2e-4 .. 0.2. Until session 8
+        the velocity bound alone was the typical a: an arc with a velocity limit of 100 and
+        an acceleration limit of 3e-3 (velocity bounds near 600, the acceleration allows
+        6e-4) was scaled by 1.5e-5, its acceleration rows fell below the tolerance and the
+        plan went 9.6 x over its acceleration limit (fuzzing).
         """
-        bound = self.a_max[np.isfinite(self.a_max) & (self.a_max > 0.0)]
+        bound = self.cruise_bound()
+        bound = bound[np.isfinite(bound) & (bound > 0.0)]
         if bound.size:
             typical = float(np.median(bound))
         else:

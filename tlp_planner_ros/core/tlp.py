@@ -30,7 +30,7 @@ from .lp import (continues, diagnose_infeasibility, FLOOR_LABEL, floor_rows,
                  fraction_program, GridModel,
                  LinearProgram, LpSolution, ParameterBoundary, second_order_lp, solve,
                  SolverOptions, third_order_lp, Violation)
-from .profile import Profile
+from .profile import Profile, ProfileStops
 from .stopping import StopCondition
 
 # a row of a coarse program binds when its slack is below this (relative to its bound)
@@ -525,6 +525,46 @@ def _first_linearisation(model: GridModel, bar: LpSolution,
     return _with_reference(bar.x[:model.points], reference)
 
 
+# (10) gaining more than this factor over (7) in the objective: (7) was linearised far from
+# its optimum, and (10) is re-linearised at its own (:func:`_relinearised`)
+_FAR_GAIN = 1.5
+
+
+def _duration(model: GridModel, result: LpSolution) -> float:
+    """Return the motion time of a third-order solution's profile (inf if it stops)."""
+    try:
+        return Profile.third_order(model.s, *_split_third(model, result.x)).duration()
+    except ProfileStops:
+        return np.inf
+
+
+def _relinearised(runner: _Runner, boundary: ParameterBoundary, lp: LinearProgram,
+                  result: LpSolution, attempts: int = 3) -> tuple[LinearProgram, LpSolution]:
+    """
+    Return (10) linearised again at its own optimum while that shortens the motion.
+
+    (7) is linearised at the second-order optimum a-bar; where the jerk limits hold the
+    motion far below it (an arc whose velocity limit is 100 times what its jerk limit
+    allows: (10) 2.9 x the objective of (7)), the tangent rows at a-bar are very
+    conservative, and so, less, are those of (10) at a-tilde. Each further program
+    linearised at the last optimum is kept only if its profile takes less time: the
+    objective, the integral of a, is a proxy that grows while the motion time can grow too
+    (on that arc the second and third re-linearisations doubled it).
+    """
+    model = runner.model
+    best = _duration(model, result)
+    for attempt in range(1, attempts + 1):
+        candidate = third_order_lp(model, boundary, _split_third(model, result.x)[0])
+        again = runner.run(f'(10) re-linearised {attempt}', candidate)
+        if not again.optimal:
+            break
+        duration = _duration(model, again)
+        if not duration < best * (1.0 - 1e-4):
+            break
+        lp, result, best = candidate, again, duration
+    return lp, result
+
+
 def _without_stops(runner: _Runner, boundary: ParameterBoundary, lam: np.ndarray,
                    lp: LinearProgram, result: LpSolution, damping: float = 0.5,
                    attempts: int = 8) -> tuple[LinearProgram, LpSolution]:
@@ -719,13 +759,15 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
             star = runner.run('(10)', lp10)
         if not star.optimal:  # cannot happen in exact arithmetic: a-tilde is feasible in (10)
             return runner.fail('tlp', 'program (10)', lp10, star)
+        first = star
+        if star.objective > _FAR_GAIN * tilde.objective:
+            lp10, star = _relinearised(runner, boundary, lp10, star)
         # a stop is re-linearised from the point of (7), the program before the one that
         # held the profile at zero
-        stopped = star
         lp10, star = _without_stops(runner, boundary, lam7, lp10, star)
         # a re-linearised program has none of the rows found at (7)'s profile: more passes
         star, objectives['rows_between_points'] = _between_grid_points(
-            runner, between.value(), lp10, star, passes=1 if star is stopped else 3)
+            runner, between.value(), lp10, star, passes=1 if star is first else 3)
         objectives['J_star'] = star.objective
         a, b = _split_third(model, star.x)
         return ProfileResult(method='tlp', profile=Profile.third_order(model.s, a, b),
