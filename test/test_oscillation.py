@@ -7,10 +7,11 @@ from tlp_planner_ros.core import oscillation
 from tlp_planner_ros.core.limits import Limits
 from tlp_planner_ros.core.oscillation import (check_times, JerkSegments,
                                               minimum_plateau_length, reach_cruise)
-from tlp_planner_ros.core.paths import SplinePath
+from tlp_planner_ros.core.paths import ButterflyPath, SplinePath
 from tlp_planner_ros.core.planner import plan, PlannerOptions
 from tlp_planner_ros.core.problem import PlanningProblem
 from tlp_planner_ros.core.profile import sample_times
+from tlp_planner_ros.core.timeline import ProfilePiece, sample_at, Timeline
 
 FEEDRATE, ACCELERATION, JERK = 100.0, 800.0, 3000.0
 
@@ -132,3 +133,27 @@ def test_a_slow_feed_plateau_is_checked_with_bounded_samples(monkeypatch):
     assert counts and max(counts) <= 256 * 100 + 64
     # 0.09 % on the grid profile between the rest start and the plateau (known limits)
     assert result.verification.feedrate_overshoot <= 2e-3
+
+
+def test_a_stretch_is_sampled_up_to_its_own_end_not_the_paths():
+    """sample_at on a piece in the middle of a path: its last sample is the piece's end."""
+    result = plan(_straight_problem(200))
+    profile = result.profile
+    piece = ProfilePiece(profile, profile.node_times(), 50, 120)
+    stretch = sample_at(Timeline([piece]), result.path, np.array([0.0, piece.duration]))
+    np.testing.assert_allclose(stretch.s, profile.s[[50, 120]], rtol=0.0, atol=1e-9)
+    whole = sample_at(Timeline([piece]), result.path, np.array([0.0, piece.duration]),
+                      at_end=True)
+    assert whole.s[-1] == result.path.domain[1]
+
+
+def test_a_replacement_over_an_acceleration_limit_is_refused():
+    """Butterfly stretch at 26.5 mm/s: a cruise 1.8 % over the x acceleration was accepted."""
+    path = ButterflyPath(5.0, 0.4746881851281839, 0.7130025678145555)
+    limits = Limits.symmetric(2, acceleration=56.58186340927546, jerk=1229.9704279162706,
+                              feedrate=26.534871491048865)
+    result = plan(PlanningProblem(path=path, limits=limits, grid_points=861))
+    assert result.feasible, result.message
+    assert result.verification.acceleration <= 1.0 + 1e-3, result.verification
+    refused = [p for p in result.plateaus if not p.replaced and 'acceleration' in p.reason]
+    assert len(refused) >= 4

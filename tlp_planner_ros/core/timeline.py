@@ -83,22 +83,33 @@ class Timeline:
 
 
 def sample(timeline: Timeline, path: Path, rate: float = 1000.0) -> SampledTrajectory:
-    """Sample the motion at ``rate`` Hz (plus the exact end) in joint space (:func:`sample_at`)."""
-    return sample_at(timeline, path, sample_times(timeline.duration, rate))
+    """
+    Sample the whole motion at ``rate`` Hz (plus the exact end) in joint space.
+
+    The last sample is at the path's end exactly (:func:`sample_at` with ``at_end``).
+    """
+    return sample_at(timeline, path, sample_times(timeline.duration, rate), at_end=True)
 
 
-def sample_at(timeline: Timeline, path: Path, t: np.ndarray) -> SampledTrajectory:
+def sample_at(timeline: Timeline, path: Path, t: np.ndarray,
+              at_end: bool = False) -> SampledTrajectory:
     """
     Sample the motion at the increasing times ``t`` (0 to its duration) in joint space.
 
     qd = q' s-dot, qdd = q'' s-dot^2 + q' s-ddot,
     qddd = q''' s-dot^3 + 3 q'' s-dot s-ddot + q' s-dddot.
+    With ``at_end`` (a timeline of the whole path) the last sample's s is the path's end
+    exactly, not the end as the time mapping computes it. A timeline of a stretch must not
+    (session 8: the plateau checks evaluated their last sample at the path's end, with the
+    stretch's speed, 1.2 x an acceleration limit in both the replacement and the profile it
+    replaced, which hid a replacement 1.8 % over that limit).
     """
     t = np.asarray(t, dtype=float)
     s, sd, sdd, sddd = timeline.state(t)
     start, end = path.domain
     s = np.clip(s, start, end)
-    s[-1] = end
+    if at_end:
+        s[-1] = end
     geometry = path.evaluate(s)
     # the time factors are per sample: form them first, then one pass per term
     qd = geometry.dq * sd[:, None]
