@@ -9,7 +9,7 @@ from tlp_planner_ros.core.interior import InteriorPoints, TOLERANCE
 from tlp_planner_ros.core.limits import Limits
 from tlp_planner_ros.core.lp import (continues, GridModel, ParameterBoundary, solve,
                                      SolverOptions, third_order_lp)
-from tlp_planner_ros.core.paths import SampledPath, SplinePath
+from tlp_planner_ros.core.paths import ButterflyPath, SampledPath, SplinePath
 from tlp_planner_ros.core.planner import plan, PlannerOptions
 from tlp_planner_ros.core.problem import PlanningProblem
 from tlp_planner_ros.core.tlp import solve_tlp
@@ -164,3 +164,30 @@ def test_results_do_not_depend_on_the_time_scale_of_the_limits():
         assert getattr(slow.verification, kind) == pytest.approx(
             getattr(fast.verification, kind), rel=1e-6), kind
     assert slow.verification.velocity < 1.001
+
+
+def test_rest_intervals_follow_the_constant_jerk_model_the_cuts_assume():
+    """In a rest interval a = a_far theta^(4/3), b = b_far theta^(1/3) from the rest end."""
+    result = plan(butterfly_case(200))
+    profile = result.profile
+    s, h = profile.s, profile.h
+    times = profile.node_times()
+    for interval, far, toward in ((0, 1, 1.0), (h.size - 1, h.size - 1, -1.0)):
+        t = np.linspace(times[interval], times[interval + 1], 41)[1:-1]
+        position, speed, acceleration, _ = profile.state(t, times)
+        theta = np.abs(position - s[interval + (toward < 0)]) / h[interval]
+        far_b = profile.b_end()[0] if toward > 0 else profile.b[-1]
+        np.testing.assert_allclose(speed ** 2, profile.a[far] * theta ** (4.0 / 3.0),
+                                   rtol=1e-6, atol=1e-12)
+        np.testing.assert_allclose(acceleration, far_b * theta ** (1.0 / 3.0), rtol=1e-6,
+                                   atol=1e-12)
+
+
+def test_a_rest_interval_is_held_to_the_feedrate():
+    """Butterfly stretch at 1.09 mm/s: its last interval went 3.5 % over the feedrate."""
+    path = ButterflyPath(5.0, 0.45912136972129436, 0.8786272416946289)
+    limits = Limits.symmetric(2, acceleration=515.4548345373601, jerk=49074.43304140804,
+                              feedrate=1.0862578771247162)
+    result = plan(PlanningProblem(path=path, limits=limits, grid_points=243))
+    assert result.feasible, result.message
+    assert result.verification.feedrate_overshoot < 0.01, result.verification

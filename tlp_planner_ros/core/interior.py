@@ -20,7 +20,10 @@ so first- and second-order rows at theta are linear in the variables; a third-or
 r a + s b + t c <= f a^(-1/2) is linearised with the tangent of a^(-1/2) at the profile's own
 a(theta), like the programs' rows (8): a point meeting it meets the true limit, and the
 profile the cut is made at violates it. Intervals next to an end at rest follow another
-model (constant jerk from rest, :mod:`.lp`) and are not checked.
+model (constant jerk from rest, :mod:`.lp`): a = a_far theta^(4/3) and b = b_far
+theta^(1/3) at theta from the rest end, linear in the far end's values, so their first- and
+second-order rows are checked too (session 8: the butterfly at 1.09 mm/s went 3.5 % over its
+feedrate in its last interval); their jerk rows are not.
 """
 
 from __future__ import annotations
@@ -78,6 +81,17 @@ class _PointSet:
         self.wa = np.stack([ones, length * theta * (2.0 - theta), length * theta ** 2], 1)
         self.wb = np.stack([zeros, 1.0 - theta, theta], 1)
         self.wc = np.stack([zeros, -1.0 / length, 1.0 / length], 1)
+        # an interval next to an end at rest moves with constant jerk from (to) rest: at
+        # theta from the rest end a = a_far theta^(4/3), b = b_far theta^(1/3), with
+        # a_1 = 1.5 h_0 b_1 at the start (the programs' equality) and a_far = a_i at the goal
+        self.first = np.flatnonzero(interval == 0)
+        self.last = np.flatnonzero(interval == grid.size - 2)
+        rise, after = theta[self.first], (1.0 - theta)[self.last]
+        self.wa_rest = (np.stack([0.0 * rise, 0.0 * rise, 1.5 * length[self.first]
+                                  * rise ** (4.0 / 3.0)], 1),
+                        np.stack([after ** (4.0 / 3.0), 0.0 * after, 0.0 * after], 1))
+        self.wb_rest = (np.stack([0.0 * rise, 0.0 * rise, rise ** (1.0 / 3.0)], 1),
+                        np.stack([0.0 * after, after ** (1.0 / 3.0), 0.0 * after], 1))
         self.a_max = a_max
         self.a_limit = None if a_max is None else a_max * (1.0 + tolerance)
         self.n, self.m, self.g = second
@@ -196,23 +210,28 @@ class InteriorPoints:
         points = self.s.size
         tolerance = self.tolerance
         h = np.diff(self.s)
+        rest = (a[0] == 0.0 and b[0] == 0.0, a[-1] == 0.0 and b[-1] == 0.0)
         regular = np.ones(h.size, dtype=bool)
-        regular[0] = not (a[0] == 0.0 and b[0] == 0.0)
-        regular[-1] = not (a[-1] == 0.0 and b[-1] == 0.0)
+        regular[0], regular[-1] = not rest[0], not rest[1]
         slow = _SLOW * max(float(np.max(a)), 1e-300)
         middle_label = len(self.second_labels)
         parts = []
         for group in self.sets:
             i = group.interval
             wa, wb, wc = group.wa, group.wb, group.wc
+            if rest[0] or rest[1]:
+                # first- and second-order rows in a rest interval: its own weights
+                wa, wb = wa.copy(), wb.copy()
+                for end, points_at in enumerate((group.first, group.last)):
+                    if rest[end]:
+                        wa[points_at], wb[points_at] = group.wa_rest[end], group.wb_rest[end]
             checked = regular[i]
             a_i, b_i, b_next = a[i], b[i], b[i + 1]
-            a_p = a_i + wa[:, 1] * b_i + wa[:, 2] * b_next
+            a_p = wa[:, 0] * a_i + wa[:, 1] * b_i + wa[:, 2] * b_next
             b_p = wb[:, 1] * b_i + wb[:, 2] * b_next
             c_p = wc[:, 2] * (b_next - b_i)
             if group.a_max is not None:
                 p = np.flatnonzero(a_p > group.a_limit)
-                p = p[checked[p]]
                 parts.append((wa[p], group.a_max[p], np.full(p.size, middle_label), i[p]))
             if group.n.shape[1]:
                 # n' a + m' b > g' with the rows divided by their scale, tolerance added
@@ -220,8 +239,6 @@ class InteriorPoints:
                 work += np.multiply(group.m_scaled, b_p[:, None], out=group.spare2)
                 flag = np.greater(work, group.g_limit, out=group.flag2)
                 p, k = np.nonzero(flag) if flag.any() else (i[:0], i[:0])
-                keep = checked[p]
-                p, k = p[keep], k[keep]
                 weights = group.n[p, k, None] * wa[p] + group.m[p, k, None] * wb[p]
                 parts.append((weights, group.g[p, k], group.second[k], i[p]))
             if group.r.shape[1]:
