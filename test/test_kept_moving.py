@@ -21,7 +21,7 @@ from tlp_planner_ros.core.lp import (floor_rows, fraction_program, GridModel,
                                      ParameterBoundary, solve, third_order_lp)
 from tlp_planner_ros.core.paths import ButterflyPath, SplinePath
 from tlp_planner_ros.core.planner import build_constraints, plan, PlannerOptions
-from tlp_planner_ros.core.problem import PlanningProblem
+from tlp_planner_ros.core.problem import BoundaryState, PlanningProblem
 from tlp_planner_ros.core.profile import Profile
 
 SLOW = PlannerOptions(sample_rate=100.0)
@@ -201,3 +201,23 @@ def test_second_order_method_plans_a_reversing_axis():
     assert [record.name for record in result.solves][-1] == '(6) kept moving'
     assert result.motion_time < planned.motion_time
     assert result.verification.acceleration <= 1.0 + 1e-6  # no jerk limit, v at grid points
+
+
+def test_a_cut_that_would_stop_the_profile_keeps_the_moving_one():
+    """Moving start and goal on a slow butterfly stretch: the cuts held a = 0 near the goal."""
+    path = ButterflyPath(5.0, 0.5331392230833709, 0.9235458022932791)
+    start = BoundaryState(np.array([-1.0784292839466256, -0.337331716645632]),
+                          np.array([-1.6813572299542303, -0.46546352832481347]))
+    goal = BoundaryState(np.array([-0.6261704789008035, -3.6838211469008963]),
+                         np.array([4.628928947027467, 32.47539930839509]))
+    limits = Limits.symmetric(2, acceleration=242.52502414147713, jerk=19455.7067958778,
+                              feedrate=4.208243800054192)
+    result = plan(PlanningProblem(path=path, limits=limits, start=start, goal=goal,
+                                  grid_points=1633), SLOW)
+    assert result.feasible, result.message
+    names = [record.name for record in result.solves]
+    assert 'rows between grid points 1 kept moving' in names, names
+    # what the cuts could not hold is said: the feedrate next to the goal
+    assert result.verification.feedrate_overshoot < 0.05
+    assert '; warning: the samples exceed feedrate' in result.message
+    np.testing.assert_allclose(result.trajectory.qd[-1], goal.velocity, atol=1e-6)

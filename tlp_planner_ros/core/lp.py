@@ -524,14 +524,16 @@ def floor_rows(lp: LinearProgram, h: np.ndarray, value: np.ndarray
     return matrix, interval, np.minimum(value[interval], value[interval + 1])
 
 
-def fraction_program(lp: LinearProgram, reference: np.ndarray, h: np.ndarray
-                     ) -> LinearProgram:
+def fraction_program(lp: LinearProgram, reference: np.ndarray, h: np.ndarray,
+                     between: bool = True) -> LinearProgram:
     """
     Return the program: the largest tau in [0, 1] with a >= tau reference, rows of ``lp``.
 
     ``lp`` is a third-order program on a grid of spacing ``h``. The bound holds at the
     grid points whose a is free (not fixed by the boundary) and whose reference is
-    positive, and between grid points (:func:`floor_rows`). Its optimum tells whether
+    positive, and with ``between`` between grid points (:func:`floor_rows`; a sufficient
+    condition, stronger than a > 0 there, which can make the program infeasible where a
+    moving profile has to dip close to zero inside an interval). Its optimum tells whether
     ``lp`` has a profile that moves everywhere in the shape of ``reference`` (tau > 0), and
     by how much. The new column tau comes last; the new rows are scaled like the others and
     are always present.
@@ -543,6 +545,8 @@ def fraction_program(lp: LinearProgram, reference: np.ndarray, h: np.ndarray
     at_nodes = sp.csr_matrix((-np.ones(node.size), (np.arange(node.size), node)),
                              shape=(node.size, columns))
     middle, interval, weight = floor_rows(lp, h, reference)
+    if not between:
+        middle, interval, weight = middle[:0], interval[:0], weight[:0]
     rows = sp.hstack([sp.vstack([at_nodes, middle]),
                       sp.csr_matrix(np.concatenate([reference[node], weight])[:, None])],
                      format='csr')

@@ -628,16 +628,10 @@ def _kept_moving(runner: _Runner, boundary: ParameterBoundary, lam: np.ndarray,
     pair is returned and the planner reports the stop.
     """
     model = runner.model
-    linear = third_order_lp(model, boundary, lam)
-    fraction = runner.run('largest moving fraction', fraction_program(linear, lam, model.h))
-    if not fraction.optimal or fraction.x[-1] <= 0.0:
+    floored = _floored(runner, third_order_lp(model, boundary, lam), lam, '(7)', share)
+    if floored is None:
         return lp, result
-    floor = share * fraction.x[-1] * lam
-    bounded = _with_floor(linear, floor, model.h)
-    first = runner.run('(7) kept moving', bounded, guess=fraction.x[:-1],
-                       margin=runner.options.coarse_margin)
-    if not first.optimal:
-        return lp, result
+    bounded, first, floor = floored
     a, _ = _split_third(model, first.x)
     again = _with_floor(third_order_lp(model, boundary, a), floor, model.h)
     second = runner.run('(10) kept moving', again)
@@ -648,18 +642,49 @@ def _kept_moving(runner: _Runner, boundary: ParameterBoundary, lam: np.ndarray,
     return lp, result
 
 
-def _with_floor(lp: LinearProgram, floor: np.ndarray, h: np.ndarray) -> LinearProgram:
+def _floored(runner: _Runner, lp: LinearProgram, reference: np.ndarray, name: str,
+             share: float = 0.5) -> Optional[tuple[LinearProgram, LpSolution, np.ndarray]]:
+    """
+    Return (program, solution, floor) of ``lp`` with a >= ``share`` tau ``reference``.
+
+    tau is the largest fraction of ``reference`` a profile of ``lp`` can keep everywhere
+    (:func:`.lp.fraction_program`), at the grid points and between them, or, where the
+    floor between them cannot be met, at the grid points only; None when it is 0 or a
+    program fails.
+    """
+    model = runner.model
+    for between in (True, False):
+        fraction = runner.run('largest moving fraction',
+                              fraction_program(lp, reference, model.h, between))
+        if fraction.optimal:
+            break
+    if not fraction.optimal or fraction.x[-1] <= 0.0:
+        return None
+    floor = share * fraction.x[-1] * reference
+    bounded = _with_floor(lp, floor, model.h, between)
+    solved = runner.run(f'{name} kept moving', bounded, guess=fraction.x[:-1],
+                        margin=runner.options.coarse_margin)
+    if not solved.optimal:
+        return None
+    return bounded, solved, floor
+
+
+def _with_floor(lp: LinearProgram, floor: np.ndarray, h: np.ndarray,
+                between: bool = True) -> LinearProgram:
     """
     Return ``lp`` with a >= ``floor`` at the grid points whose a is free, and between them.
 
-    At the grid points as bounds on a, between them as rows (:func:`.lp.floor_rows`, the
-    smaller floor of the interval's ends; lazy like the others).
+    At the grid points as bounds on a, with ``between`` between them as rows
+    (:func:`.lp.floor_rows`, the smaller floor of the interval's ends; lazy like the
+    others).
     """
     points = int(lp.structure[1])
     lower = lp.col_lower.copy()
     free = lower[:points] != lp.col_upper[:points]
     lower[:points][free] = np.maximum(lower[:points][free],
                                       np.minimum(floor[free], lp.col_upper[:points][free]))
+    if not between:
+        return replace(lp, col_lower=lower)
     floored = replace(lp, col_lower=lower, labels=list(lp.labels) + [FLOOR_LABEL])
     matrix, interval, weight = floor_rows(lp, h, floor)
     return floored.with_rows(matrix, -weight, np.full(interval.size, len(lp.labels)), interval)
@@ -678,10 +703,14 @@ def _between_grid_points(runner: _Runner, interior: Optional[InteriorPoints],
     found 0-13 rows whose removal changed the 1 kHz utilisation by at most 2e-5); a pass whose
     program fails (which cannot happen in exact arithmetic unless the boundary state itself
     breaks a limit inside its interval) keeps the last solution, and the verification of
-    the samples reports what is left.
+    the samples reports what is left. A pass whose profile stops where the last one moved
+    (the new rows pushed it to a = 0 inside an interval: a butterfly stretch with a moving
+    goal, session 8) is solved again with a floor on a (:func:`_floored`, in the shape of
+    the last profile); failing that the last solution is kept. The count excludes floor
+    rows.
     """
     if interior is None:
-        return result, lp.appended
+        return result, _cut_rows(lp)
     model = runner.model
     for attempt in range(1, passes + 1):
         extended, fresh = _with_cuts(interior, lp, *_split_third(model, result.x))
@@ -691,8 +720,23 @@ def _between_grid_points(runner: _Runner, interior: Optional[InteriorPoints],
                              rows=fresh)
         if not tighter.optimal:
             break
+        if _stops(model, tighter) and not _stops(model, result):
+            floored = _floored(runner, extended, _split_third(model, result.x)[0],
+                               f'rows between grid points {attempt}')
+            if floored is None or _stops(model, floored[1]):
+                break
+            extended, tighter, _ = floored
         lp, result = extended, tighter
-    return result, lp.appended
+    return result, _cut_rows(lp)
+
+
+def _cut_rows(lp: LinearProgram) -> int:
+    """Return the number of rows appended to ``lp`` for limits between grid points."""
+    floors = [index for index, label in enumerate(lp.labels) if label == FLOOR_LABEL]
+    if not floors:
+        return lp.appended
+    return lp.appended - int(np.isin(lp.row_label[lp.row_label.size - lp.appended:],
+                                     floors).sum())
 
 
 def _with_cuts(interior: Optional[InteriorPoints], lp: LinearProgram, a: np.ndarray,
