@@ -97,6 +97,41 @@ def _remove_repeats(waypoints: np.ndarray) -> np.ndarray:
     return waypoints
 
 
+# the spline's end derivatives must match the requested ones to this (relative to their size)
+_END_CONDITION_TOLERANCE = 1e-6
+
+
+def _check_end_conditions(path: 'SplinePath', points: np.ndarray, ends) -> None:
+    """
+    Raise ValueError when the spline misses a requested end derivative (ill-conditioned).
+
+    Waypoints almost on top of each other (1e-10 of the path apart, kept as distinct) make
+    the spline's linear system so ill-conditioned that it no longer meets q'(0), q''(0):
+    the planner would then reject the very state the path was built from, blaming it.
+    """
+    for s, where, dq, ddq in ends:
+        geometry = path.evaluate(np.array([s]))
+        for name, wanted, got in (("q'", dq, geometry.dq[0]), ("q''", ddq, geometry.ddq[0])):
+            if wanted is None:
+                continue
+            error = float(np.linalg.norm(got - wanted))
+            size = max(float(np.linalg.norm(wanted)), float(np.linalg.norm(geometry.dq[0])),
+                       1e-300)
+            if error > _END_CONDITION_TOLERANCE * size:
+                steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
+                close = int(np.argmin(steps))
+                problem = (f'the spline through the waypoints cannot meet the {where} state '
+                           f'({name} off by {error:.3g}, {error / size:.2g} of its size)')
+                share = steps[close] / steps.sum()
+                if share < 1e-6:
+                    raise ValueError(f'waypoints: {problem}; waypoints {close} and {close + 1}'
+                                     f' are {steps[close]:.3g} apart ({share:.2g} of the '
+                                     'path): merge or space them')
+                raise ValueError(f'{where}_acceleration: {problem}: it asks for a curvature '
+                                 f"q'' of {np.linalg.norm(ddq):.3g} on a path {steps.sum():.3g} "
+                                 'long (a state far off the path, or very slow)')
+
+
 class SplinePath(Path):
     """
     Quintic (C4) B-spline q(s) through joint-space waypoints, s in [0, 1].
@@ -177,6 +212,8 @@ class SplinePath(Path):
             ends[end] = _tangent_state(qd, qdd, scale, arriving=(end == 'goal'))
         (dq0, ddq0, sd0, sdd0), (dqf, ddqf, sdf, sddf) = ends['start'], ends['goal']
         path = cls(points, start_dq=dq0, start_ddq=ddq0, goal_dq=dqf, goal_ddq=ddqf)
+        _check_end_conditions(path, points, ((0.0, 'start', dq0, ddq0),
+                                             (1.0, 'goal', dqf, ddqf)))
         return path, BoundaryParameters(sd0=sd0, sdd0=sdd0, sdf=sdf, sddf=sddf)
 
     @property
