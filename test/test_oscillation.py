@@ -9,7 +9,7 @@ from tlp_planner_ros.core.oscillation import (check_times, JerkSegments,
                                               minimum_plateau_length, reach_cruise)
 from tlp_planner_ros.core.paths import ButterflyPath, SplinePath
 from tlp_planner_ros.core.planner import plan, PlannerOptions
-from tlp_planner_ros.core.problem import PlanningProblem
+from tlp_planner_ros.core.problem import BoundaryState, PlanningProblem
 from tlp_planner_ros.core.profile import sample_times
 from tlp_planner_ros.core.timeline import ProfilePiece, sample_at, Timeline
 
@@ -157,3 +157,49 @@ def test_a_replacement_over_an_acceleration_limit_is_refused():
     assert result.verification.acceleration <= 1.0 + 1e-3, result.verification
     refused = [p for p in result.plateaus if not p.replaced and 'acceleration' in p.reason]
     assert len(refused) >= 4
+
+
+def test_a_transition_shorter_than_the_check_rate_is_still_checked():
+    """Jerk phases of 80 and 90 us fell between 4 kHz samples: 1.94 x an acceleration limit."""
+    waypoints = np.array([
+        [-0.13312604069527906, 0.15643260717522087],
+        [0.034000701184320976, 0.19445560844032034],
+        [0.034034272966614196, 0.1944411188310583],
+        [-0.15241598396153727, 0.01213700601123903],
+        [0.09599050255307258, -0.18325639453601517],
+        [-0.12903970780157112, -0.1467441870006699],
+        [0.015249271561151155, 0.018676129094008575],
+        [0.015250422318570838, 0.018676455810288112],
+        [0.12325263844610869, 0.09695243773730734],
+        [0.15251248008220014, -0.04755480941413301],
+        [0.15240376243770995, -0.04768352689479324],
+        [-0.13484473596747154, 0.15382476099555595],
+        [0.013135003885652969, -0.024823933981722692],
+        [0.163230682715486, -0.00817768838339763],
+        [0.19169283930334363, -0.05114589579947793],
+        [0.14081111947232772, 0.11262135970505609]])
+    start = BoundaryState(np.array([1.244953102769199, 1.2475416351453346]),
+                          np.array([0.014540931140118226, 2.521220475871036]))
+    goal = BoundaryState(np.array([-1.2852236980196394, -1.2399053970362834]),
+                         np.array([0.001966191069879564, 0.34091360017367023]))
+    path, _ = SplinePath.through_states(waypoints, start.velocity, start.acceleration,
+                                        goal.velocity, goal.acceleration)
+    limits = Limits.symmetric(2, acceleration=np.array([97.01296061320916, 16820.866584538726]),
+                              jerk=np.array([6858817.883459718, 9359570.228673555]),
+                              feedrate=4.720829925417311)
+    result = plan(PlanningProblem(path=path, limits=limits, start=start, goal=goal,
+                                  grid_points=533))
+    assert result.feasible, result.message
+    assert result.verification.acceleration <= 1.0 + 1e-3, result.verification
+    refused = [p for p in result.plateaus if not p.replaced and 'acceleration' in p.reason]
+    assert len(refused) >= 6
+
+
+def test_check_times_cover_every_short_segment():
+    """A segment shorter than 8 samples at the rate gets 8, knots included."""
+    knots = np.array([0.0, 79e-6, 168e-6, 0.0153, 0.01538])
+    times = check_times(knots, 4000.0, np.full(4, 256))
+    for start, end in zip(knots[:-1], knots[1:]):
+        inside = times[(times >= start) & (times <= end)]
+        assert inside.size >= 9
+    assert np.all(np.isin(knots, times)) and np.all(np.diff(times) > 0.0)

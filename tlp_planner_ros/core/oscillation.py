@@ -40,6 +40,8 @@ _SUBDIVISIONS = 8
 #: A plateau replacement and the profile it replaces are checked at ``check_rate``, with at
 #: most this many samples per grid interval (per transition segment) when that is fewer
 CHECKS_PER_INTERVAL = 256
+#: ... and at least this many in every segment (jerk phase of a transition, grid interval)
+SEGMENT_CHECKS = 8
 _GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(3)
 
 
@@ -332,18 +334,27 @@ def check_times(knots: np.ndarray, rate: float, caps: np.ndarray) -> np.ndarray:
     when that takes at most sum(``caps``) samples; otherwise each segment between ``knots``
     gets its own uniform samples at ``rate``, at most ``caps`` of them (a plateau of a slow
     feed, 1 266 s long, was checked with 5e6 samples at 4 kHz, three times: 7.6 s of a
-    plan). The knots themselves are always among the times.
+    plan). A segment shorter than :data:`SEGMENT_CHECKS` samples at ``rate`` gets that many
+    besides, knots included: a transition of two jerk segments of 80 and 90 us fell between
+    4 kHz samples and reached 4.5 x an acceleration limit (fuzzing, session 8).
     """
     knots = np.asarray(knots, dtype=float)
     length = float(knots[-1] - knots[0])
-    if length * rate <= float(np.sum(caps)):
-        return knots[0] + sample_times(length, rate)
     spans = np.diff(knots)
-    count = np.clip(np.ceil(spans * rate), 1, caps).astype(int)
-    first = np.repeat(np.cumsum(count) - count, count)
-    within = np.arange(int(count.sum())) - first
-    return np.append(np.repeat(knots[:-1], count) + within * np.repeat(spans / count, count),
-                     knots[-1])
+    if length * rate <= float(np.sum(caps)):
+        times = knots[0] + sample_times(length, rate)
+    else:
+        count = np.clip(np.ceil(spans * rate), 1, caps).astype(int)
+        first = np.repeat(np.cumsum(count) - count, count)
+        within = np.arange(int(count.sum())) - first
+        times = np.append(np.repeat(knots[:-1], count)
+                          + within * np.repeat(spans / count, count), knots[-1])
+    short = np.flatnonzero((spans > 0.0) & (spans * rate < SEGMENT_CHECKS))
+    if short.size:
+        steps = np.arange(SEGMENT_CHECKS + 1) / SEGMENT_CHECKS
+        extra = (knots[short][:, None] + spans[short][:, None] * steps).ravel()
+        times = np.unique(np.concatenate([times, extra]))
+    return times
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
