@@ -330,3 +330,14 @@ def test_a_busy_coarse_second_order_program_decides_alone(monkeypatch):
     coarse_thirds.clear()
     assert plan(random_spline_case(0)).feasible
     assert len(coarse_thirds) == 1
+
+
+def test_a_program_without_a_verdict_is_solved_whole():
+    """A butterfly stretch whose (7) HiGHS left 'Unknown' from its seeds: planned now."""
+    path = ButterflyPath(5.0, 0.029297927260135137, 0.08442408237195231)
+    limits = Limits.symmetric(2, acceleration=101.804091, jerk=4499.563158,
+                              feedrate=15.575559382129272)
+    result = plan(PlanningProblem(path=path, limits=limits, grid_points=1702))
+    assert result.feasible, result.message
+    assert [record.status for record in result.solves[:3]] == ['Optimal'] * 3
+    assert result.verification.within(1e-3), result.verification

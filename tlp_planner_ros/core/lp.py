@@ -1527,7 +1527,17 @@ def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
     again = _solve(lp, replace(options, scale_columns=False), **arguments)
     again.solve_time += result.solve_time
     again.iterations += result.iterations
-    return again
+    if again.optimal or again.status in [_highs().modelStatusToString(status)
+                                         for status in verdicts] or not options.lazy_rows:
+        return again
+    # still no verdict ('Unknown' from the seeded working set: a butterfly stretch whose (7)
+    # HiGHS could not finish from the interior method's rows, session 8 fuzzing): the whole
+    # program, cold
+    whole = _solve(lp, replace(options, lazy_rows=False), None, None, None, None, False,
+                   stop=stop)
+    whole.solve_time += again.solve_time
+    whole.iterations += again.iterations
+    return whole
 
 
 # a working set still growing after this many rounds takes every violated row, not only
