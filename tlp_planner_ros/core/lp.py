@@ -1519,16 +1519,16 @@ def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
         again.solve_time += result.solve_time
         again.iterations += result.iterations
         return again
-    verdicts = (highspy.HighsModelStatus.kTimeLimit, highspy.HighsModelStatus.kInfeasible)
-    final = result.status in [_highs().modelStatusToString(status) for status in verdicts]
+    verdicts = [_highs().modelStatusToString(status) for status in
+                (highspy.HighsModelStatus.kTimeLimit, highspy.HighsModelStatus.kInfeasible)]
+    final = result.status in verdicts
     if result.optimal or final or not (options.scale_columns or seed_basis):
         return result
     arguments['seed_basis'] = False
     again = _solve(lp, replace(options, scale_columns=False), **arguments)
     again.solve_time += result.solve_time
     again.iterations += result.iterations
-    if again.optimal or again.status in [_highs().modelStatusToString(status)
-                                         for status in verdicts] or not options.lazy_rows:
+    if again.optimal or again.status in verdicts or not options.lazy_rows:
         return again
     # still no verdict ('Unknown' from the seeded working set: a butterfly stretch whose (7)
     # HiGHS could not finish from the interior method's rows, session 8 fuzzing): the whole

@@ -25,7 +25,7 @@ from .stopping import StopCondition
 from .timeline import sample, Timeline
 from .tlp import ALGORITHMS, InfeasibilityReport, SolveRecord
 from .trajectory import SampledTrajectory
-from .verify import Verification, verify
+from .verify import CHECKED_KINDS, Verification, verify
 
 METHODS = tuple(ALGORITHMS)
 
@@ -427,7 +427,7 @@ def _excess_note(check: Verification) -> str:
     (a path whose bounds on s-dot^2 span ten orders of magnitude: 17 %, session 8).
     """
     notes = []
-    for kind in ('velocity', 'acceleration', 'jerk', 'torque'):
+    for kind in CHECKED_KINDS:
         peak = check.peaks.get(kind)
         ratio = getattr(check, kind)
         if ratio is not None and peak is not None and ratio > 1.0 + LIMIT_WARNING:

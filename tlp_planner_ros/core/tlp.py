@@ -442,15 +442,10 @@ def _second_kept_moving(runner: _Runner, lp: LinearProgram, result: LpSolution,
     model = runner.model
     top = float(np.max(result.x[:model.points]))
     reference = np.minimum(np.where(np.isfinite(model.a_max), model.a_max, top), top)
-    fraction = runner.run('largest moving fraction', fraction_program(lp, reference, model.h))
-    if not fraction.optimal or fraction.x[-1] <= 0.0:
+    floored = _floored(runner, lp, reference, '(6)', share)
+    if floored is None:
         return lp, result
-    floored = _with_floor(lp, share * fraction.x[-1] * reference, model.h)
-    moving = runner.run('(6) kept moving', floored, guess=fraction.x[:-1],
-                        margin=runner.options.coarse_margin)
-    if not moving.optimal:
-        return lp, result
-    return floored, moving
+    return floored[0], floored[1]
 
 
 def solve_lp_baseline(model: GridModel, boundary: ParameterBoundary,
