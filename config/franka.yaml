@@ -30,6 +30,7 @@ tlp_planner:
     max_waypoints: 10000
     ilm_steps: 10
     between_grid_points: true           # also hold the limits between grid points (false: at them only)
+    refine_rounds: 3                    # replan on a grid refined where the samples still exceed a limit by > 0.2 % (0: never)
     oscillation_tolerance: 0.01
     interpolation_rate: 1000.0          # Hz: trajectory samples and the command stream
     # Topic-driven replanning.

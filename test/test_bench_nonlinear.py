@@ -7,7 +7,7 @@ import numpy as np
 from tlp_planner_ros.bench.grid import grid_data
 from tlp_planner_ros.bench.nonlinear import _bounds, _rows
 from tlp_planner_ros.core.cases import random_spline_case
-from tlp_planner_ros.core.planner import plan
+from tlp_planner_ros.core.planner import plan, PlannerOptions
 
 
 def test_the_reference_allows_the_tlp_profile_and_no_dip_between_grid_points():
@@ -16,7 +16,7 @@ def test_the_reference_allows_the_tlp_profile_and_no_dip_between_grid_points():
     data = grid_data(problem)
     rows = _rows(data)
     lower, upper = _bounds(data)
-    result = plan(problem)
+    result = plan(problem, PlannerOptions(refine_rounds=0))  # on the grid of data
     assert result.feasible, result.message
     profile = result.profile
     a = profile.a

@@ -266,8 +266,15 @@ def test_grid_points_option_replaces_the_npz_grid(capsys, tmp_path):
     request = tmp_path / 'window.npz'
     _sampled_request(request)
     summary_path = tmp_path / 'window.json'
-    assert _run(capsys, request, '--grid-points', 120, '--json', summary_path)[0] == EXIT_OK
+    assert _run(capsys, request, '--grid-points', 120, '--refine-rounds', 0, '--json',
+                summary_path)[0] == EXIT_OK
     assert json.loads(summary_path.read_text())['grid_points'] == 120
+    # by default the 120 points are refined where the samples exceed a limit
+    assert _run(capsys, request, '--grid-points', 120, '--json', summary_path)[0] == EXIT_OK
+    summary = json.loads(summary_path.read_text())
+    assert summary['grid_points'] > 120
+    assert f"120 -> {summary['grid_points']} points" in summary['message']
+    assert max(value for value in summary['utilisation'].values() if value is not None) < 1.002
 
 
 # ----------------------------------------------------------------------------- exit codes

@@ -9,6 +9,7 @@ fraction tau of the linearisation point that a moving profile can keep, and solv
 (10) again with a >= tau / 2 times it.
 """
 
+from dataclasses import replace
 from typing import Optional
 
 import numpy as np
@@ -110,10 +111,17 @@ def test_a_path_whose_speed_jumps_a_hundred_thousand_fold_keeps_its_limits():
 
 
 def test_butterfly_plans_at_a_slow_feed():
-    """The butterfly planned at 100 mm/s plans at 2 mm/s too, at about the feedrate."""
+    """
+    The butterfly planned at 100 mm/s plans at 2 mm/s too, at about the feedrate.
+
+    On its own grid (no refinement) the programs keep it moving and the feedrate bulges
+    0.33 % between the checked eighths near the cusps; the refined grid (the default)
+    brings that under the refinement tolerance, in a shorter motion.
+    """
     limits = Limits.symmetric(2, acceleration=800.0, jerk=3000.0, feedrate=2.0)
     path = ButterflyPath()
-    result = plan(PlanningProblem(path=path, limits=limits, grid_points=1000), SLOW)
+    problem = PlanningProblem(path=path, limits=limits, grid_points=1000)
+    result = plan(problem, replace(SLOW, refine_rounds=0))
     assert result.feasible, result.message
     assert any(record.name in KEPT for record in result.solves)
     assert result.verification.within({'acceleration': 1e-3, 'jerk': 1e-3,
@@ -121,6 +129,13 @@ def test_butterfly_plans_at_a_slow_feed():
     s = np.linspace(*path.domain, 20001)
     length = np.trapezoid(np.linalg.norm(path.evaluate(s).dq, axis=1), s)
     assert length / 2.0 < result.motion_time < 1.02 * length / 2.0
+    assert result.verification.feedrate_overshoot > SLOW.refine_tolerance
+    refined = plan(problem, SLOW)
+    assert refined.feasible, refined.message
+    assert refined.verification.within(SLOW.refine_tolerance), refined.verification
+    assert refined.grid_points > problem.grid_points
+    assert f'{problem.grid_points} -> {refined.grid_points} points' in refined.message
+    assert length / 2.0 < refined.motion_time < result.motion_time
 
 
 def test_floor_rows_keep_a_above_the_floor_between_grid_points():
@@ -212,8 +227,9 @@ def test_a_cut_that_would_stop_the_profile_keeps_the_moving_one():
                          np.array([4.628928947027467, 32.47539930839509]))
     limits = Limits.symmetric(2, acceleration=242.52502414147713, jerk=19455.7067958778,
                               feedrate=4.208243800054192)
-    result = plan(PlanningProblem(path=path, limits=limits, start=start, goal=goal,
-                                  grid_points=1633), SLOW)
+    problem = PlanningProblem(path=path, limits=limits, start=start, goal=goal,
+                              grid_points=1633)
+    result = plan(problem, replace(SLOW, refine_rounds=0))
     assert result.feasible, result.message
     names = [record.name for record in result.solves]
     assert 'rows between grid points 1 kept moving' in names, names
@@ -221,3 +237,10 @@ def test_a_cut_that_would_stop_the_profile_keeps_the_moving_one():
     assert result.verification.feedrate_overshoot < 0.05
     assert '; warning: the samples exceed feedrate' in result.message
     np.testing.assert_allclose(result.trajectory.qd[-1], goal.velocity, atol=1e-6)
+    # the grid refined around that overshoot (11 intervals) needs no kept-moving solution
+    refined = plan(problem, SLOW)
+    assert refined.feasible, refined.message
+    assert refined.verification.within(SLOW.refine_tolerance), refined.verification
+    assert 'warning' not in refined.message
+    assert refined.motion_time < result.motion_time
+    np.testing.assert_allclose(refined.trajectory.qd[-1], goal.velocity, atol=1e-6)

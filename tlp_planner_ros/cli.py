@@ -48,6 +48,9 @@ def _parser() -> argparse.ArgumentParser:
                         help="planning method (default: the request's, else tlp)")
     parser.add_argument('--grid-points', type=int, metavar='N',
                         help="grid points (default: the request's)")
+    parser.add_argument('--refine-rounds', type=int, metavar='R',
+                        help='rounds of grid refinement where the samples exceed a limit by '
+                        "more than 0.2 %% (default: the request's, else 3; 0: none)")
     parser.add_argument('--plot', metavar='PLOT.png',
                         help='write a plot of feedrate, accelerations and jerks')
     service = parser.add_argument_group('planning through a running node')
@@ -90,6 +93,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             options = replace(options, method=args.method)
         if args.grid_points:
             options = replace(options, grid_points=args.grid_points)
+        if args.refine_rounds is not None:
+            options = replace(options, refine_rounds=args.refine_rounds)
+            options.validate()
         result = plan(problem, options)
     except (ValueError, FileNotFoundError) as error:
         print(f'tlp_plan: invalid request: {error}', file=sys.stderr)

@@ -5,8 +5,8 @@ The YAML request is the offline one (:mod:`.core.request`: ``waypoints``, ``star
 ``goal``, ``joint_names``, ``method``, ``grid_points``, ...), checked by the same loader,
 plus ``scaling: {velocity, acceleration, jerk, torque}`` (factors in (0, 1]). The node plans
 with its own limits (its parameters) times the scaling; ``limits``, ``config``,
-``ilm_steps``, ``sample_rate`` and ``oscillation_tolerance`` of the file are not sent (they
-are the node's parameters) and only serve the plot.
+``ilm_steps``, ``sample_rate``, ``oscillation_tolerance`` and ``refine_rounds`` of the file
+are not sent (they are the node's parameters) and only serve the plot.
 """
 
 from __future__ import annotations
@@ -21,7 +21,8 @@ import numpy as np
 
 DEFAULT_SERVICE = '/tlp_planner/plan'
 SCALING_KINDS = ('velocity', 'acceleration', 'jerk', 'torque')
-NODE_ONLY_KEYS = ('limits', 'config', 'ilm_steps', 'sample_rate', 'oscillation_tolerance')
+NODE_ONLY_KEYS = ('limits', 'config', 'ilm_steps', 'sample_rate', 'oscillation_tolerance',
+                  'refine_rounds')
 
 
 @dataclass

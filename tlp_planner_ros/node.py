@@ -297,6 +297,7 @@ class PlannerNode(Node):
                         oscillation_tolerance=config.oscillation_tolerance,
                         sample_rate=config.interpolation_rate,
                         between_grid_points=config.between_grid_points,
+                        refine_rounds=config.refine_rounds,
                         blend_time=config.replan_blend_time,
                         blend_attempts=config.replan_blend_attempts)
 

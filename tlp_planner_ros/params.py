@@ -111,6 +111,11 @@ def parameter_specs(panda: bool = True) -> list[ParamSpec]:
         ParamSpec('between_grid_points', True,
                   'also hold every limit between the grid points (rows where the plan exceeds '
                   'one inside an interval; false: at the grid points only, as the paper)'),
+        ParamSpec('refine_rounds', 3,
+                  'rounds of grid refinement where the samples still exceed a limit by more '
+                  'than 0.2 % (method tlp with between_grid_points; 0: plan on the grid as '
+                  'given)',
+                  integer_range=(0, 10)),
         ParamSpec('oscillation_tolerance', 0.01,
                   'feedrate oscillation tolerance (fraction of the feedrate limit)',
                   float_range=(0.0, 1.0), constraints='strictly between 0 and 1'),
@@ -202,6 +207,7 @@ class NodeConfig:
     oscillation_tolerance: float
     interpolation_rate: float
     between_grid_points: bool
+    refine_rounds: int
     replan_lead_time: float
     replan_grid_points: int
     replan_blend_time: float
@@ -435,6 +441,7 @@ def build_config(values: Mapping[str, Any], robot: RobotModel) -> NodeConfig:
                                    values.get('interpolation_rate', 1000.0), 1.0,
                                    MAX_INTERPOLATION_RATE),
         between_grid_points=between,
+        refine_rounds=_whole('refine_rounds', values.get('refine_rounds', 3), 0, 10),
         replan_lead_time=_number('replan_lead_time', values.get('replan_lead_time', 0.5),
                                  0.0, 60.0, True),
         replan_grid_points=replan_grid,

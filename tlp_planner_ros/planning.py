@@ -40,6 +40,7 @@ class Settings:
     oscillation_tolerance: float = 0.01
     sample_rate: float = 1000.0
     between_grid_points: bool = True
+    refine_rounds: int = 3
     blend_time: float = 0.2
     blend_attempts: int = 4
 
@@ -54,6 +55,8 @@ class Settings:
                               sample_rate=self.sample_rate,
                               oscillation_tolerance=self.oscillation_tolerance,
                               between_grid_points=self.between_grid_points,
+                              refine_rounds=(self.refine_rounds if self.method == 'tlp'
+                                             and self.between_grid_points else 0),
                               solver=SolverOptions(diagnose=diagnose))
 
 
@@ -114,6 +117,8 @@ def plan_waypoints(robot, waypoints: np.ndarray, start: BoundaryState, goal: Bou
     problem = PlanningProblem(path=path, limits=settings.limits, robot=robot, start=start,
                               goal=goal, grid=grid, grid_points=int(grid.size))
     result = plan(problem, settings.options(), stop)
+    # the grid the plan is on (refined where its samples exceeded a limit)
+    grid = result.grid if result.grid is not None else grid
     return Planned(result=result, grid=grid, waypoints=points, notes=notes,
                    total_time=time.perf_counter() - started)
 
@@ -219,7 +224,8 @@ def _plan_spliced(robot, splice: SplicePoint, spliced, goal: BoundaryState, sett
                               start=splice.start, goal=goal, grid=spliced.grid,
                               grid_points=int(spliced.grid.size), reference=spliced.reference)
     result = plan(problem, settings.options(diagnose=False), stop)
-    return Planned(result=result, grid=spliced.grid, waypoints=spliced.waypoints, notes=[],
+    grid = result.grid if result.grid is not None else spliced.grid  # refined, perhaps
+    return Planned(result=result, grid=grid, waypoints=spliced.waypoints, notes=[],
                    splice=splice, dropped=spliced.dropped, blend_time=blend)
 
 

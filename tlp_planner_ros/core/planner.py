@@ -21,11 +21,11 @@ from .lp import GridModel, ParameterBoundary, SolverOptions
 from .oscillation import Plateau, remove_oscillations, tangential_limits
 from .problem import PlanningProblem
 from .profile import Profile, ProfileStops
-from .stopping import StopCondition
+from .stopping import PlanningStopped, StopCondition
 from .timeline import sample, Timeline
 from .tlp import ALGORITHMS, InfeasibilityReport, SolveRecord
 from .trajectory import SampledTrajectory
-from .verify import CHECKED_KINDS, Verification, verify
+from .verify import CHECKED_KINDS, excess, sample_excess, Verification, verify
 
 METHODS = tuple(ALGORITHMS)
 
@@ -38,6 +38,17 @@ MIN_GRID_POINTS = 4
 MAX_SAMPLES = 5_000_000
 # A limit exceeded on the samples by more than this fraction is named in the message.
 LIMIT_WARNING = 1e-2
+# Grid refinement (PlannerOptions.refine_rounds): at most this many rounds by default, each
+# splitting the intervals around the samples over the tolerance (and their neighbours)
+# into REFINE_SPLIT, as long as the grid stays within REFINE_GROWTH times its first size.
+REFINE_ROUNDS = 3
+REFINE_SPLIT = 4
+REFINE_GROWTH = 2.0
+# With a deadline, a round starts only if REFINE_MARGIN times its estimated time (the last
+# plan's, per grid point) fits in all but REFINE_RESERVE of the time left, and stops when
+# only that reserve is left.
+REFINE_MARGIN = 1.5
+REFINE_RESERVE = 0.2
 
 
 @dataclass(frozen=True)
@@ -55,6 +66,12 @@ class PlannerOptions:
     ``between_grid_points`` (TLP only) also holds every limit between the grid points: the
     last program is solved again with rows wherever its profile exceeds a limit inside an
     interval (:mod:`.interior`). ``sample_rate`` is the interpolation rate in Hz.
+    ``refine_rounds``: where the samples still exceed a limit by more than
+    ``refine_tolerance`` (a path feature narrower than the checks between grid points, a
+    bulge between them at slow feeds), plan again on a grid with those intervals split, up
+    to this many times (None: :data:`REFINE_ROUNDS` when the limits are held between grid
+    points, TLP with ``between_grid_points``; 0 otherwise, so that baselines show their raw
+    profile).
     """
 
     method: str = 'tlp'
@@ -67,6 +84,8 @@ class PlannerOptions:
     velocity_midpoints: bool = True
     between_grid_points: bool = True
     boundary_tolerance: float = 1e-6
+    refine_rounds: Optional[int] = None
+    refine_tolerance: float = 2e-3
     solver: SolverOptions = field(default_factory=SolverOptions)
 
     def validate(self) -> None:
@@ -82,6 +101,10 @@ class PlannerOptions:
                 'a fraction of the feedrate in (0, 1)', low=0.0, high=1.0)
         _number('boundary_tolerance', self.boundary_tolerance,
                 'a positive relative tolerance', low=0.0)
+        if self.refine_rounds is not None:
+            _whole('refine_rounds', self.refine_rounds, 0)
+        _number('refine_tolerance', self.refine_tolerance,
+                'a positive fraction of the limits', low=0.0)
         if self.plateau_min_length is not None:
             _number('plateau_min_length', self.plateau_min_length,
                     "a length >= 0 (or None for the paper's L_min)", low=0.0,
@@ -298,13 +321,26 @@ def plan(problem: PlanningProblem, options: PlannerOptions = PlannerOptions(),
     interior-point iteration, and before sampling.
     """
     started = time.perf_counter()
-    stages: dict[str, float] = {}
     options.validate()
     if problem.limits.dof != problem.path.dof:
         raise ValueError(f'limits: given for {problem.limits.dof} axes, the path has '
                          f'{problem.path.dof}')
     check_joint_states(problem.limits, problem.start, problem.goal)
     grid = problem_grid(problem, options)
+    result = _plan_on(problem, options, stop, grid, _reference(problem, grid), started)
+    rounds = options.refine_rounds
+    if rounds is None:
+        rounds = REFINE_ROUNDS if options.method == 'tlp' and options.between_grid_points else 0
+    if rounds:
+        result = _refined(problem, options, stop, result, rounds, started)
+    return result
+
+
+def _plan_on(problem: PlanningProblem, options: PlannerOptions,
+             stop: Optional[StopCondition], grid: np.ndarray,
+             reference: Optional[np.ndarray], started: float) -> PlanResult:
+    """Plan on ``grid`` (validated), timed from ``started``: the pipeline of :func:`plan`."""
+    stages: dict[str, float] = {}
     geometry = problem.path.evaluate(grid)
     for name in ('q', 'dq', 'ddq', 'dddq'):
         values = getattr(geometry, name)
@@ -335,7 +371,6 @@ def plan(problem: PlanningProblem, options: PlannerOptions = PlannerOptions(),
     mark = time.perf_counter()
     scaled_model, scaled_boundary = model.time_scaled(scale), boundary.scaled(scale)
     if options.method == 'tlp':
-        reference = _reference(problem, grid)
         outcome = ALGORITHMS['tlp'](scaled_model, scaled_boundary, ilm_steps=options.ilm_steps,
                                     options=options.solver,
                                     reference=None if reference is None else reference * scale,
@@ -406,15 +441,116 @@ def plan(problem: PlanningProblem, options: PlannerOptions = PlannerOptions(),
     mark = time.perf_counter()
     result.verification = verify(result.trajectory, limits, problem.robot)
     stages['verification'] = time.perf_counter() - mark
+    result.message = _planned_message(result)
+    return result
+
+
+def _planned_message(result: PlanResult, refinement: str = '') -> str:
+    """Say what a feasible plan is: motion time, grid, planning time, what was done."""
     plateau_note = ''
     replaced = sum(1 for p in result.plateaus if p.replaced)
     if replaced:
         plateau_note = f', {replaced} feedrate plateau(s) smoothed'
-    ilm_note = f' using {outcome.ilm_steps} ILM steps' if outcome.ilm_steps else ''
-    result.message = (f'planned {result.motion_time:.4f} s of motion on {grid.size} grid '
-                      f'points in {result.planning_time * 1e3:.1f} ms{ilm_note}{plateau_note}'
-                      f'{_excess_note(result.verification)}')
-    return result
+    ilm_note = f' using {result.ilm_steps} ILM steps' if result.ilm_steps else ''
+    return (f'planned {result.motion_time:.4f} s of motion on {result.grid_points} grid '
+            f'points in {result.planning_time * 1e3:.1f} ms{ilm_note}{plateau_note}'
+            f'{refinement}{_excess_note(result.verification)}')
+
+
+def refined_grid(grid: np.ndarray, s: np.ndarray, split: int = REFINE_SPLIT
+                 ) -> tuple[np.ndarray, int]:
+    """
+    Return ``grid`` with the intervals around the parameters ``s`` split into ``split``.
+
+    The interval of each s and its two neighbours are split (a feature at an interval's
+    end shows on both sides); every point of ``grid`` stays, exactly. Also returns how
+    many intervals were split.
+    """
+    last = grid.size - 2
+    interval = np.clip(np.searchsorted(grid, s, side='right') - 1, 0, last)
+    marked = np.zeros(grid.size - 1, dtype=bool)
+    for shift in (-1, 0, 1):
+        marked[np.clip(interval + shift, 0, last)] = True
+    start, length = grid[:-1][marked], np.diff(grid)[marked]
+    inserted = start[:, None] + length[:, None] * (np.arange(1, split) / split)
+    return np.sort(np.concatenate([grid, inserted.ravel()])), int(marked.sum())
+
+
+def _refined(problem: PlanningProblem, options: PlannerOptions,
+             stop: Optional[StopCondition], result: PlanResult, rounds: int,
+             started: float) -> PlanResult:
+    """
+    Plan again on refined grids while the samples exceed a limit (``options.refine_rounds``).
+
+    The programs hold the limits at the grid points and at fractions of every interval
+    (:mod:`.interior`); a path feature narrower than those checks, or a bulge between them,
+    shows only on the samples (fuzzing, session 8: 26.8 x a jerk limit on a 2-axis corner;
+    0.2-0.6 % on 7 of 60 random 2-axis splines of 50-500 points, session 9). Each round
+    splits the intervals around the samples over ``options.refine_tolerance``
+    (:func:`refined_grid`) of the last plan and plans again (a round can be worse than the
+    one before and the next better: new features of the profile show at first); the plan
+    that exceeds its limits least is returned. It stops when nothing is over the tolerance,
+    after ``rounds`` rounds, when a plan fails, when the grid would outgrow
+    :data:`REFINE_GROWTH` times its first size, or before a deadline (the best plan so far
+    is returned, with time left to use it: :data:`REFINE_RESERVE`; a cancel request still
+    raises).
+    """
+    first_points = result.grid_points
+    best = current = result
+    tried, split = 0, 0
+    stopped = ''
+    while tried < rounds and current.feasible and current.trajectory is not None:
+        worst = excess(current.verification)
+        if not worst > options.refine_tolerance:
+            break
+        over = sample_excess(current.trajectory, problem.limits, problem.robot)
+        grid, marked = refined_grid(current.grid,
+                                    current.trajectory.s[over > options.refine_tolerance])
+        if grid.size > min(REFINE_GROWTH * first_points, MAX_GRID_POINTS):
+            break
+        round_stop = stop
+        if stop is not None and stop.deadline is not None:
+            # a round must not eat the time the caller needs for the plan it has (a replan
+            # published after its splice instant is lost): it starts only if it should end
+            # well before the deadline, and stops a fifth of the time left before it
+            remaining = stop.remaining()
+            needed = REFINE_MARGIN * current.planning_time * grid.size / current.grid_points
+            if needed > (1.0 - REFINE_RESERVE) * remaining:
+                stopped = ' (refinement skipped: it would not end before the deadline)'
+                break
+            round_stop = StopCondition(deadline=stop.deadline - REFINE_RESERVE * remaining,
+                                       cancelled=stop.cancelled)
+        reference = None
+        if problem.reference is not None:  # on the first grid's points, unknown on the new
+            reference = np.full(grid.size, np.nan)
+            reference[np.searchsorted(grid, result.grid)] = _reference(problem, result.grid)
+        try:
+            current = _plan_on(problem, options, round_stop, grid, reference,
+                               time.perf_counter())
+        except PlanningStopped as error:
+            if error.cancelled:
+                raise
+            stopped = ' (refinement stopped before the deadline)'
+            break
+        tried, split = tried + 1, split + marked
+        if current.feasible and excess(current.verification) < excess(best.verification):
+            best = current
+    if not tried and not stopped:
+        return result
+    # the whole wait, every round included, but the returned plan's own verification
+    elapsed = time.perf_counter() - started
+    best.stage_times['refinement'] = elapsed - result.planning_time
+    best.planning_time = elapsed - best.stage_times.get('verification', 0.0)
+    note = ''
+    if best is not result:
+        note = (f', grid refined where the samples exceeded a limit by more than '
+                f'{options.refine_tolerance:g} ({tried} round(s), {split} intervals split, '
+                f'{first_points} -> {best.grid_points} points)')
+    elif tried:
+        note = (f', a grid refined where the samples exceed a limit ({tried} round(s), '
+                f'{split} intervals split) did not exceed them less')
+    best.message = _planned_message(best, note + stopped) if best.feasible else best.message
+    return best
 
 
 def _excess_note(check: Verification) -> str:

@@ -17,6 +17,7 @@ YAML request (every key optional except a path: ``waypoints`` or ``case``)::
     ilm_steps: 10
     sample_rate: 1000.0
     oscillation_tolerance: 0.01
+    refine_rounds: 3        # grid refinement where the samples exceed a limit (0: none)
 
 NPZ path: ``s`` (grid, increasing), ``q``, ``dq``, ``ddq``, ``dddq`` (grid x axes,
 derivatives with respect to s), per-axis ``vmax``, ``vmin``, ``amax``, ``amin``, ``jmax``,
@@ -40,8 +41,9 @@ from .problem import BoundaryState, PlanningProblem
 
 REQUEST_KEYS = {'case', 'robot', 'joint_names', 'waypoints', 'start', 'goal', 'limits',
                 'config', 'grid_points', 'method', 'ilm_steps', 'sample_rate',
-                'oscillation_tolerance', 'name'}
-OPTION_KEYS = ('method', 'grid_points', 'ilm_steps', 'sample_rate', 'oscillation_tolerance')
+                'oscillation_tolerance', 'refine_rounds', 'name'}
+OPTION_KEYS = ('method', 'grid_points', 'ilm_steps', 'sample_rate', 'oscillation_tolerance',
+               'refine_rounds')
 # A reference case brings its own path, robot, limits and boundary states.
 CASE_EXCLUSIVE = ('robot', 'joint_names', 'waypoints', 'start', 'goal', 'limits', 'config')
 NPZ_REQUIRED = ('s', 'q', 'dq', 'ddq', 'dddq', 'vmax', 'vmin', 'amax', 'amin', 'jmax', 'jmin')

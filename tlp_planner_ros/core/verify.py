@@ -79,19 +79,25 @@ class Verification:
         return {kind: getattr(self, kind) for kind in CHECKED_KINDS + ('feedrate_overshoot',)}
 
 
-def _peak(values: np.ndarray, upper: np.ndarray, lower: np.ndarray,
-          times: np.ndarray) -> Peak:
+def _ratios(values: np.ndarray, upper: np.ndarray, lower: np.ndarray) -> np.ndarray:
     """
-    Largest sign-aware ratio of ``values`` (K, n) to the bounds, and where it is.
+    Sign-aware ratios of ``values`` (K, n) to the bounds; NaN counts as infinite.
 
     Upper bounds are positive and lower bounds negative (``Limits`` checks), so the ratio to
-    the bound on a value's side is the larger of the two ratios; NaN counts as infinite.
+    the bound on a value's side is the larger of the two ratios.
     """
     with np.errstate(invalid='ignore'):
         ratio = np.maximum(values * (1.0 / upper), values * (1.0 / lower))
     unknown = np.isnan(ratio)
     if unknown.any():
         ratio[unknown] = np.inf
+    return ratio
+
+
+def _peak(values: np.ndarray, upper: np.ndarray, lower: np.ndarray,
+          times: np.ndarray) -> Peak:
+    """Largest sign-aware ratio of ``values`` (K, n) to the bounds, and where it is."""
+    ratio = _ratios(values, upper, lower)
     flat = int(np.argmax(ratio))
     k, axis = np.unravel_index(flat, ratio.shape)
     value = float(values[k, axis])
@@ -115,22 +121,10 @@ def _samples(trajectory: SampledTrajectory, dof: int) -> dict[str, np.ndarray]:
     return arrays
 
 
-def verify(trajectory: SampledTrajectory, limits: Limits,
-           robot: Optional['RobotModel'] = None) -> Verification:
-    """
-    Measure how much of each limit the sampled ``trajectory`` uses.
-
-    Velocity, acceleration and jerk come from ``qd``, ``qdd``, ``qddd``; torque (when
-    ``limits`` has torque bounds and ``robot``, a :class:`~.dynamics.RobotModel`, is given)
-    from ``robot.inverse_dynamics(q, qd, qdd)`` at every sample.
-    """
-    arrays = _samples(trajectory, limits.dof)
-    if robot is not None and robot.dof != limits.dof:
-        raise ValueError(f'robot: has {robot.dof} joints, the limits {limits.dof} axes')
-    values = {'velocity': arrays['qd'], 'acceleration': arrays['qdd'],
-              'jerk': arrays['qddd']}
-    ratios: dict[str, Optional[float]] = dict.fromkeys(CHECKED_KINDS)
-    peaks = {}
+def _kind_values(arrays: dict[str, np.ndarray], limits: Limits,
+                 robot: Optional['RobotModel']):
+    """Yield (kind, values (K, n), upper, lower) for every limited kind that can be checked."""
+    values = {'velocity': 'qd', 'acceleration': 'qdd', 'jerk': 'qddd'}
     for kind in CHECKED_KINDS:
         bounds = limits.bounds(kind)
         if bounds is None:
@@ -140,8 +134,33 @@ def verify(trajectory: SampledTrajectory, limits: Limits,
                 continue
             data = robot.inverse_dynamics(arrays['q'], arrays['qd'], arrays['qdd'])
         else:
-            data = values[kind]
-        peaks[kind] = _peak(data, bounds[0], bounds[1], arrays['t'])
+            data = arrays[values[kind]]
+        yield kind, data, bounds[0], bounds[1]
+
+
+def _checked(trajectory: SampledTrajectory, limits: Limits,
+             robot: Optional['RobotModel']) -> dict[str, np.ndarray]:
+    """Return the trajectory's arrays, checked against the limits and the robot."""
+    arrays = _samples(trajectory, limits.dof)
+    if robot is not None and robot.dof != limits.dof:
+        raise ValueError(f'robot: has {robot.dof} joints, the limits {limits.dof} axes')
+    return arrays
+
+
+def verify(trajectory: SampledTrajectory, limits: Limits,
+           robot: Optional['RobotModel'] = None) -> Verification:
+    """
+    Measure how much of each limit the sampled ``trajectory`` uses.
+
+    Velocity, acceleration and jerk come from ``qd``, ``qdd``, ``qddd``; torque (when
+    ``limits`` has torque bounds and ``robot``, a :class:`~.dynamics.RobotModel`, is given)
+    from ``robot.inverse_dynamics(q, qd, qdd)`` at every sample.
+    """
+    arrays = _checked(trajectory, limits, robot)
+    ratios: dict[str, Optional[float]] = dict.fromkeys(CHECKED_KINDS)
+    peaks = {}
+    for kind, data, upper, lower in _kind_values(arrays, limits, robot):
+        peaks[kind] = _peak(data, upper, lower, arrays['t'])
         ratios[kind] = peaks[kind].ratio
     speed = np.linalg.norm(arrays['qd'], axis=1)
     speed = np.where(np.isfinite(speed), speed, np.inf)
@@ -151,3 +170,33 @@ def verify(trajectory: SampledTrajectory, limits: Limits,
         overshoot = max(0.0, float(speed[k]) / limits.feedrate - 1.0)
     return Verification(feedrate_max=float(speed[k]), feedrate_time=float(arrays['t'][k]),
                         feedrate_overshoot=overshoot, peaks=peaks, **ratios)
+
+
+def excess(check: Verification) -> float:
+    """
+    Return by how much the samples exceed their most exceeded limit (0 when within all).
+
+    The largest ratio minus 1 over the kinds, or the feedrate overshoot if larger.
+    """
+    worst = max([getattr(check, kind) - 1.0 for kind in CHECKED_KINDS
+                 if getattr(check, kind) is not None] + [check.feedrate_overshoot or 0.0])
+    return max(worst, 0.0)
+
+
+def sample_excess(trajectory: SampledTrajectory, limits: Limits,
+                  robot: Optional['RobotModel'] = None) -> np.ndarray:
+    """
+    Return, per sample, by how much it exceeds its most exceeded limit (0 when within all).
+
+    The same ratios as :func:`verify` (whose :func:`excess` is the largest of these), per
+    sample instead of their peak: where a plan goes over its limits.
+    """
+    arrays = _checked(trajectory, limits, robot)
+    worst = np.zeros(arrays['t'].size)
+    for _, data, upper, lower in _kind_values(arrays, limits, robot):
+        np.maximum(worst, _ratios(data, upper, lower).max(axis=1) - 1.0, out=worst)
+    if limits.feedrate is not None:
+        speed = np.linalg.norm(arrays['qd'], axis=1)
+        speed = np.where(np.isfinite(speed), speed, np.inf)
+        np.maximum(worst, speed / limits.feedrate - 1.0, out=worst)
+    return worst
