@@ -94,12 +94,24 @@ def test_a_path_whose_bounds_span_eight_orders_is_planned_on_a_raised_time_scale
 
 
 def test_limits_exceeded_on_the_samples_are_named_in_the_message():
-    """|q'| up to 1e5 x (bounds on a 1e10 apart) plans, 17 % over the velocity limit: said."""
-    result = plan(_bump_problem(1e5), SLOW)
+    """
+    |q'| up to 1e5 x (bounds on a 1e10 apart) plans 17 % over the velocity limit: said.
+
+    By default (``reject_excess`` 5 %) such a plan is reported infeasible, its trajectory
+    kept for inspection; without the rejection it is returned with a warning.
+    """
+    result = plan(_bump_problem(1e5), replace(SLOW, reject_excess=None))
     assert result.feasible, result.message
     assert result.verification.velocity > 1.1
     assert '; warning: the samples exceed velocity 1.' in result.message
     assert 'x its limit (axis 0 at t = ' in result.message
+    rejected = plan(_bump_problem(1e5), SLOW)
+    assert not rejected.feasible
+    assert rejected.message.startswith('infeasible: the planned motion exceeds its limits on '
+                                       'the samples by more than 0.05 (velocity 1.')
+    assert rejected.trajectory is not None
+    assert rejected.verification.velocity == pytest.approx(result.verification.velocity)
+    assert rejected.summary()['motion_time'] is None
 
 
 @pytest.mark.xfail(strict=True, reason='a known limit (docs/method.md): bounds on a 1e10 '
@@ -107,7 +119,7 @@ def test_limits_exceeded_on_the_samples_are_named_in_the_message():
 def test_a_path_whose_speed_jumps_a_hundred_thousand_fold_keeps_its_limits():
     """|q'| 1e5 x larger over 6 grid points: a must fall 1e10 x there."""
     result = plan(_bump_problem(1e5), SLOW)
-    assert result.feasible and result.verification.within(1e-2)
+    assert result.verification.within(1e-2)
 
 
 def test_butterfly_plans_at_a_slow_feed():

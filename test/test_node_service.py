@@ -149,6 +149,8 @@ def test_a_plan_past_max_planning_time_stops_with_timeout(planner):
     ('replan_grid_points', 30000, 'max_grid_points (20000)'),
     ('joint_state_timeout', 0.0, 'joint_state_timeout'),
     ('max_planning_time', -1.0, 'max_planning_time'),
+    ('refine_rounds', -1, 'refine_rounds'),
+    ('reject_excess', -0.1, 'reject_excess'),
 ])
 def test_invalid_parameter_changes_are_rejected_with_the_reason(planner, name, value, reason):
     """The node keeps its configuration and tells why."""

@@ -107,7 +107,7 @@ def test_baselines_and_grid_point_limits_are_not_refined_by_default(options):
 
 
 def test_refinement_rounds_and_growth_are_bounded(monkeypatch):
-    """At most refine_rounds plans after the first; none that would double the grid."""
+    """At most refine_rounds plans after the first; none on more than twice the grid."""
     grids = []
     plan_on = planner_module._plan_on
 
@@ -121,9 +121,11 @@ def test_refinement_rounds_and_growth_are_bounded(monkeypatch):
     assert result.grid_points == grids[1] and '(1 round(s), ' in result.message
     grids.clear()
     # a tolerance the samples exceed nearly everywhere: the refined grid would be more
-    # than REFINE_GROWTH times the first, so the first plan stands
-    result = plan(_hook_problem(), PlannerOptions(refine_tolerance=1e-12))
-    assert grids == [50] and result.grid_points == 50
+    # than REFINE_GROWTH times the first (and REFINE_EXTRA points more), so the first
+    # plan stands
+    problem = replace(_hook_problem(), grid_points=400)
+    result = plan(problem, PlannerOptions(refine_tolerance=1e-12))
+    assert grids == [400] and result.grid_points == 400
     assert 'refine' not in result.message
     with pytest.raises(ValueError, match='refine_rounds'):
         plan(_hook_problem(), PlannerOptions(refine_rounds=-1))

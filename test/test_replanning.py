@@ -174,3 +174,17 @@ def test_a_waypoint_off_the_old_path_is_never_skipped(franka_motion):
     # a resent path half way: the waypoints the old path went through are skipped as before
     resent = splice_path(_splice(franka_motion, 0.5), waypoints, BoundaryState(), 0.2, 250)
     assert resent.dropped >= 2
+
+
+def test_settings_give_refinement_and_rejection_to_tlp_with_limits_between_grid_points():
+    """The node's refine_rounds and reject_excess (0: warn only) reach the planner options."""
+    limits = panda_limits(RobotModel.franka_panda())
+    options = Settings(limits=limits).options()
+    assert options.refine_rounds == 3 and options.reject_excess == 0.05
+    assert Settings(limits=limits, reject_excess=0.0).options().reject_excess is None
+    assert Settings(limits=limits, refine_rounds=1).options().refine_rounds == 1
+    # the baselines and the limits-at-grid-points variant keep their raw profile
+    assert Settings(limits=limits, method='lp').options().refine_rounds == 0
+    assert Settings(limits=limits, between_grid_points=False).options().refine_rounds == 0
+    for settings in (Settings(limits=limits), Settings(limits=limits, refine_rounds=0)):
+        settings.options().validate()

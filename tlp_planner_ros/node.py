@@ -298,6 +298,7 @@ class PlannerNode(Node):
                         sample_rate=config.interpolation_rate,
                         between_grid_points=config.between_grid_points,
                         refine_rounds=config.refine_rounds,
+                        reject_excess=config.reject_excess,
                         blend_time=config.replan_blend_time,
                         blend_attempts=config.replan_blend_attempts)
 

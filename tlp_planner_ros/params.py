@@ -116,6 +116,10 @@ def parameter_specs(panda: bool = True) -> list[ParamSpec]:
                   'than 0.2 % (method tlp with between_grid_points; 0: plan on the grid as '
                   'given)',
                   integer_range=(0, 10)),
+        ParamSpec('reject_excess', 0.05,
+                  'a plan (method tlp with between_grid_points) whose samples still exceed a '
+                  'limit by more than this fraction is answered INFEASIBLE (0: never, it is '
+                  'returned with a warning)', float_range=(0.0, 10.0)),
         ParamSpec('oscillation_tolerance', 0.01,
                   'feedrate oscillation tolerance (fraction of the feedrate limit)',
                   float_range=(0.0, 1.0), constraints='strictly between 0 and 1'),
@@ -208,6 +212,7 @@ class NodeConfig:
     interpolation_rate: float
     between_grid_points: bool
     refine_rounds: int
+    reject_excess: float
     replan_lead_time: float
     replan_grid_points: int
     replan_blend_time: float
@@ -442,6 +447,7 @@ def build_config(values: Mapping[str, Any], robot: RobotModel) -> NodeConfig:
                                    MAX_INTERPOLATION_RATE),
         between_grid_points=between,
         refine_rounds=_whole('refine_rounds', values.get('refine_rounds', 3), 0, 10),
+        reject_excess=_number('reject_excess', values.get('reject_excess', 0.05), 0.0, 10.0),
         replan_lead_time=_number('replan_lead_time', values.get('replan_lead_time', 0.5),
                                  0.0, 60.0, True),
         replan_grid_points=replan_grid,

@@ -41,6 +41,7 @@ class Settings:
     sample_rate: float = 1000.0
     between_grid_points: bool = True
     refine_rounds: int = 3
+    reject_excess: float = 0.05
     blend_time: float = 0.2
     blend_attempts: int = 4
 
@@ -57,6 +58,7 @@ class Settings:
                               between_grid_points=self.between_grid_points,
                               refine_rounds=(self.refine_rounds if self.method == 'tlp'
                                              and self.between_grid_points else 0),
+                              reject_excess=self.reject_excess or None,
                               solver=SolverOptions(diagnose=diagnose))
 
 

@@ -40,10 +40,12 @@ MAX_SAMPLES = 5_000_000
 LIMIT_WARNING = 1e-2
 # Grid refinement (PlannerOptions.refine_rounds): at most this many rounds by default, each
 # splitting the intervals around the samples over the tolerance (and their neighbours)
-# into REFINE_SPLIT, as long as the grid stays within REFINE_GROWTH times its first size.
+# into REFINE_SPLIT, as long as the grid stays within REFINE_GROWTH times its first size
+# (or REFINE_EXTRA points more, for small grids).
 REFINE_ROUNDS = 3
 REFINE_SPLIT = 4
 REFINE_GROWTH = 2.0
+REFINE_EXTRA = 250
 # With a deadline, a round starts only if REFINE_MARGIN times its estimated time (the last
 # plan's, per grid point) fits in all but REFINE_RESERVE of the time left, and stops when
 # only that reserve is left.
@@ -71,7 +73,9 @@ class PlannerOptions:
     bulge between them at slow feeds), plan again on a grid with those intervals split, up
     to this many times (None: :data:`REFINE_ROUNDS` when the limits are held between grid
     points, TLP with ``between_grid_points``; 0 otherwise, so that baselines show their raw
-    profile).
+    profile). ``reject_excess``: with the limits held between grid points, a plan whose
+    samples still exceed a limit by more than this fraction is reported infeasible (its
+    trajectory kept for inspection); None: returned with a warning.
     """
 
     method: str = 'tlp'
@@ -86,6 +90,7 @@ class PlannerOptions:
     boundary_tolerance: float = 1e-6
     refine_rounds: Optional[int] = None
     refine_tolerance: float = 2e-3
+    reject_excess: Optional[float] = 0.05
     solver: SolverOptions = field(default_factory=SolverOptions)
 
     def validate(self) -> None:
@@ -105,6 +110,9 @@ class PlannerOptions:
             _whole('refine_rounds', self.refine_rounds, 0)
         _number('refine_tolerance', self.refine_tolerance,
                 'a positive fraction of the limits', low=0.0)
+        if self.reject_excess is not None:
+            _number('reject_excess', self.reject_excess,
+                    'a positive fraction of the limits (or None)', low=0.0)
         if self.plateau_min_length is not None:
             _number('plateau_min_length', self.plateau_min_length,
                     "a length >= 0 (or None for the paper's L_min)", low=0.0,
@@ -328,12 +336,40 @@ def plan(problem: PlanningProblem, options: PlannerOptions = PlannerOptions(),
     check_joint_states(problem.limits, problem.start, problem.goal)
     grid = problem_grid(problem, options)
     result = _plan_on(problem, options, stop, grid, _reference(problem, grid), started)
+    held = options.method == 'tlp' and options.between_grid_points
     rounds = options.refine_rounds
     if rounds is None:
-        rounds = REFINE_ROUNDS if options.method == 'tlp' and options.between_grid_points else 0
+        rounds = REFINE_ROUNDS if held else 0
     if rounds:
         result = _refined(problem, options, stop, result, rounds, started)
+    if held and options.reject_excess is not None:
+        _reject_excess(result, options.reject_excess)
     return result
+
+
+def _reject_excess(result: PlanResult, allowed: float) -> None:
+    """
+    Report a plan infeasible whose samples exceed a limit by more than ``allowed``.
+
+    The programs hold every limit at and between the grid points; a plan still far over
+    one on its samples after refinement is not a motion to trust (fuzzing, session 9: a
+    2-axis spline with moving ends on 100 points, 24 x its jerk limit next to the goal,
+    where the cuts between grid points conflicted with the goal state; on 200 points the
+    programs prove it infeasible). The trajectory stays in the result for inspection.
+    """
+    if not result.feasible or result.verification is None:
+        return
+    if not excess(result.verification) > allowed:
+        return
+    notes = _exceeded(result.verification, allowed)
+    result.feasible = False
+    result.message = (
+        f'infeasible: the planned motion exceeds its limits on the samples by more than '
+        f'{allowed:.3g} ({", ".join(notes)}), on {result.grid_points} grid points: the '
+        'limits could not be held between the grid points (typically a moving start or goal '
+        'that the path cannot be followed from within the limits, or a path feature too '
+        'narrow for the grid); try more grid points, a slower start or goal, or looser '
+        'limits')
 
 
 def _plan_on(problem: PlanningProblem, options: PlannerOptions,
@@ -491,7 +527,8 @@ def _refined(problem: PlanningProblem, options: PlannerOptions,
     one before and the next better: new features of the profile show at first); the plan
     that exceeds its limits least is returned. It stops when nothing is over the tolerance,
     after ``rounds`` rounds, when a plan fails, when the grid would outgrow
-    :data:`REFINE_GROWTH` times its first size, or before a deadline (the best plan so far
+    :data:`REFINE_GROWTH` times its first size (and :data:`REFINE_EXTRA` more points), or
+    before a deadline (the best plan so far
     is returned, with time left to use it: :data:`REFINE_RESERVE`; a cancel request still
     raises).
     """
@@ -506,7 +543,8 @@ def _refined(problem: PlanningProblem, options: PlannerOptions,
         over = sample_excess(current.trajectory, problem.limits, problem.robot)
         grid, marked = refined_grid(current.grid,
                                     current.trajectory.s[over > options.refine_tolerance])
-        if grid.size > min(REFINE_GROWTH * first_points, MAX_GRID_POINTS):
+        if grid.size > min(max(REFINE_GROWTH * first_points, first_points + REFINE_EXTRA),
+                           MAX_GRID_POINTS):
             break
         round_stop = stop
         if stop is not None and stop.deadline is not None:
@@ -562,16 +600,22 @@ def _excess_note(check: Verification) -> str:
     cases). More than that is worth a line in the message, not only in the utilisation
     (a path whose bounds on s-dot^2 span ten orders of magnitude: 17 %, session 8).
     """
+    notes = _exceeded(check, LIMIT_WARNING)
+    if not notes:
+        return ''
+    return '; warning: the samples exceed ' + ', '.join(notes)
+
+
+def _exceeded(check: Verification, allowed: float) -> list[str]:
+    """Name every limit the samples exceed by more than ``allowed``: how much and where."""
     notes = []
     for kind in CHECKED_KINDS:
         peak = check.peaks.get(kind)
         ratio = getattr(check, kind)
-        if ratio is not None and peak is not None and ratio > 1.0 + LIMIT_WARNING:
+        if ratio is not None and peak is not None and ratio > 1.0 + allowed:
             notes.append(f'{kind} {ratio:.3g} x its limit (axis {peak.axis} at '
                          f't = {peak.time:.4g} s)')
-    if check.feedrate_overshoot is not None and check.feedrate_overshoot > LIMIT_WARNING:
+    if check.feedrate_overshoot is not None and check.feedrate_overshoot > allowed:
         notes.append(f'feedrate {1.0 + check.feedrate_overshoot:.3g} x its limit (at '
                      f't = {check.feedrate_time:.4g} s)')
-    if not notes:
-        return ''
-    return '; warning: the samples exceed ' + ', '.join(notes)
+    return notes
