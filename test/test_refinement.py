@@ -133,8 +133,8 @@ def test_refinement_rounds_and_growth_are_bounded(monkeypatch):
         plan(_hook_problem(), PlannerOptions(refine_tolerance=0.0))
 
 
-def test_a_deadline_during_refinement_returns_the_plan_so_far(monkeypatch):
-    """The deadline passing in a refinement round: the first plan, said; a cancel raises."""
+def test_a_round_stopped_or_refused_returns_the_plan_so_far(monkeypatch):
+    """A deadline or refused input in a round: the first plan, said why; a cancel raises."""
     plan_on = planner_module._plan_on
     calls = []
 
@@ -160,6 +160,18 @@ def test_a_deadline_during_refinement_returns_the_plan_so_far(monkeypatch):
     monkeypatch.setattr(planner_module, '_plan_on', cancelled_after_the_first)
     with pytest.raises(PlanningStopped, match='cancelled'):
         plan(_hook_problem(), stop=StopCondition())
+
+    def refused_after_the_first(problem, options, stop, grid, reference, started):
+        if grid.size > 50:
+            raise ValueError('path: joint axis0 reaches 2 at s = 0.5, outside its position '
+                             'limits [-1, 1]')
+        return plan_on(problem, options, stop, grid, reference, started)
+
+    # new grid points the input checks refuse: the first plan stands, and why is said
+    monkeypatch.setattr(planner_module, '_plan_on', refused_after_the_first)
+    result = plan(_hook_problem())
+    assert result.feasible and result.grid_points == 50
+    assert '(refinement stopped: path: joint axis0 reaches 2' in result.message
 
 
 class _TimeLeft(StopCondition):

@@ -526,11 +526,11 @@ def _refined(problem: PlanningProblem, options: PlannerOptions,
     (:func:`refined_grid`) of the last plan and plans again (a round can be worse than the
     one before and the next better: new features of the profile show at first); the plan
     that exceeds its limits least is returned. It stops when nothing is over the tolerance,
-    after ``rounds`` rounds, when a plan fails, when the grid would outgrow
+    after ``rounds`` rounds, when a plan fails or its new grid points are refused (a joint
+    outside its position limits between the old points), when the grid would outgrow
     :data:`REFINE_GROWTH` times its first size (and :data:`REFINE_EXTRA` more points), or
-    before a deadline (the best plan so far
-    is returned, with time left to use it: :data:`REFINE_RESERVE`; a cancel request still
-    raises).
+    before a deadline (the best plan so far is returned, with time left to use it:
+    :data:`REFINE_RESERVE`; a cancel request still raises).
     """
     first_points = result.grid_points
     best = current = result
@@ -570,6 +570,9 @@ def _refined(problem: PlanningProblem, options: PlannerOptions,
                 raise
             stopped = ' (refinement stopped before the deadline)'
             break
+        except ValueError as error:  # the first plan stands; say why there is no better
+            stopped = f' (refinement stopped: {error})'
+            break
         tried, split = tried + 1, split + marked
         if current.feasible and excess(current.verification) < excess(best.verification):
             best = current
@@ -585,8 +588,8 @@ def _refined(problem: PlanningProblem, options: PlannerOptions,
                 f'{options.refine_tolerance:g} ({tried} round(s), {split} intervals split, '
                 f'{first_points} -> {best.grid_points} points)')
     elif tried:
-        note = (f', a grid refined where the samples exceed a limit ({tried} round(s), '
-                f'{split} intervals split) did not exceed them less')
+        note = (f', no plan on a grid refined where the samples exceed a limit ({tried} '
+                f'round(s), {split} intervals split) exceeded them less')
     best.message = _planned_message(best, note + stopped) if best.feasible else best.message
     return best
 
