@@ -127,6 +127,12 @@ def test_refinement_rounds_and_growth_are_bounded(monkeypatch):
     result = plan(problem, PlannerOptions(refine_tolerance=1e-12))
     assert grids == [400] and result.grid_points == 400
     assert 'refine' not in result.message
+    # nor more than refine_max_points (the node's max_grid_points)
+    grids.clear()
+    result = plan(_hook_problem(), PlannerOptions(refine_max_points=55))
+    assert grids == [50] and result.grid_points == 50
+    with pytest.raises(ValueError, match='refine_max_points'):
+        plan(_hook_problem(), PlannerOptions(refine_max_points=2))
     with pytest.raises(ValueError, match='refine_rounds'):
         plan(_hook_problem(), PlannerOptions(refine_rounds=-1))
     with pytest.raises(ValueError, match='refine_tolerance'):

@@ -183,6 +183,7 @@ def test_settings_give_refinement_and_rejection_to_tlp_with_limits_between_grid_
     assert options.refine_rounds == 3 and options.reject_excess == 0.05
     assert Settings(limits=limits, reject_excess=0.0).options().reject_excess is None
     assert Settings(limits=limits, refine_rounds=1).options().refine_rounds == 1
+    assert Settings(limits=limits, max_grid_points=3000).options().refine_max_points == 3000
     # the baselines and the limits-at-grid-points variant keep their raw profile
     assert Settings(limits=limits, method='lp').options().refine_rounds == 0
     assert Settings(limits=limits, between_grid_points=False).options().refine_rounds == 0

@@ -299,6 +299,7 @@ class PlannerNode(Node):
                         between_grid_points=config.between_grid_points,
                         refine_rounds=config.refine_rounds,
                         reject_excess=config.reject_excess,
+                        max_grid_points=config.max_grid_points,
                         blend_time=config.replan_blend_time,
                         blend_attempts=config.replan_blend_attempts)
 

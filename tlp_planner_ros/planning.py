@@ -42,6 +42,7 @@ class Settings:
     between_grid_points: bool = True
     refine_rounds: int = 3
     reject_excess: float = 0.05
+    max_grid_points: Optional[int] = None
     blend_time: float = 0.2
     blend_attempts: int = 4
 
@@ -59,6 +60,7 @@ class Settings:
                               refine_rounds=(self.refine_rounds if self.method == 'tlp'
                                              and self.between_grid_points else 0),
                               reject_excess=self.reject_excess or None,
+                              refine_max_points=self.max_grid_points,
                               solver=SolverOptions(diagnose=diagnose))
 
 

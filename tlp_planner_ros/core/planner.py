@@ -73,7 +73,9 @@ class PlannerOptions:
     bulge between them at slow feeds), plan again on a grid with those intervals split, up
     to this many times (None: :data:`REFINE_ROUNDS` when the limits are held between grid
     points, TLP with ``between_grid_points``; 0 otherwise, so that baselines show their raw
-    profile). ``reject_excess``: with the limits held between grid points, a plan whose
+    profile); ``refine_max_points`` caps the refined grid (None: :data:`MAX_GRID_POINTS`;
+    the node passes its ``max_grid_points``). ``reject_excess``: with the limits held
+    between grid points, a plan whose
     samples still exceed a limit by more than this fraction is reported infeasible (its
     trajectory kept for inspection); None: returned with a warning.
     """
@@ -90,6 +92,7 @@ class PlannerOptions:
     boundary_tolerance: float = 1e-6
     refine_rounds: Optional[int] = None
     refine_tolerance: float = 2e-3
+    refine_max_points: Optional[int] = None
     reject_excess: Optional[float] = 0.05
     solver: SolverOptions = field(default_factory=SolverOptions)
 
@@ -110,6 +113,8 @@ class PlannerOptions:
             _whole('refine_rounds', self.refine_rounds, 0)
         _number('refine_tolerance', self.refine_tolerance,
                 'a positive fraction of the limits', low=0.0)
+        if self.refine_max_points is not None:
+            _whole('refine_max_points', self.refine_max_points, MIN_GRID_POINTS)
         if self.reject_excess is not None:
             _number('reject_excess', self.reject_excess,
                     'a positive fraction of the limits (or None)', low=0.0)
@@ -544,7 +549,7 @@ def _refined(problem: PlanningProblem, options: PlannerOptions,
         grid, marked = refined_grid(current.grid,
                                     current.trajectory.s[over > options.refine_tolerance])
         if grid.size > min(max(REFINE_GROWTH * first_points, first_points + REFINE_EXTRA),
-                           MAX_GRID_POINTS):
+                           options.refine_max_points or MAX_GRID_POINTS, MAX_GRID_POINTS):
             break
         round_stop = stop
         if stop is not None and stop.deadline is not None:
