@@ -2,14 +2,17 @@
 """
 Plan random problems and count how often the samples exceed their limits (no ROS needed).
 
-    . scripts/env.sh && python scripts/fuzz_limits.py [--problems 200] [--seed 0]
+    . scripts/env.sh && python scripts/fuzz_limits.py [--problems 200] [--seed 0] [--panda]
 
 Each problem is a spline through 3-12 random waypoints in 2 or 7 axes (steps of mixed
 sizes, so that some waypoints nearly coincide and make short hooks), limits drawn
 log-uniformly over several decades and a grid of 50-1000 points; some start or end
-moving. Every problem is planned by TLP on its grid as given and never rejected for what
-its samples exceed (``refine_rounds=0, reject_excess=None``, the planner of session 8) and
-with the planner's defaults (grid refinement, plans more than 5 % over a limit reported
+moving. With ``--panda`` the Panda arm instead, through 2-7 waypoints near the example's
+(some nearly coinciding), with its velocity, acceleration and jerk limits scaled by random
+factors in [0.1, 1], its torque limits as they are (gravity needs most of them). Every
+problem is planned by TLP on its grid as given and never rejected for what its samples
+exceed (``refine_rounds=0, reject_excess=None``, the planner of session 8) and with the
+planner's defaults (grid refinement, plans more than 5 % over a limit reported
 infeasible), and the script prints one JSON document: per variant, how many plans exceed
 a limit on the samples by more than 0.2 % and 1 %, are infeasible (and of those, rejected
 for their samples) or raise, the total planning time, and the worst problems of the
@@ -63,20 +66,47 @@ def _problem(rng: np.random.Generator) -> tuple[PlanningProblem, dict]:
                            grid_points=points), numbers
 
 
+def _panda_problem(rng: np.random.Generator, robot) -> tuple[PlanningProblem, dict]:
+    """Draw a Panda problem: waypoints around the example's, its limits scaled, torque on."""
+    from tlp_planner_ros.core.cases import FRANKA_WAYPOINTS
+    from tlp_planner_ros.core.dynamics import panda_limits
+    count = int(rng.integers(2, 8))
+    rows = rng.integers(0, len(FRANKA_WAYPOINTS), size=count)
+    waypoints = FRANKA_WAYPOINTS[rows] + rng.normal(size=(count, 7)) * rng.choice(
+        [1e-3, 1e-2, 0.05, 0.1], size=(count, 1))
+    lower, upper = robot.position_lower + 0.05, robot.position_upper - 0.05
+    waypoints = np.clip(waypoints, lower, upper)
+    scale = {kind: float(10.0 ** rng.uniform(-1.0, 0.0))
+             for kind in ('velocity', 'acceleration', 'jerk')}
+    scale['torque'] = 1.0  # gravity alone needs up to all of joint 2's 25 N m
+    limits = panda_limits(robot).scaled(**scale)
+    points = int(rng.choice([100, 250, 500, 1000]))
+    numbers = {'robot': 'franka_panda', 'waypoints': waypoints.round(6).tolist(),
+               'scaling': scale, 'grid_points': points}
+    return PlanningProblem(path=SplinePath(waypoints), limits=limits, robot=robot,
+                           grid_points=points), numbers
+
+
 def main() -> None:
     """Run the problems and print the JSON summary."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--problems', type=int, default=200)
     parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--panda', action='store_true',
+                        help='the Panda arm with torque limits (model and scaled limits)')
     args = parser.parse_args()
     rng = np.random.default_rng(args.seed)
+    robot = None
+    if args.panda:
+        from tlp_planner_ros.core.dynamics import RobotModel
+        robot = RobotModel.franka_panda()
     tally = {name: {'planned': 0, 'over 0.2 %': 0, 'over 1 %': 0, 'infeasible': 0,
                     'rejected for the samples': 0, 'errors': 0, 'planning time [s]': 0.0,
                     'refined': 0} for name in VARIANTS}
     worst: list[tuple[float, dict]] = []
     skipped = 0
     for _ in range(args.problems):
-        problem, numbers = _problem(rng)
+        problem, numbers = _panda_problem(rng, robot) if robot is not None else _problem(rng)
         outcome = {}
         for name, options in VARIANTS.items():
             counts = tally[name]
