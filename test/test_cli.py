@@ -277,6 +277,24 @@ def test_grid_points_option_replaces_the_npz_grid(capsys, tmp_path):
     assert max(value for value in summary['utilisation'].values() if value is not None) < 1.002
 
 
+def test_reject_excess_option_sets_how_far_over_its_limits_a_plan_may_go(capsys, tmp_path):
+    """--reject-excess: a plan over its limits by more than F is infeasible (exit 1); 0 never."""
+    request = tmp_path / 'window.npz'
+    _sampled_request(request)
+    summary_path = tmp_path / 'window.json'
+    unrefined = ('--grid-points', 120, '--refine-rounds', 0)
+    assert _run(capsys, request, *unrefined, '--reject-excess', 0, '--json',
+                summary_path)[0] == EXIT_OK
+    over = max(value for value in json.loads(summary_path.read_text())['utilisation'].values()
+               if value is not None) - 1.0
+    assert over > 1e-3
+    code, out, _ = _run(capsys, request, *unrefined, '--reject-excess', over / 2, '--json',
+                        summary_path)
+    assert code == EXIT_INFEASIBLE
+    assert 'infeasible: the planned motion exceeds its limits on the samples' in out
+    assert _run(capsys, request, '--reject-excess', -1)[0] == EXIT_INVALID
+
+
 # ----------------------------------------------------------------------------- exit codes
 
 # 0.9 rad/s and accelerating, 0.3 rad from the goal: stopping takes at least 0.405 rad

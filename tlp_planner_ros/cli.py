@@ -51,6 +51,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument('--refine-rounds', type=int, metavar='R',
                         help='rounds of grid refinement where the samples exceed a limit by '
                         "more than 0.2 %% (default: the request's, else 3; 0: none)")
+    parser.add_argument('--reject-excess', type=float, metavar='F',
+                        help='report a plan infeasible whose samples still exceed a limit by '
+                        'more than this fraction (default 0.05; 0: never, warn only)')
     parser.add_argument('--plot', metavar='PLOT.png',
                         help='write a plot of feedrate, accelerations and jerks')
     service = parser.add_argument_group('planning through a running node')
@@ -95,7 +98,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             options = replace(options, grid_points=args.grid_points)
         if args.refine_rounds is not None:
             options = replace(options, refine_rounds=args.refine_rounds)
-            options.validate()
+        if args.reject_excess is not None:
+            options = replace(options, reject_excess=args.reject_excess or None)
+        options.validate()
         result = plan(problem, options)
     except (ValueError, FileNotFoundError) as error:
         print(f'tlp_plan: invalid request: {error}', file=sys.stderr)
