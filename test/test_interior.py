@@ -191,3 +191,63 @@ def test_a_rest_interval_is_held_to_the_feedrate():
     result = plan(PlanningProblem(path=path, limits=limits, grid_points=243))
     assert result.feasible, result.message
     assert result.verification.feedrate_overshoot < 0.01, result.verification
+
+
+def test_the_evaluation_by_blocks_is_the_evaluation_at_once(monkeypatch):
+    """Blocks of intervals give the very arrays of one evaluation; a cancel stops it."""
+    from tlp_planner_ros.core import interior as interior_module
+    from tlp_planner_ros.core.dynamics import RobotModel
+    from tlp_planner_ros.core.cases import franka_case
+    from tlp_planner_ros.core.planner import build_constraints
+    problem = franka_case(300)
+    constraints = build_constraints(problem)
+    grid = problem.path.default_grid(problem.grid_points)
+    assert isinstance(problem.robot, RobotModel)
+    monkeypatch.setattr(interior_module, 'BLOCK_INTERVALS', 10 ** 6)
+    whole = InteriorPoints.build(problem.path, constraints, grid, time_scale=2.0)
+    monkeypatch.setattr(interior_module, 'BLOCK_INTERVALS', 37)  # 9 blocks, the last short
+    blocks = InteriorPoints.build(problem.path, constraints, grid, time_scale=2.0)
+    assert len(whole.sets) == len(blocks.sets) == 2  # kinematic and torque (costly)
+    assert blocks.second_labels == whole.second_labels
+    assert blocks.third_labels == whole.third_labels
+    for one, other in zip(whole.sets, blocks.sets):
+        for name in ('interval', 'theta', 'a_max', 'n', 'm', 'g', 'r', 's3', 't', 'f',
+                     'second', 'third', 'wa', 'wb', 'wc'):
+            if getattr(one, name) is None:
+                assert getattr(other, name) is None, name
+                continue
+            np.testing.assert_array_equal(getattr(one, name), getattr(other, name), name)
+    asked = []
+
+    def cancelled() -> bool:
+        asked.append(True)
+        return len(asked) > 2  # the plan ends while the third block is due
+
+    assert InteriorPoints.build(problem.path, constraints, grid, cancelled=cancelled) is None
+    assert len(asked) == 3
+
+
+def test_a_plan_that_ends_early_cancels_its_evaluation_between_grid_points():
+    """An infeasible plan returns at (6): its evaluation on the worker is told to stop."""
+    problem = butterfly_case(400)
+    grid = problem.path.default_grid(problem.grid_points)
+    constraints = kinematic_constraints(problem.limits)
+    model = GridModel.build(problem.path.evaluate(grid), constraints,
+                            problem.path.evaluate(0.5 * (grid[:-1] + grid[1:])))
+    seen = []
+
+    def evaluate(cancelled):
+        seen.append(cancelled)
+        return InteriorPoints.build(problem.path, constraints, grid, cancelled=cancelled)
+
+    # a start far faster than the path allows: (6) infeasible, the plan fails at once
+    fast = ParameterBoundary(a_start=1e6 * float(np.max(model.a_max[np.isfinite(model.a_max)])))
+    outcome = solve_tlp(model, fast, interior=evaluate)
+    assert not outcome.feasible
+    assert outcome.report is not None
+    if seen:  # started on the worker (or never, when cancelled before it ran)
+        assert seen[0]()
+    seen.clear()
+    planned = solve_tlp(model, ParameterBoundary(), interior=evaluate)
+    assert planned.feasible and planned.objectives['rows_between_points'] >= 0
+    assert len(seen) == 1 and seen[0]()  # the plan used it, then ended

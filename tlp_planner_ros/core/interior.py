@@ -29,7 +29,7 @@ feedrate in its last interval); their jerk rows are not.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional, Sequence
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 import scipy.sparse as sp
@@ -134,7 +134,8 @@ class InteriorPoints:
     def build(cls, path: Path, constraints: Sequence[Constraint], grid: np.ndarray,
               fractions: Sequence[float] = FRACTIONS,
               costly_fractions: Sequence[float] = COSTLY_FRACTIONS,
-              tolerance: float = TOLERANCE, time_scale: float = 1.0) -> 'InteriorPoints':
+              tolerance: float = TOLERANCE, time_scale: float = 1.0,
+              cancelled: Optional[Callable[[], bool]] = None) -> Optional['InteriorPoints']:
         """
         Evaluate ``constraints`` (as given to :meth:`.lp.GridModel.build`) inside intervals.
 
@@ -143,55 +144,48 @@ class InteriorPoints:
         constraint's rows in the order of the list), whose indices the sets record. The
         bounds are those of the model scaled by ``time_scale``
         (:meth:`.lp.GridModel.time_scaled`), whose programs' a and b :meth:`cuts` takes.
+
+        The intervals are evaluated :data:`BLOCK_INTERVALS` at a time, and ``cancelled`` is
+        asked before every block: when it returns True (the plan this is for has ended,
+        session 9) the evaluation stops and returns None. On the worker thread an
+        evaluation left running by a stopped plan held up the next one: a 250-point Franka
+        plan took 0.91 s instead of 0.06 s after a 20 000-point one stopped at 0.5 s, whose
+        evaluation (1.3 s) went on.
         """
         grid = np.asarray(grid, dtype=float)
         h = np.diff(grid)
         every = np.union1d(np.asarray(fractions, dtype=float),
                            np.asarray(costly_fractions, dtype=float))
-        interval = np.repeat(np.arange(h.size), every.size)
-        theta = np.tile(every, h.size)
-        samples = path.evaluate(grid[interval] + theta * h[interval])
-        picks = (np.isin(theta, fractions), np.isin(theta, costly_fractions))
-        subsets = [PathSamples(*(getattr(samples, name)[pick] for name in
-                                 ('s', 'q', 'dq', 'ddq', 'dddq'))) for pick in picks]
-        found = [{'a_max': None, 'second': [], 'third': [], 'rows2': [], 'rows3': []}
-                 for _ in picks]
-        second_labels: list[str] = []
-        third_labels: list[str] = []
-        for constraint in constraints:
-            part = found[1 if constraint.costly else 0]
-            subset = subsets[1 if constraint.costly else 0]
-            bound = constraint.velocity_bound(subset)
-            if bound is not None:
-                part['a_max'] = bound if part['a_max'] is None else np.minimum(part['a_max'],
-                                                                               bound)
-            rows2 = constraint.second_order(subset)
-            if rows2 is not None:
-                part['second'].append(rows2)
-                part['rows2'] += range(len(second_labels), len(second_labels) + rows2.n.shape[1])
-                second_labels += list(rows2.labels)
-            rows3 = constraint.third_order(subset)
-            if rows3 is not None:
-                part['third'].append(rows3)
-                part['rows3'] += range(len(third_labels), len(third_labels) + rows3.r.shape[1])
-                third_labels += list(rows3.labels)
+        blocks = []
+        for first in range(0, h.size, BLOCK_INTERVALS):
+            if cancelled is not None and cancelled():
+                return None
+            blocks.append(_evaluate_block(path, constraints, grid, h,
+                                          np.arange(first, min(first + BLOCK_INTERVALS, h.size)),
+                                          every, fractions, costly_fractions))
+        second_labels, third_labels = blocks[0].second_labels, blocks[0].third_labels
+        if not all(_same_layout(block, blocks[0]) for block in blocks[1:]):
+            # a constraint whose rows depend on where it is evaluated: all at once
+            blocks = [_evaluate_block(path, constraints, grid, h, np.arange(h.size), every,
+                                      fractions, costly_fractions)]
         sets = []
-        for pick, subset, part in zip(picks, subsets, found):
-            if not (part['second'] or part['third'] or part['a_max'] is not None):
+        for group in range(2):
+            parts = [block.groups[group] for block in blocks]
+            if parts[0] is None:
                 continue
-            empty = np.zeros((subset.size, 0))
-            n = m = g = r = s3 = t = f = empty
-            if part['second']:
-                (n, m, g), _, _ = _stack_rows(part['second'], ('n', 'm', 'g'))
-                g = g * time_scale
-            if part['third']:
-                (r, s3, t, f), _, _ = _stack_rows(part['third'], ('r', 's', 't', 'f'))
-                f = f * time_scale ** 1.5
-            bounded = part['a_max'] is not None and bool(np.any(np.isfinite(part['a_max'])))
-            sets.append(_PointSet(grid, interval[pick], theta[pick],
-                                  part['a_max'] * time_scale if bounded else None, (n, m, g),
-                                  np.array(part['rows2'], dtype=int), (r, s3, t, f),
-                                  np.array(part['rows3'], dtype=int), tolerance))
+            interval, theta = (np.concatenate([part[name] for part in parts])
+                               for name in ('interval', 'theta'))
+            a_max = None
+            if parts[0]['a_max'] is not None:
+                a_max = np.concatenate([part['a_max'] for part in parts])
+            n, m, g, r, s3, t, f = (np.concatenate([part[name] for part in parts])
+                                    for name in ('n', 'm', 'g', 'r', 's3', 't', 'f'))
+            bounded = a_max is not None and bool(np.any(np.isfinite(a_max)))
+            sets.append(_PointSet(grid, interval, theta,
+                                  a_max * time_scale if bounded else None,
+                                  (n, m, g * time_scale), parts[0]['rows2'],
+                                  (r, s3, t, f * time_scale ** 1.5), parts[0]['rows3'],
+                                  tolerance))
         return cls(s=grid, sets=sets, second_labels=second_labels, third_labels=third_labels,
                    tolerance=tolerance)
 
@@ -278,3 +272,80 @@ class InteriorPoints:
         matrix = sp.csr_matrix((weights.ravel(), columns.ravel(),
                                 np.arange(0, 3 * count + 1, 3)), shape=(count, lp.cost.size))
         return matrix, upper, label, node
+
+
+#: Intervals evaluated at a time by :meth:`InteriorPoints.build` (a cancel is seen between
+#: blocks; on the Franka case a block of 1 024 intervals takes about 20 ms).
+BLOCK_INTERVALS = 1024
+
+
+@dataclass
+class _Block:
+    """The constraints evaluated at the interior points of a block of intervals."""
+
+    groups: list  # per group (kinematic, costly): dict of arrays, or None if empty
+    second_labels: list[str]
+    third_labels: list[str]
+
+
+def _evaluate_block(path: Path, constraints: Sequence[Constraint], grid: np.ndarray,
+                    h: np.ndarray, intervals: np.ndarray, every: np.ndarray,
+                    fractions: Sequence[float], costly_fractions: Sequence[float]) -> _Block:
+    """Evaluate every constraint at its fractions of the intervals ``intervals``."""
+    interval = np.repeat(intervals, every.size)
+    theta = np.tile(every, intervals.size)
+    samples = path.evaluate(grid[interval] + theta * h[interval])
+    picks = (np.isin(theta, fractions), np.isin(theta, costly_fractions))
+    subsets = [PathSamples(*(getattr(samples, name)[pick] for name in
+                             ('s', 'q', 'dq', 'ddq', 'dddq'))) for pick in picks]
+    found = [{'a_max': None, 'second': [], 'third': [], 'rows2': [], 'rows3': []}
+             for _ in picks]
+    second_labels: list[str] = []
+    third_labels: list[str] = []
+    for constraint in constraints:
+        part = found[1 if constraint.costly else 0]
+        subset = subsets[1 if constraint.costly else 0]
+        bound = constraint.velocity_bound(subset)
+        if bound is not None:
+            part['a_max'] = bound if part['a_max'] is None else np.minimum(part['a_max'],
+                                                                           bound)
+        rows2 = constraint.second_order(subset)
+        if rows2 is not None:
+            part['second'].append(rows2)
+            part['rows2'] += range(len(second_labels), len(second_labels) + rows2.n.shape[1])
+            second_labels += list(rows2.labels)
+        rows3 = constraint.third_order(subset)
+        if rows3 is not None:
+            part['third'].append(rows3)
+            part['rows3'] += range(len(third_labels), len(third_labels) + rows3.r.shape[1])
+            third_labels += list(rows3.labels)
+    groups = []
+    for pick, subset, part in zip(picks, subsets, found):
+        if not (part['second'] or part['third'] or part['a_max'] is not None):
+            groups.append(None)
+            continue
+        empty = np.zeros((subset.size, 0))
+        n = m = g = r = s3 = t = f = empty
+        if part['second']:
+            (n, m, g), _, _ = _stack_rows(part['second'], ('n', 'm', 'g'))
+        if part['third']:
+            (r, s3, t, f), _, _ = _stack_rows(part['third'], ('r', 's', 't', 'f'))
+        groups.append({'interval': interval[pick], 'theta': theta[pick], 'a_max': part['a_max'],
+                       'n': n, 'm': m, 'g': g, 'r': r, 's3': s3, 't': t, 'f': f,
+                       'rows2': np.array(part['rows2'], dtype=int),
+                       'rows3': np.array(part['rows3'], dtype=int)})
+    return _Block(groups=groups, second_labels=second_labels, third_labels=third_labels)
+
+
+def _same_layout(block: _Block, other: _Block) -> bool:
+    """Return True if two blocks have the same groups, rows and labels."""
+    if block.second_labels != other.second_labels or block.third_labels != other.third_labels:
+        return False
+    for mine, theirs in zip(block.groups, other.groups):
+        if (mine is None) != (theirs is None):
+            return False
+        if mine is not None and ((mine['a_max'] is None) != (theirs['a_max'] is None)
+                                 or not np.array_equal(mine['rows2'], theirs['rows2'])
+                                 or not np.array_equal(mine['rows3'], theirs['rows3'])):
+            return False
+    return True

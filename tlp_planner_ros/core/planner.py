@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 import time
-from typing import Any, Optional
+from typing import Any, Callable, Optional
 
 import numpy as np
 
@@ -404,8 +404,9 @@ def _plan_on(problem: PlanningProblem, options: PlannerOptions,
     scale = model.time_scale()
     interior = None
     if options.method == 'tlp' and options.between_grid_points:
-        def evaluate_interior() -> InteriorPoints:
-            return InteriorPoints.build(problem.path, constraints, grid, time_scale=scale)
+        def evaluate_interior(cancelled: Callable[[], bool]) -> Optional[InteriorPoints]:
+            return InteriorPoints.build(problem.path, constraints, grid, time_scale=scale,
+                                        cancelled=cancelled)
         interior = evaluate_interior
     stages['constraints'] = time.perf_counter() - started
 

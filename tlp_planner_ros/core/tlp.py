@@ -349,13 +349,22 @@ class _Seeds:
 
 
 class _Later:
-    """A value computed on the worker thread, or on first use without ``overlap``."""
+    """
+    A value computed on the worker thread, or on first use without ``overlap``.
 
-    def __init__(self, compute: Optional[Callable[[], object]], overlap: bool) -> None:
+    ``compute`` takes a function that says whether the value is still wanted: after
+    :meth:`cancel` (the plan it is for has ended) it is not, and a computation that asks
+    stops early (one worker thread serves every plan: what a stopped plan leaves running
+    holds up the next plan's jobs).
+    """
+
+    def __init__(self, compute: Optional[Callable[[Callable[[], bool]], object]],
+                 overlap: bool) -> None:
         self._compute = compute
+        self._cancelled = threading.Event()
         self._future: Optional[Future] = None
         if compute is not None and overlap:
-            self._future = _worker().submit(compute)
+            self._future = _worker().submit(compute, self._cancelled.is_set)
         self._done = compute is None
         self._value: object = None
 
@@ -363,9 +372,15 @@ class _Later:
         """Return the computed value, or None without a function; waits for the worker."""
         if not self._done:
             self._value = (self._future.result() if self._future is not None
-                           else self._compute())
+                           else self._compute(self._cancelled.is_set))
             self._done = True
         return self._value
+
+    def cancel(self) -> None:
+        """Say the value is no longer wanted: not started, it never runs; running, it may stop."""
+        self._cancelled.set()
+        if self._future is not None:
+            self._future.cancel()
 
 
 _WORKER: Optional[ThreadPoolExecutor] = None
@@ -754,7 +769,8 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
               options: SolverOptions = SolverOptions(),
               reference: Optional[np.ndarray] = None,
               stop: Optional[StopCondition] = None,
-              interior: Optional[Callable[[], InteriorPoints]] = None) -> ProfileResult:
+              interior: Optional[Callable[[Callable[[], bool]], Optional[InteriorPoints]]]
+              = None) -> ProfileResult:
     """
     Algorithm 1: TLP, falling back to ILM with ``ilm_steps`` steps when (7) is infeasible.
 
@@ -762,7 +778,8 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
     last ILM step (the ones with the full boundary) where it is known. ``stop`` is checked
     by every program (PlanningStopped). With ``interior`` (a function that evaluates the
     constraints between grid points, run on the worker thread while the first programs
-    are solved when ``options.overlap_seeds``) the last program gets rows wherever its
+    are solved when ``options.overlap_seeds``, given a function that says when the plan
+    has ended so that it can stop) the last program gets rows wherever its
     profile exceeds a limit between grid points (:func:`_between_grid_points`; their number
     is ``objectives['rows_between_points']``).
     """
@@ -776,79 +793,82 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
     # which releases the GIL, solves (6) (started earlier, they competed with the assembly
     # of (6) for the GIL: 0.9 -> 7 ms)
     between = _Later(interior, options.overlap_seeds)
-    bar = runner.run('(6)', lp6, *seed)
-    if not bar.optimal:
-        return runner.fail('tlp', 'second-order program (6)', lp6, bar)
-    objectives = {'J_bar': bar.objective}
-    lam7 = _first_linearisation(model, bar, reference)
-    lp7 = third_order_lp(model, boundary, lam7)
-    tilde = runner.run('(7)', lp7, *seeds.for_third(bar, lp7), interior=seeds.interior())
-    if tilde.optimal:
-        objectives['J_tilde'] = tilde.objective
-        a_tilde, _ = _split_third(model, tilde.x)
-        lp10 = third_order_lp(model, boundary, a_tilde)
-        # with rows where (7)'s profile exceeds a limit between grid points, linearised at
-        # it like the rest of (10): they join (10)'s first round instead of a pass after it
-        cut, fresh = _with_cuts(between.value(), lp10, a_tilde,
-                                _split_third(model, tilde.x)[1])
-        star = runner.run('(10)', cut, rows=fresh)
-        if star.optimal:
-            lp10 = cut
-        elif fresh is not None:  # those rows and the boundary state conflict: without them
-            star = runner.run('(10)', lp10)
-        if not star.optimal:  # cannot happen in exact arithmetic: a-tilde is feasible in (10)
-            return runner.fail('tlp', 'program (10)', lp10, star)
-        first = star
-        if star.objective > _FAR_GAIN * tilde.objective:
-            lp10, star = _relinearised(runner, boundary, lp10, star)
-        # a stop is re-linearised from the point of (7), the program before the one that
-        # held the profile at zero
-        lp10, star = _without_stops(runner, boundary, lam7, lp10, star)
-        # a re-linearised program has none of the rows found at (7)'s profile: more passes
-        star, objectives['rows_between_points'] = _between_grid_points(
-            runner, between.value(), lp10, star, passes=1 if star is first else 3)
+    try:
+        bar = runner.run('(6)', lp6, *seed)
+        if not bar.optimal:
+            return runner.fail('tlp', 'second-order program (6)', lp6, bar)
+        objectives = {'J_bar': bar.objective}
+        lam7 = _first_linearisation(model, bar, reference)
+        lp7 = third_order_lp(model, boundary, lam7)
+        tilde = runner.run('(7)', lp7, *seeds.for_third(bar, lp7), interior=seeds.interior())
+        if tilde.optimal:
+            objectives['J_tilde'] = tilde.objective
+            a_tilde, _ = _split_third(model, tilde.x)
+            lp10 = third_order_lp(model, boundary, a_tilde)
+            # with rows where (7)'s profile exceeds a limit between grid points, linearised at
+            # it like the rest of (10): they join (10)'s first round instead of a pass after it
+            cut, fresh = _with_cuts(between.value(), lp10, a_tilde,
+                                    _split_third(model, tilde.x)[1])
+            star = runner.run('(10)', cut, rows=fresh)
+            if star.optimal:
+                lp10 = cut
+            elif fresh is not None:  # those rows and the boundary state conflict: without them
+                star = runner.run('(10)', lp10)
+            if not star.optimal:  # cannot happen in exact arithmetic: a-tilde is feasible in (10)
+                return runner.fail('tlp', 'program (10)', lp10, star)
+            first = star
+            if star.objective > _FAR_GAIN * tilde.objective:
+                lp10, star = _relinearised(runner, boundary, lp10, star)
+            # a stop is re-linearised from the point of (7), the program before the one that
+            # held the profile at zero
+            lp10, star = _without_stops(runner, boundary, lam7, lp10, star)
+            # a re-linearised program has none of the rows found at (7)'s profile: more passes
+            star, objectives['rows_between_points'] = _between_grid_points(
+                runner, between.value(), lp10, star, passes=1 if star is first else 3)
+            objectives['J_star'] = star.objective
+            a, b = _split_third(model, star.x)
+            return ProfileResult(method='tlp', profile=Profile.third_order(model.s, a, b),
+                                 objectives=objectives, solves=runner.solves)
+
+        # ILM: start from the stationary problem and move the boundary out in M steps.
+        rest = ParameterBoundary()
+        seeds = _Seeds(model, rest, options, 'tangent', stop)
+        lp6, bar0 = _second(runner, seeds, rest, '(6) at rest')
+        if not bar0.optimal:
+            return runner.fail('tlp', 'second-order program (6) at rest', lp6, bar0, 0, ilm_steps)
+        lp7 = third_order_lp(model, rest, bar0.x[:model.points])
+        tilde0 = runner.run('(7) at rest', lp7, *seeds.for_third(bar0, lp7),
+                            interior=seeds.interior())
+        if not tilde0.optimal:
+            return runner.fail('tlp', 'program (7) at rest', lp7, tilde0, 0, ilm_steps)
+        lp10 = third_order_lp(model, rest, _split_third(model, tilde0.x)[0])
+        star = runner.run('(10) at rest', lp10)
+        if not star.optimal:
+            return runner.fail('tlp', 'program (10) at rest', lp10, star, 0, ilm_steps)
+        previous = _split_third(model, star.x)[0]
+        for step in range(1, int(ilm_steps) + 1):
+            scaled = boundary.scaled(step / ilm_steps)
+            lam = boundary_linearisation(model, previous, scaled)
+            if step == ilm_steps:
+                lam = _with_reference(lam, reference)
+            lp11 = third_order_lp(model, scaled, lam)
+            # step 1 has another shape than the programs at rest (no rest-end models): seed its
+            # working set with the rows binding at the profile at rest (36 rounds -> a few)
+            star = runner.run(f'(11) step {step}', lp11, star.x, options.coarse_margin)
+            if not star.optimal:
+                return runner.fail('tlp', 'incremental linearisation (11)', lp11, star, step,
+                                   ilm_steps)
+            lp11, star = _without_stops(runner, scaled, np.maximum(lam, bar0.x[:model.points]),
+                                        lp11, star)
+            previous = _split_third(model, star.x)[0]
+        star, objectives['rows_between_points'] = _between_grid_points(runner, between.value(),
+                                                                       lp11, star)
         objectives['J_star'] = star.objective
         a, b = _split_third(model, star.x)
         return ProfileResult(method='tlp', profile=Profile.third_order(model.s, a, b),
-                             objectives=objectives, solves=runner.solves)
-
-    # ILM: start from the stationary problem and move the boundary out in M steps.
-    rest = ParameterBoundary()
-    seeds = _Seeds(model, rest, options, 'tangent', stop)
-    lp6, bar0 = _second(runner, seeds, rest, '(6) at rest')
-    if not bar0.optimal:
-        return runner.fail('tlp', 'second-order program (6) at rest', lp6, bar0, 0, ilm_steps)
-    lp7 = third_order_lp(model, rest, bar0.x[:model.points])
-    tilde0 = runner.run('(7) at rest', lp7, *seeds.for_third(bar0, lp7),
-                        interior=seeds.interior())
-    if not tilde0.optimal:
-        return runner.fail('tlp', 'program (7) at rest', lp7, tilde0, 0, ilm_steps)
-    lp10 = third_order_lp(model, rest, _split_third(model, tilde0.x)[0])
-    star = runner.run('(10) at rest', lp10)
-    if not star.optimal:
-        return runner.fail('tlp', 'program (10) at rest', lp10, star, 0, ilm_steps)
-    previous = _split_third(model, star.x)[0]
-    for step in range(1, int(ilm_steps) + 1):
-        scaled = boundary.scaled(step / ilm_steps)
-        lam = boundary_linearisation(model, previous, scaled)
-        if step == ilm_steps:
-            lam = _with_reference(lam, reference)
-        lp11 = third_order_lp(model, scaled, lam)
-        # step 1 has another shape than the programs at rest (no rest-end models): seed its
-        # working set with the rows binding at the profile at rest (36 rounds -> a few)
-        star = runner.run(f'(11) step {step}', lp11, star.x, options.coarse_margin)
-        if not star.optimal:
-            return runner.fail('tlp', 'incremental linearisation (11)', lp11, star, step,
-                               ilm_steps)
-        lp11, star = _without_stops(runner, scaled, np.maximum(lam, bar0.x[:model.points]),
-                                    lp11, star)
-        previous = _split_third(model, star.x)[0]
-    star, objectives['rows_between_points'] = _between_grid_points(runner, between.value(),
-                                                                   lp11, star)
-    objectives['J_star'] = star.objective
-    a, b = _split_third(model, star.x)
-    return ProfileResult(method='tlp', profile=Profile.third_order(model.s, a, b),
-                         ilm_steps=int(ilm_steps), objectives=objectives, solves=runner.solves)
+                             ilm_steps=int(ilm_steps), objectives=objectives, solves=runner.solves)
+    finally:  # a plan that ends early (infeasible, stopped) leaves no work behind
+        between.cancel()
 
 
 ALGORITHMS = {
