@@ -184,3 +184,22 @@ def test_invalid_parameters_stop_the_node_at_start_up(harness_factory):
     """A bad parameter file is refused before anything starts, naming the parameter."""
     with pytest.raises(ValueError, match='limits.velocity'):
         harness_factory({'limits.velocity': [1.0, 2.0, 3.0]})
+
+
+def test_a_plan_over_its_limits_by_more_than_reject_excess_is_answered_infeasible(planner):
+    """reject_excess bounds how far over a limit a returned plan may go; 0 turns it off."""
+    from rclpy.parameter import Parameter
+    request = joint_request(FRANKA_WAYPOINTS[[0, 2]], grid_points=150)
+    planned = planner.call(request)
+    assert planned.success, planned.message
+    over = max(getattr(planned, f'{kind}_utilisation')
+               for kind in ('velocity', 'acceleration', 'jerk', 'torque')) - 1.0
+    assert 0.0 < over < 2e-3  # at its limits, within the solver's tolerances
+    node = planner.node
+    assert node.set_parameters([Parameter('reject_excess', value=over / 2)])[0].successful
+    rejected = planner.call(request)
+    assert not rejected.success and rejected.error_code == rejected.INFEASIBLE
+    assert 'exceeds its limits on the samples' in rejected.message, rejected.message
+    assert len(rejected.trajectory.points) == 0
+    assert node.set_parameters([Parameter('reject_excess', value=0.0)])[0].successful
+    assert planner.call(request).success  # 0: never rejected
