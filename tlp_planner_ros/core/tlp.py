@@ -309,6 +309,11 @@ class _Seeds:
             return False
         return not self._third_feasible or self._third_density >= self._interior_density
 
+    def cancel(self) -> None:
+        """Drop the coarse third-order program if the worker has not started it."""
+        if self._pending is not None:
+            self._pending.cancel()
+
     def _wait(self) -> None:
         """Take the coarse third-order outcome from the worker, once it is there."""
         if self._pending is not None:
@@ -869,6 +874,7 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
                              ilm_steps=int(ilm_steps), objectives=objectives, solves=runner.solves)
     finally:  # a plan that ends early (infeasible, stopped) leaves no work behind
         between.cancel()
+        seeds.cancel()
 
 
 ALGORITHMS = {
