@@ -75,9 +75,9 @@ class PlannerOptions:
     points, TLP with ``between_grid_points``; 0 otherwise, so that baselines show their raw
     profile); ``refine_max_points`` caps the refined grid (None: :data:`MAX_GRID_POINTS`;
     the node passes its ``max_grid_points``). ``reject_excess``: with the limits held
-    between grid points, a plan whose
-    samples still exceed a limit by more than this fraction is reported infeasible (its
-    trajectory kept for inspection); None: returned with a warning.
+    between grid points, a plan whose samples still exceed a limit by more than this
+    fraction is reported infeasible (its trajectory kept for inspection); None: returned
+    with a warning.
     """
 
     method: str = 'tlp'
@@ -340,13 +340,14 @@ def plan(problem: PlanningProblem, options: PlannerOptions = PlannerOptions(),
                          f'{problem.path.dof}')
     check_joint_states(problem.limits, problem.start, problem.goal)
     grid = problem_grid(problem, options)
-    result = _plan_on(problem, options, stop, grid, _reference(problem, grid), started)
+    reference = _reference(problem, grid)
+    result = _plan_on(problem, options, stop, grid, reference, started)
     held = options.method == 'tlp' and options.between_grid_points
     rounds = options.refine_rounds
     if rounds is None:
         rounds = REFINE_ROUNDS if held else 0
     if rounds:
-        result = _refined(problem, options, stop, result, rounds, started)
+        result = _refined(problem, options, stop, result, reference, rounds, started)
     if held and options.reject_excess is not None:
         _reject_excess(result, options.reject_excess)
     return result
@@ -519,10 +520,13 @@ def refined_grid(grid: np.ndarray, s: np.ndarray, split: int = REFINE_SPLIT
 
 
 def _refined(problem: PlanningProblem, options: PlannerOptions,
-             stop: Optional[StopCondition], result: PlanResult, rounds: int,
-             started: float) -> PlanResult:
+             stop: Optional[StopCondition], result: PlanResult,
+             reference: Optional[np.ndarray], rounds: int, started: float) -> PlanResult:
     """
     Plan again on refined grids while the samples exceed a limit (``options.refine_rounds``).
+
+    ``result`` is the plan on the first grid and ``reference`` the problem's reference
+    profile on it (validated), carried to every refined grid.
 
     The programs hold the limits at the grid points and at fractions of every interval
     (:mod:`.interior`); a path feature narrower than those checks, or a bulge between them,
@@ -564,12 +568,12 @@ def _refined(problem: PlanningProblem, options: PlannerOptions,
                 break
             round_stop = StopCondition(deadline=stop.deadline - REFINE_RESERVE * remaining,
                                        cancelled=stop.cancelled)
-        reference = None
-        if problem.reference is not None:  # on the first grid's points, unknown on the new
-            reference = np.full(grid.size, np.nan)
-            reference[np.searchsorted(grid, result.grid)] = _reference(problem, result.grid)
+        carried = None
+        if reference is not None:  # on the first grid's points, unknown on the new ones
+            carried = np.full(grid.size, np.nan)
+            carried[np.searchsorted(grid, result.grid)] = reference
         try:
-            current = _plan_on(problem, options, round_stop, grid, reference,
+            current = _plan_on(problem, options, round_stop, grid, carried,
                                time.perf_counter())
         except PlanningStopped as error:
             if error.cancelled:

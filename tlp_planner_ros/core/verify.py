@@ -138,6 +138,12 @@ def _kind_values(arrays: dict[str, np.ndarray], limits: Limits,
         yield kind, data, bounds[0], bounds[1]
 
 
+def _speed(qd: np.ndarray) -> np.ndarray:
+    """Return the norm of each sample's joint velocity vector (inf where not finite)."""
+    speed = np.linalg.norm(qd, axis=1)
+    return np.where(np.isfinite(speed), speed, np.inf)
+
+
 def _checked(trajectory: SampledTrajectory, limits: Limits,
              robot: Optional['RobotModel']) -> dict[str, np.ndarray]:
     """Return the trajectory's arrays, checked against the limits and the robot."""
@@ -162,8 +168,7 @@ def verify(trajectory: SampledTrajectory, limits: Limits,
     for kind, data, upper, lower in _kind_values(arrays, limits, robot):
         peaks[kind] = _peak(data, upper, lower, arrays['t'])
         ratios[kind] = peaks[kind].ratio
-    speed = np.linalg.norm(arrays['qd'], axis=1)
-    speed = np.where(np.isfinite(speed), speed, np.inf)
+    speed = _speed(arrays['qd'])
     k = int(np.argmax(speed))
     overshoot = None
     if limits.feedrate is not None:
@@ -196,7 +201,5 @@ def sample_excess(trajectory: SampledTrajectory, limits: Limits,
     for _, data, upper, lower in _kind_values(arrays, limits, robot):
         np.maximum(worst, _ratios(data, upper, lower).max(axis=1) - 1.0, out=worst)
     if limits.feedrate is not None:
-        speed = np.linalg.norm(arrays['qd'], axis=1)
-        speed = np.where(np.isfinite(speed), speed, np.inf)
-        np.maximum(worst, speed / limits.feedrate - 1.0, out=worst)
+        np.maximum(worst, _speed(arrays['qd']) / limits.feedrate - 1.0, out=worst)
     return worst
