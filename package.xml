@@ -13,6 +13,8 @@
   <license>Apache-2.0</license>
 
   <buildtool_depend>ament_python</buildtool_depend>
+  <!-- the optional compiled interior-point iterations (setup.py builds them when it can) -->
+  <build_depend>python3-dev</build_depend>
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>

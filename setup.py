@@ -3,10 +3,17 @@
 from glob import glob
 import os
 
+from setuptools import Extension
 from setuptools import find_packages
 from setuptools import setup
 
 package_name = 'tlp_planner_ros'
+
+# The compiled iterations of the interior-point method (optional: without a C compiler the
+# build goes on and tlp_planner_ros.core.ipm runs the same iterations in numpy).
+native_ipm = Extension(
+    package_name + '.core._ipm_native', sources=[package_name + '/core/_ipm_native.c'],
+    extra_compile_args=['-O2', '-std=c99'], optional=True)
 
 setup(
     name=package_name,
@@ -17,8 +24,9 @@ setup(
         ('share/' + package_name, ['package.xml']),
         (os.path.join('share', package_name, 'config'), sorted(glob('config/*.yaml'))),
     ],
+    ext_modules=[native_ipm],
     install_requires=['setuptools'],
-    zip_safe=True,
+    zip_safe=False,
     maintainer='tlp_planner_ros maintainers',
     maintainer_email='maintainers@tlp-planner.dev',
     description='Jerk-limited, time-optimal trajectory planning (TLP-ILM) as a ROS 2 node.',

@@ -329,6 +329,8 @@ build_hash="$(
     for d in resource config tlp_planner_interfaces; do
       [ ! -d "$d" ] || find "$d" -type f | LC_ALL=C sort | xargs -r cat
     done
+    # compiled sources are built, not linked: their contents count
+    find tlp_planner_ros -name '*.c' | LC_ALL=C sort | xargs -r cat
   } | hash_stdin
 )"
 

@@ -13,6 +13,9 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( $$ % 100 + 1 ))}"
 # Tests run offline, from what the setup installed.
 export PIP_NO_INDEX=1
+# The setup builds the compiled interior-point iterations (it needs gcc, as colcon does):
+# a test fails if they are missing, so that CI always runs them.
+export TLP_REQUIRE_NATIVE="${TLP_REQUIRE_NATIVE:-1}"
 
 cd "$ROOT"
 colcon_args=(--base-paths . tlp_planner_interfaces

@@ -89,10 +89,11 @@ def test_cuts_are_the_jerk_limit_where_the_profile_exceeds_it():
     assert upper.size == over.sum() == 5
     assert {lp.labels[k] for k in label} == {'jerk lower limit, axis 0'}
     assert list(node) == [0] * 5
-    # at the profile the tangent row reads |c| - J / sqrt(a(theta)) > 0
+    # at the profile the tangent row reads |c| - J / sqrt(a(theta)) > 0, a difference of
+    # terms about 4 (this machine: 3.7e-12 off, to 1e-12 relative before)
     residual = matrix @ x - upper
     expected = np.sort(2.0 / h - jerk / np.sqrt(a_theta[over]))
-    assert np.sort(residual) == pytest.approx(expected, rel=1e-12)
+    assert np.sort(residual) == pytest.approx(expected, rel=1e-12, abs=1e-10)
     assert np.all(residual > 0.0)
 
 

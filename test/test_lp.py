@@ -8,12 +8,14 @@ HiGHS's feasibility tolerance allows (see SOLVER_RTOL).
 """
 
 from dataclasses import replace
+import os
 
 import highspy
 import numpy as np
 import pytest
 import scipy.sparse as sp
 
+from tlp_planner_ros.core import ipm as ipm_module
 from tlp_planner_ros.core import lp as lp_module
 from tlp_planner_ros.core.boundary import parameter_boundary, tangential_state
 from tlp_planner_ros.core.cases import butterfly_case, franka_case, random_spline_case
@@ -69,6 +71,9 @@ def programs(models):
 
 CASES = ('butterfly', 'franka', 'random')
 PROGRAMS = ('(6)', '(7)', '(10)', '(12)')
+# the interior method's iterations: numpy, and compiled when built (scripts/test.sh requires
+# them: test_the_compiled_interior_iterations_are_built)
+NATIVE = (False, True) if ipm_module._ipm_native is not None else (False,)
 
 
 def _max_violation(lp, x: np.ndarray) -> float:
@@ -678,6 +683,62 @@ def test_interior_method_reaches_the_simplex_optimum(programs, case, program):
     assert _max_violation(lp, inner.x) <= 1e-8
 
 
+def test_the_compiled_interior_iterations_are_built():
+    """scripts/setup.sh builds _ipm_native here (gcc); scripts/test.sh requires it."""
+    if os.environ.get('TLP_REQUIRE_NATIVE') != '1' and ipm_module._ipm_native is None:
+        pytest.skip('not built (no C compiler?) and TLP_REQUIRE_NATIVE is not set')
+    assert ipm_module._ipm_native is not None, 'tlp_planner_ros.core._ipm_native is not built'
+    assert ipm_module.NATIVE_DEFAULT or os.environ.get('TLP_IPM_NATIVE') == '0'
+
+
+@pytest.mark.skipif(ipm_module._ipm_native is None, reason='_ipm_native is not built')
+@pytest.mark.parametrize('program', PROGRAMS)
+@pytest.mark.parametrize('case', CASES)
+def test_compiled_and_numpy_interior_iterations_take_the_same_steps(programs, case, program):
+    """
+    The compiled iterations are the numpy ones: same count, same optimum, same point.
+
+    Rounding differs (sums in another order), and where the optimum is not a single point
+    (the random spline's third-order programs) the two stop at different points of the
+    optimal face, as close to it and as feasible; elsewhere at the same point to 1e-9.
+    """
+    lp = programs[case][program]
+    numpy_run = solve_interior(lp, native=False)
+    compiled = solve_interior(lp, native=True)
+    assert numpy_run.converged and compiled.converged, (numpy_run.reason, compiled.reason)
+    assert compiled.iterations == numpy_run.iterations
+    assert lp.cost @ compiled.x == pytest.approx(lp.cost @ numpy_run.x, rel=1e-10)
+    assert _max_violation(lp, compiled.x) <= 1e-8
+    if case != 'random' or program == '(6)':
+        scale = np.maximum(np.abs(lp.col_lower), np.abs(lp.col_upper))
+        np.testing.assert_array_less(np.abs(compiled.x - numpy_run.x), 1e-9 * scale + 1e-300)
+
+
+@pytest.mark.skipif(ipm_module._ipm_native is None, reason='_ipm_native is not built')
+def test_compiled_interior_iterations_check_their_input_and_pass_errors_on(programs):
+    """An array of the wrong length: ValueError naming it; should_stop raising: raised."""
+    lp = programs['butterfly']['(7)']
+
+    def broken():
+        raise RuntimeError('from should_stop')
+
+    with pytest.raises(RuntimeError, match='from should_stop'):
+        solve_interior(lp, native=True, should_stop=broken)
+    original = ipm_module._native_arguments
+
+    def short_diagonal(system, A, E):
+        arguments = list(original(system, A, E))
+        arguments[10] = arguments[10][:-1]  # the band places of the column diagonal
+        return tuple(arguments)
+
+    ipm_module._native_arguments = short_diagonal
+    try:
+        with pytest.raises(ValueError, match='diag: expected'):
+            solve_interior(lp, native=True)
+    finally:
+        ipm_module._native_arguments = original
+
+
 def test_a_dependent_binding_set_loses_a_member_of_the_dependency():
     """Three binding rows on two columns, two of them parallel: one of the parallel goes."""
     matrix = sp.csr_matrix(np.array([[1.0, 0.0], [2.0, 0.0], [0.0, 1.0]]))
@@ -726,13 +787,14 @@ def test_basis_guessed_at_the_interior_point_needs_few_simplex_iterations(monkey
     assert by_slack.iterations > 20 * max(seeded.iterations, 1)
 
 
-def test_interior_method_gives_up_on_an_infeasible_program(programs):
+@pytest.mark.parametrize('native', NATIVE)
+def test_interior_method_gives_up_on_an_infeasible_program(programs, native):
     """An infeasible program: no convergence, a reason, and HiGHS's verdict in the end."""
     lp = programs['butterfly']['(7)']
     row_lower, row_upper = lp.row_lower.copy(), lp.row_upper.copy()
     row_lower[10] = row_upper[10] = 1e3  # a_11 - a_10 - h (b_10 + b_11) = 1000: impossible
     infeasible = replace(lp, row_lower=row_lower, row_upper=row_upper)
-    inner = solve_interior(infeasible)
+    inner = solve_interior(infeasible, native=native)
     assert not inner.converged and 'infeasible' in inner.reason
     assert inner.iterations <= 12  # a residual stuck at 1: given up at iteration 10
     result = solve(infeasible, LAZY, interior=True)
@@ -812,11 +874,11 @@ def test_interior_rows_of_negligible_weight_are_set_aside(programs, monkeypatch)
         return factorise(system, weights, diagonal)
 
     monkeypatch.setattr(ipm._BandSystem, 'factorise', counted)
-    weighed = solve_interior(lp)
+    weighed = solve_interior(lp, native=False)  # the numpy iterations: factorise is counted
     with_weights = list(carried)
     carried.clear()
     monkeypatch.setattr(ipm, '_WEIGH_GAP', 0.0)  # never
-    unweighed = solve_interior(lp)
+    unweighed = solve_interior(lp, native=False)
     assert weighed.converged and unweighed.converged
     assert sum(with_weights) < 0.9 * sum(carried), (sum(with_weights), sum(carried))
     assert min(with_weights) < 0.5 * min(carried)
@@ -825,13 +887,14 @@ def test_interior_rows_of_negligible_weight_are_set_aside(programs, monkeypatch)
     assert _max_violation(lp, weighed.x) <= 1e-8
 
 
-def test_interior_rows_set_aside_too_early_restart_the_method(programs, monkeypatch):
+@pytest.mark.parametrize('native', NATIVE)
+def test_interior_rows_set_aside_too_early_restart_the_method(programs, monkeypatch, native):
     """Setting aside nearly every row, binding ones too: a restart on all rows, same optimum."""
     from tlp_planner_ros.core import ipm
     lp = programs['butterfly']['(7)']
-    expected = solve_interior(lp)
+    expected = solve_interior(lp, native=native)
     monkeypatch.setattr(ipm, '_REDUCE_SLACK', 1e-6)
-    again = solve_interior(lp)
+    again = solve_interior(lp, native=native)
     assert again.converged, again.reason
     assert again.iterations > expected.iterations
     assert lp.cost @ again.x == pytest.approx(lp.cost @ expected.x, rel=1e-8)

@@ -105,8 +105,11 @@ def test_through_states_reproduces_joint_states(start_velocity, start_accelerati
                                              goal_velocity, goal_acceleration)
     samples = path.evaluate(np.array([0.0, 1.0]))
     length = path.length
-    # q''' = 0 holds to rounding of the power-form polynomials, relative to q''' on the path
-    jerk_scale = np.abs(path.evaluate(np.linspace(0.0, 1.0, 101)).dddq).max()
+    # q'' = 0 and q''' = 0 hold to rounding of the power-form polynomials, relative to q''
+    # and q''' on the path (q'' reaches 2.4e7 on the slow start; 1.2e-9 left at its end)
+    along = path.evaluate(np.linspace(0.0, 1.0, 101))
+    jerk_scale = np.abs(along.dddq).max()
+    curvature_scale = np.abs(along.ddq).max()
     ends = ((0, states.sd0, states.sdd0, start_velocity, start_acceleration),
             (1, states.sdf, states.sddf, goal_velocity, goal_acceleration))
     for row, sd, sdd, qd, qdd in ends:
@@ -121,7 +124,7 @@ def test_through_states_reproduces_joint_states(start_velocity, start_accelerati
             assert np.linalg.norm(dq) == pytest.approx(length, rel=1e-9)
             assert abs(dq @ ddq) < 1e-9 * max(1.0, np.linalg.norm(ddq)) * length
         else:
-            np.testing.assert_allclose(ddq, 0.0, atol=1e-9)
+            np.testing.assert_allclose(ddq, 0.0, atol=max(1e-9, 1e-15 * curvature_scale))
             np.testing.assert_allclose(samples.dddq[row], 0.0, atol=1e-12 * jerk_scale)
     np.testing.assert_allclose(samples.q, WAYPOINTS[[0, -1]], atol=1e-9)
     assert states.squared == (states.sd0 ** 2, states.sdd0, states.sdf ** 2, states.sddf)

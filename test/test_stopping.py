@@ -5,6 +5,7 @@ import time
 import pytest
 
 from tlp_planner_ros.core import cases
+from tlp_planner_ros.core import ipm
 from tlp_planner_ros.core.ipm import solve_interior
 from tlp_planner_ros.core.lp import GridModel, solve, SolverOptions, third_order_lp
 from tlp_planner_ros.core.planner import (build_constraints, parameter_boundary, plan,
@@ -102,7 +103,8 @@ def _butterfly_seven():
     return third_order_lp(model, boundary, 0.5 * model.a_max.clip(max=1e3))
 
 
-def test_the_interior_method_stops_when_asked():
+@pytest.mark.parametrize('native', (False, True) if ipm._ipm_native is not None else (False,))
+def test_the_interior_method_stops_when_asked(native):
     """should_stop answered at iteration 4: not converged after 4 iterations, says why."""
     lp = _butterfly_seven()
     asked = []
@@ -111,7 +113,7 @@ def test_the_interior_method_stops_when_asked():
         asked.append(1)
         return 'told to' if len(asked) > 4 else None
 
-    inner = solve_interior(lp, should_stop=should_stop)
+    inner = solve_interior(lp, should_stop=should_stop, native=native)
     assert not inner.converged and inner.reason == 'stopped: told to'
     assert inner.iterations == 4
 

@@ -8,7 +8,7 @@ import pytest
 from tlp_planner_ros.core.boundary import tangential_state
 from tlp_planner_ros.core.cases import butterfly_case, franka_case, random_spline_case
 from tlp_planner_ros.core.limits import Limits
-from tlp_planner_ros.core.lp import GridModel, SolverOptions, third_order_lp
+from tlp_planner_ros.core.lp import GridModel, INTERIOR_OPTIMAL, SolverOptions, third_order_lp
 from tlp_planner_ros.core.paths import ButterflyPath
 from tlp_planner_ros.core.planner import build_constraints, plan, PlannerOptions
 from tlp_planner_ros.core.problem import PlanningProblem
@@ -339,5 +339,7 @@ def test_a_program_without_a_verdict_is_solved_whole():
                               feedrate=15.575559382129272)
     result = plan(PlanningProblem(path=path, limits=limits, grid_points=1702))
     assert result.feasible, result.message
-    assert [record.status for record in result.solves[:3]] == ['Optimal'] * 3
+    # (6) by the interior method alone, (7) whole after 'Unknown', (10)
+    statuses = [record.status for record in result.solves[:3]]
+    assert statuses == [INTERIOR_OPTIMAL, 'Optimal', 'Optimal']
     assert result.verification.within(1e-3), result.verification

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass
+import os
 import time
 from typing import Callable, Optional, TYPE_CHECKING
 
@@ -38,6 +39,15 @@ import scipy.sparse as sp
 
 if TYPE_CHECKING:  # lp imports this module
     from .lp import LinearProgram
+
+try:  # the compiled iterations (_ipm_native.c), built by setup.py when a C compiler is there
+    from . import _ipm_native
+except ImportError:  # pragma: no cover - depends on the build
+    _ipm_native = None
+
+#: Whether :func:`solve_interior` runs the compiled iterations by default: when they are
+#: built and the environment variable TLP_IPM_NATIVE is not '0' (to compare the two).
+NATIVE_DEFAULT = _ipm_native is not None and os.environ.get('TLP_IPM_NATIVE', '1') != '0'
 
 # widest band (entries either side of the diagonal) taken on; the programs have 5
 MAX_BANDWIDTH = 16
@@ -80,6 +90,16 @@ _REDUCE_SLACK = 0.2
 _WEIGH_GAP = 0.02
 _WEIGH_RATIO = 1e-8
 _WEIGH_SLACK = 0.03
+
+# the names of the constants above in the order the compiled iterations read them
+_NATIVE_CONSTANTS = (
+    '_STEP_FRACTION', '_START_DUAL', '_START_SLACK', '_PRIMAL_REGULARISATION',
+    '_DUAL_REGULARISATION', '_STALL_RESIDUAL', '_STALL_ITERATIONS', '_STALL_WINDOW',
+    '_STALL_RATIO', '_NEAR_RESIDUAL', '_NEAR_ITERATIONS', '_NEAR_WINDOW', '_REDUCE_GAP',
+    '_REDUCE_RESIDUAL', '_REDUCE_SLACK', '_WEIGH_GAP', '_WEIGH_RATIO', '_WEIGH_SLACK')
+# what the compiled iterations return, by the code they return
+_NATIVE_OUTCOMES = ('converged', 'restart', 'stopped', 'breakdown', 'stall', 'singular',
+                    'iterations')
 
 
 @dataclass
@@ -264,15 +284,16 @@ def _max_abs(values: np.ndarray) -> float:
 
 
 def solve_interior(lp: LinearProgram, tolerance: float = 1e-9, max_iterations: int = 50,
-                   should_stop: Optional[Callable[[], Optional[str]]] = None
-                   ) -> InteriorSolution:
+                   should_stop: Optional[Callable[[], Optional[str]]] = None,
+                   native: Optional[bool] = None) -> InteriorSolution:
     """
     Solve ``lp`` (maximised) by the banded interior method.
 
     Returns not converged, with the reason, for a program whose columns are not all boxed
     or whose Newton system is not banded in path order. ``should_stop`` is asked before
     every iteration; when it returns a reason the method stops there (not converged,
-    reason 'stopped: ...').
+    reason 'stopped: ...'). ``native``: run the compiled iterations (the same steps, see
+    _ipm_native.c) or the numpy ones; None: :data:`NATIVE_DEFAULT`.
     """
     started = time.perf_counter()
     lower, upper = lp.col_lower, lp.col_upper
@@ -297,8 +318,14 @@ def solve_interior(lp: LinearProgram, tolerance: float = 1e-9, max_iterations: i
                        f'not banded (half bandwidth {form.bandwidth})')
     system = _BandSystem(form.position, free.size, form.bandwidth, form.inequality,
                          form.equality.tocoo())
+    if native is None:
+        native = NATIVE_DEFAULT
+    elif native and _ipm_native is None:
+        raise RuntimeError('the compiled interior-point iterations (_ipm_native) are not '
+                           'built: run scripts/setup.sh (it needs a C compiler)')
+    run = _run_native if native else _run
     return _iterate(system, -lp.cost[free], form.inequality, form.u, form.equality, form.e,
-                    lo, hi, tolerance, max_iterations, outcome, should_stop)
+                    lo, hi, tolerance, max_iterations, outcome, should_stop, run)
 
 
 @dataclass
@@ -340,7 +367,9 @@ def _banded_form(lp: LinearProgram, free: np.ndarray, x_fixed: np.ndarray) -> _B
 def _iterate(system: _BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray,
              E: sp.csr_matrix, e: np.ndarray, lo: np.ndarray, hi: np.ndarray,
              tolerance: float, max_iterations: int, outcome: Callable[..., InteriorSolution],
-             should_stop: Optional[Callable[[], Optional[str]]] = None) -> InteriorSolution:
+             should_stop: Optional[Callable[[], Optional[str]]] = None,
+             run: Optional[Callable[..., tuple[Optional[InteriorSolution], int]]] = None
+             ) -> InteriorSolution:
     """
     Mehrotra predictor-corrector iterations from the middle of the column box.
 
@@ -351,15 +380,81 @@ def _iterate(system: _BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray
     to binding either (the jerk rows of a 7-axis program, whose relative slacks stay
     small: a quarter fewer rows carried on the Franka (7)). If the converged point
     violates a row set aside, the method starts again on every row (bringing the rows
-    back into the nearly converged iterates stalled it).
+    back into the nearly converged iterates stalled it). ``run`` does the iterations:
+    :func:`_run` (numpy) or :func:`_run_native` (compiled).
     """
-    result, spent = _run(system, c, A, u, E, e, lo, hi, tolerance, max_iterations, outcome,
-                         True, should_stop)
+    run = _run if run is None else run
+    result, spent = run(system, c, A, u, E, e, lo, hi, tolerance, max_iterations, outcome,
+                        True, should_stop)
     if result is None:
-        result, _ = _run(system, c, A, u, E, e, lo, hi, tolerance, max_iterations, outcome,
-                         False, should_stop)
+        result, _ = run(system, c, A, u, E, e, lo, hi, tolerance, max_iterations, outcome,
+                        False, should_stop)
         result.iterations += spent
     return result
+
+
+def _native_arguments(system: _BandSystem, A: sp.csr_matrix, E: sp.csr_matrix) -> tuple:
+    """
+    Return the arrays of the system for the compiled iterations, in their order.
+
+    The band goes to column-major storage (entry (i, j) at j (3 w + 1) + 2 w + i - j, where
+    the numpy iterations hand LAPACK the row-major one), indices to 32 bits.
+    """
+    size = system.position.size
+
+    def column_major(flat: np.ndarray) -> np.ndarray:
+        row, column = np.divmod(flat, size)
+        return (column * system.storage_rows + row).astype(np.int32)
+
+    gather = system.gather
+    index = np.int32
+    return (
+        A.indptr.astype(index), A.indices.astype(index), np.ascontiguousarray(A.data, float),
+        E.indptr.astype(index), E.indices.astype(index), np.ascontiguousarray(E.data, float),
+        gather.indptr.astype(index), column_major(gather.indices),
+        np.ascontiguousarray(gather.data, float),
+        np.ascontiguousarray(system.base.reshape(system.storage_rows, size).T).ravel(),
+        column_major(system.diagonal), column_major(system.multiplier_diagonal),
+        system.position.astype(index))
+
+
+def _run_native(system: _BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray,
+                E: sp.csr_matrix, e: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                tolerance: float, max_iterations: int,
+                outcome: Callable[..., InteriorSolution], reduce: bool,
+                should_stop: Optional[Callable[[], Optional[str]]] = None
+                ) -> tuple[Optional[InteriorSolution], int]:
+    """
+    Run the iterations of :func:`_run` compiled (_ipm_native.c); the same results.
+
+    The compiled loop releases the GIL except to ask ``should_stop``.
+    """
+    (a_ptr, a_idx, a_val, e_ptr, e_idx, e_val, g_ptr, g_place, g_val, base, diagonal,
+     multiplier_diagonal, position) = _native_arguments(system, A, E)
+    x = np.empty(A.shape[1])
+    code, iterations, window, residual, earlier, stop = _ipm_native.run(
+        A.shape[0], A.shape[1], E.shape[0], position.size, system.bandwidth,
+        a_ptr, a_idx, a_val, e_ptr, e_idx, e_val,
+        np.ascontiguousarray(u, float), np.ascontiguousarray(e, float),
+        np.ascontiguousarray(c, float), np.ascontiguousarray(lo, float),
+        np.ascontiguousarray(hi, float), g_ptr, g_place, g_val, base, diagonal,
+        multiplier_diagonal, position,
+        np.array([globals()[name] for name in _NATIVE_CONSTANTS], dtype=np.float64), x,
+        float(tolerance),
+        int(max_iterations), int(bool(reduce)), should_stop)
+    kind = _NATIVE_OUTCOMES[code]
+    if kind == 'converged':
+        return outcome(True, x, iterations), iterations
+    if kind == 'restart':
+        return None, iterations
+    reasons = {
+        'stopped': f'stopped: {stop}',
+        'breakdown': 'numerical breakdown (not finite)',
+        'stall': (f'primal residual {residual:.1e} after {iterations} iterations, '
+                  f'{earlier:.1e} {window} before (the program may be infeasible)'),
+        'singular': 'singular Newton system',
+        'iterations': f'no convergence in {max_iterations} iterations'}
+    return outcome(False, x, iterations, reasons[kind]), iterations
 
 
 def _run(system: _BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray,

@@ -53,6 +53,8 @@ _INTERIOR_MARGIN = 1e-6
 # the least time HiGHS is given when a deadline is near [s] (it checks the limit itself)
 _SHORTEST_TIME_LIMIT = 1e-3
 _INTERIOR_BINDING = 1e-7
+#: Status of a program solved by the interior-point method alone (:func:`solve`, vertex=False)
+INTERIOR_OPTIMAL = 'Optimal (interior point)'
 
 MIDPOINT_LABEL = 'velocity limit between grid points'
 
@@ -1107,6 +1109,9 @@ class SolverOptions:
     simplex iterations per coarse grid point or was infeasible, or when the coarse
     second-order program took at least ``interior_second_density`` (then the coarse
     third-order program is not solved; see :meth:`.tlp._Seeds.interior`).
+    ``interior_second``: solve the fine (6) of TLP, ILM and the LP baseline (grids with a
+    coarse grid) by that method alone; its point is the linearisation point, no vertex is
+    needed (:meth:`.tlp._Seeds.second_interior`).
     """
 
     algorithm: str = 'simplex'
@@ -1125,6 +1130,7 @@ class SolverOptions:
     interior: bool = True
     interior_density: float = 2.5
     interior_second_density: float = 2.0
+    interior_second: bool = True
 
 
 @dataclass
@@ -1443,7 +1449,7 @@ def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
           seed_margin: Optional[float] = None,
           seed_rows: Optional[np.ndarray] = None,
           seed_basis: bool = False, interior: bool = False,
-          stop: Optional[StopCondition] = None) -> LpSolution:
+          stop: Optional[StopCondition] = None, vertex: bool = True) -> LpSolution:
     """
     Solve ``lp`` (a maximisation) with HiGHS, optionally after the interior-point method.
 
@@ -1479,7 +1485,10 @@ def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
     (:func:`.ipm.solve_interior`) solves ``lp`` first; HiGHS then starts from the rows
     nearly binding at its point and a basis guessed there with every binding row first,
     and usually finishes without an iteration. If the method does not converge, the
-    program is solved as without it, from the other seeds.
+    program is solved as without it, from the other seeds. With ``vertex=False`` its
+    converged point is the solution as it is (status :data:`INTERIOR_OPTIMAL`, no basis
+    and no working set: nothing to warm start from), for a program whose optimum is only
+    a linearisation point (the (6) of TLP and of the LP baseline).
 
     ``stop`` (a deadline, a cancel request) bounds HiGHS's time by the deadline and is
     checked at every round and every interior iteration: PlanningStopped is raised when it
@@ -1493,6 +1502,11 @@ def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
             stop.check('the end of the interior-point method')
         note = (f'interior point: {inner.iterations} iterations, '
                 f'{1e3 * inner.solve_time:.1f} ms')
+        if inner.converged and not vertex:
+            return LpSolution(status=INTERIOR_OPTIMAL, optimal=True, x=inner.x,
+                              objective=float(lp.cost @ inner.x), iterations=0, basis=None,
+                              solve_time=inner.solve_time, structure=lp.structure,
+                              interior=note)
         if inner.converged:
             result = _solve(lp, options, None, inner.x, _INTERIOR_MARGIN, None, True,
                             binding=_INTERIOR_BINDING, stop=stop)

@@ -28,7 +28,8 @@ import numpy as np
 from .interior import InteriorPoints
 from .lp import (continues, diagnose_infeasibility, FLOOR_LABEL, floor_rows,
                  fraction_program, GridModel,
-                 LinearProgram, LpSolution, ParameterBoundary, second_order_lp, solve,
+                 INTERIOR_OPTIMAL, LinearProgram, LpSolution, ParameterBoundary,
+                 second_order_lp, solve,
                  SolverOptions, third_order_lp, Violation)
 from .profile import Profile, ProfileStops
 from .stopping import StopCondition
@@ -140,14 +141,15 @@ class _Runner:
 
     def run(self, name: str, lp: LinearProgram, guess: Optional[np.ndarray] = None,
             margin: Optional[float] = None, rows: Optional[np.ndarray] = None,
-            interior: bool = False) -> LpSolution:
+            interior: bool = False, vertex: bool = True) -> LpSolution:
         """
         Solve ``lp``, warm started when it has the shape of the previous program.
 
         ``guess`` (a point in the program's variables) seeds the working set otherwise,
         with ``margin`` as in :func:`.lp.solve`; ``interior``: try the interior-point
-        method first (cold starts only). ``rows`` joins the working set (warm started:
-        rows known to be violated).
+        method first (cold starts only), and with ``vertex=False`` take its point as the
+        solution (no basis to warm start from). ``rows`` joins the working set (warm
+        started: rows known to be violated).
         """
         warm = self._last is not None and continues(self._last.structure, lp.structure)
         result = solve(lp, self.options, warm_start=self._last if warm else None,
@@ -155,8 +157,8 @@ class _Runner:
                        seed_margin=None if warm else margin,
                        seed_rows=rows,
                        seed_basis=self.options.seed_basis and margin is not None,
-                       interior=interior and not warm, stop=self.stop)
-        if result.optimal:
+                       interior=interior and not warm, stop=self.stop, vertex=vertex)
+        if result.optimal and result.status != INTERIOR_OPTIMAL:  # a point without a basis
             self._last = result
         self.solves.append(SolveRecord(
             name=name, status=result.status, objective=result.objective,
@@ -234,6 +236,7 @@ class _Seeds:
         self._third_density = 0.0
         self._coarse = False  # whether a coarse third-order program was solved
         self._interior_density = (options.interior_density if options.interior else None)
+        self._second_interior = options.interior_second
         self._direct_interior = False  # decided from the coarse (6) alone
         self._pending: Optional[Future] = None
         self._binding: dict[int, tuple[np.ndarray, np.ndarray]] = {}
@@ -308,6 +311,18 @@ class _Seeds:
         if self._interior_density is None or not self._coarse:
             return False
         return not self._third_feasible or self._third_density >= self._interior_density
+
+    def second_interior(self) -> bool:
+        """
+        Return True if the fine (6) is to be solved by the interior method alone.
+
+        Only its optimum is needed (a linearisation point; the third-order program after it
+        is seeded from the point, not from a basis), which the method gives in 18-19
+        iterations; the dual simplex took 260-564 iterations from the coarse seeds.
+        Grids without a coarse grid keep the simplex.
+        """
+        return (self._interior_density is not None and self.second is not None
+                and self._second_interior and not self.midpoint_rows)
 
     def cancel(self) -> None:
         """Drop the coarse third-order program if the worker has not started it."""
@@ -418,7 +433,9 @@ def _velocity_guess(model: GridModel) -> np.ndarray:
 def _second(runner: _Runner, seeds: _Seeds, boundary: ParameterBoundary, name: str):
     """Solve (6); return (lp, solution)."""
     lp = second_order_lp(runner.model, boundary, seeds.midpoint_rows)
-    return lp, runner.run(name, lp, *seeds.for_second(lp))
+    interior = seeds.second_interior()
+    return lp, runner.run(name, lp, *seeds.for_second(lp), interior=interior,
+                          vertex=not interior)
 
 
 def _third_guess(model: GridModel, second: LpSolution) -> np.ndarray:
@@ -799,7 +816,8 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
     # of (6) for the GIL: 0.9 -> 7 ms)
     between = _Later(interior, options.overlap_seeds)
     try:
-        bar = runner.run('(6)', lp6, *seed)
+        interior = seeds.second_interior()
+        bar = runner.run('(6)', lp6, *seed, interior=interior, vertex=not interior)
         if not bar.optimal:
             return runner.fail('tlp', 'second-order program (6)', lp6, bar)
         objectives = {'J_bar': bar.objective}
