@@ -9,11 +9,13 @@ from setuptools import setup
 
 package_name = 'tlp_planner_ros'
 
-# The compiled iterations of the interior-point method (optional: without a C compiler the
-# build goes on and tlp_planner_ros.core.ipm runs the same iterations in numpy).
-native_ipm = Extension(
-    package_name + '.core._ipm_native', sources=[package_name + '/core/_ipm_native.c'],
-    extra_compile_args=['-O2', '-std=c99'], optional=True)
+# Compiled kernels, optional: without a C compiler the build goes on and the core runs the
+# same computations in numpy (the interior-point iterations of core/ipm.py, the path
+# evaluation of core/paths.py).
+native = [
+    Extension(package_name + '.core.' + name, sources=[package_name + '/core/' + name + '.c'],
+              extra_compile_args=['-O3', '-std=c99'], optional=True)
+    for name in ('_ipm_native', '_path_native')]
 
 setup(
     name=package_name,
@@ -24,7 +26,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
         (os.path.join('share', package_name, 'config'), sorted(glob('config/*.yaml'))),
     ],
-    ext_modules=[native_ipm],
+    ext_modules=native,
     install_requires=['setuptools'],
     zip_safe=False,
     maintainer='tlp_planner_ros maintainers',

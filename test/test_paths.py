@@ -1,11 +1,13 @@
 """Tests of the concrete paths: splines, the butterfly curve and sampled arrays."""
 
+import os
 import warnings
 
 import numpy as np
 import pytest
 
 from scipy.interpolate import PPoly
+from tlp_planner_ros.core import paths as paths_module
 from tlp_planner_ros.core.paths import (ButterflyPath, PowerForm, random_spline_path,
                                         SampledPath, SplinePath)
 
@@ -313,9 +315,22 @@ def test_random_spline_path_is_seeded_and_in_range():
     assert small.dof == 2 and small.waypoints.max() <= 2.0
 
 
-@pytest.mark.parametrize('axes', [2, 7])
-@pytest.mark.parametrize('layout', ['sorted dense', 'one per interval', 'unsorted', 'outside'])
-def test_power_form_equals_the_piecewise_polynomial(layout, axes):
+# the numpy evaluation, and the compiled one when built (scripts/test.sh requires it)
+NATIVE = (False, True) if paths_module._path_native is not None else (False,)
+
+
+def test_the_compiled_path_evaluation_is_built():
+    """scripts/setup.sh builds _path_native here (gcc); scripts/test.sh requires it."""
+    if os.environ.get('TLP_REQUIRE_NATIVE') != '1' and paths_module._path_native is None:
+        pytest.skip('not built (no C compiler?) and TLP_REQUIRE_NATIVE is not set')
+    assert paths_module._path_native is not None, 'tlp_planner_ros.core._path_native missing'
+
+
+@pytest.mark.parametrize('native', NATIVE)
+@pytest.mark.parametrize('axes', [1, 2, 7])
+@pytest.mark.parametrize('layout', ['sorted dense', 'one per interval', 'unsorted', 'outside',
+                                    'at the breaks', 'none'])
+def test_power_form_equals_the_piecewise_polynomial(layout, axes, native):
     """The values of a PowerForm are PPoly's whatever the points' layout, by blocks or not."""
     rng = np.random.default_rng(3)
     breaks = np.cumsum(np.r_[0.0, rng.uniform(0.5, 1.5, 40)])
@@ -328,14 +343,33 @@ def test_power_form_equals_the_piecewise_polynomial(layout, axes):
         'unsorted': rng.uniform(breaks[0], breaks[-1], dense),
         'outside': np.r_[breaks[0] - 0.3, np.linspace(breaks[0], breaks[-1], dense),
                          breaks[-1] + 0.2],
+        'at the breaks': np.r_[breaks, breaks[::-1]],
+        'none': np.zeros(0),
     }[layout]
-    samples = PowerForm(breaks, coefficients).evaluate(points)
+    samples = PowerForm(breaks, coefficients).evaluate(points, native=native)
     expected = reference(points)
     for block, name in enumerate(('q', 'dq', 'ddq', 'dddq')):
         values = getattr(samples, name)
         assert values.shape == (points.size, axes)
         np.testing.assert_allclose(values, expected[:, axes * block:axes * (block + 1)],
-                                   rtol=1e-12, atol=1e-12 * np.abs(expected).max())
+                                   rtol=1e-12, atol=1e-12 * np.max(np.abs(expected), initial=1.0))
+        assert values.flags.c_contiguous or not native  # numpy blocks: rows contiguous
+
+
+@pytest.mark.skipif(paths_module._path_native is None, reason='_path_native is not built')
+def test_compiled_path_evaluation_checks_its_input():
+    """Arrays of the wrong length or type: ValueError naming the array."""
+    from tlp_planner_ros.core import _path_native
+    breaks = np.arange(4.0)
+    coefficients = np.zeros((3, 2, 8))  # 3 intervals, order 2, 2 axes
+    s = np.linspace(0.0, 3.0, 5)
+    with pytest.raises(ValueError, match='out: expected 40 entries'):
+        _path_native.evaluate(breaks, coefficients, 3, 2, 8, s, np.zeros((4, 5, 1)))
+    with pytest.raises(ValueError, match='breaks: expected float64'):
+        _path_native.evaluate(breaks.astype(np.float32), coefficients, 3, 2, 8, s,
+                              np.zeros((4, 5, 2)))
+    with pytest.raises(ValueError, match='inconsistent'):
+        _path_native.evaluate(breaks, coefficients, 3, 2, 7, s, np.zeros((4, 5, 2)))
 
 
 # fuzzed 6-axis waypoints with near-duplicates (0 and 1 are 4.2e-8 apart, 1.4e-10 of the path)

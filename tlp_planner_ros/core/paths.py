@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
+import os
 from typing import Optional, Sequence, Union
 import warnings
 
@@ -16,6 +17,15 @@ import numpy as np
 from scipy.interpolate import BSpline, make_interp_spline, PPoly
 
 from .geometry import Path, PathSamples
+
+try:  # the compiled evaluation (_path_native.c), built by setup.py when a C compiler is there
+    from . import _path_native
+except ImportError:  # pragma: no cover - depends on the build
+    _path_native = None
+
+#: Whether :meth:`PowerForm.evaluate` uses the compiled evaluation by default: when it is
+#: built and the environment variable TLP_PATH_NATIVE is not '0' (to compare the two).
+NATIVE_PATHS = _path_native is not None and os.environ.get('TLP_PATH_NATIVE', '1') != '0'
 
 ArrayLike = Union[Sequence[float], Sequence[Sequence[float]], np.ndarray]
 
@@ -302,24 +312,45 @@ class PowerForm:
 
     def __init__(self, breaks: np.ndarray, coefficients: np.ndarray) -> None:
         """Take the breaks (m + 1,) and coefficients in PPoly layout (order, m, 4 n)."""
-        self.breaks = np.asarray(breaks, dtype=float)
+        self.breaks = np.ascontiguousarray(breaks, dtype=float)
         self._polynomial = PPoly(coefficients, self.breaks)
-        # for the blocks (wide paths only): interval-major (m, order, 4 n), highest power
-        # first, so that a block's coefficients are one gather
+        # for the blocks (wide paths only) and the compiled evaluation: interval-major
+        # (m, order, 4 n), highest power first, so that an interval's coefficients are
+        # contiguous
         self._by_interval = None
-        if coefficients.shape[2] >= 4 * self.WIDE:
-            self._by_interval = np.ascontiguousarray(np.transpose(coefficients, (1, 0, 2)))
+        if coefficients.shape[2] >= 4 * self.WIDE or _path_native is not None:
+            self._by_interval = np.ascontiguousarray(np.transpose(coefficients, (1, 0, 2)),
+                                                     dtype=float)
 
-    def evaluate(self, s: np.ndarray) -> PathSamples:
-        """Return the PathSamples at ``s`` (1-D; outside the breaks the end pieces extend)."""
-        s = np.asarray(s, dtype=float)
+    def evaluate(self, s: np.ndarray, native: Optional[bool] = None) -> PathSamples:
+        """
+        Return the PathSamples at ``s`` (1-D; outside the breaks the end pieces extend).
+
+        ``native``: evaluate with the compiled module (_path_native.c, any number of axes
+        and points: 40 000 samples of a 7-axis path 13 -> 2 ms) or with numpy; None: the
+        compiled one when built and TLP_PATH_NATIVE is not '0'.
+        """
+        s = np.ascontiguousarray(s, dtype=float)
+        if native is None:
+            native = NATIVE_PATHS
+        elif native and _path_native is None:
+            raise RuntimeError('the compiled path evaluation (_path_native) is not built: '
+                               'run scripts/setup.sh (it needs a C compiler)')
+        if native and s.ndim == 1:
+            intervals, order, width = self._by_interval.shape
+            values = np.empty((4, s.size, width // 4))
+            _path_native.evaluate(self.breaks, self._by_interval, intervals, order, width, s,
+                                  values)
+            return PathSamples(s=s, q=values[0], dq=values[1], ddq=values[2], dddq=values[3])
         values = None
-        if self._by_interval is not None and s.size >= self.DENSE:
+        if (self._by_interval is not None and s.size >= self.DENSE
+                and self._by_interval.shape[2] >= 4 * self.WIDE):
             values = self._by_blocks(s)
         if values is None:
             values = self._polynomial(s)
             # one copy into (4, K, n), so that the chain rule works on contiguous arrays
-            values = np.ascontiguousarray(values.reshape(s.size, 4, -1).transpose(1, 0, 2))
+            axes = self._polynomial.c.shape[2] // 4
+            values = np.ascontiguousarray(values.reshape(s.size, 4, axes).transpose(1, 0, 2))
         return PathSamples(s=s, q=values[0], dq=values[1], ddq=values[2], dddq=values[3])
 
     def _by_blocks(self, s: np.ndarray) -> Optional[np.ndarray]:

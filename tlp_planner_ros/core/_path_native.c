@@ -1,0 +1,116 @@
+/*
+ * Compiled evaluation of paths.PowerForm (optional): q and its first three derivatives of
+ * every axis at many points, from one piecewise polynomial in power form.
+ *
+ * numpy evaluates the 1 kHz samples of a long motion by blocks of matrix products (or by
+ * scipy's PPoly); for the 40 000 samples of a 40 s motion along a 7-axis path that was
+ * 13 ms of a 100 ms plan. Here each point finds its interval by bisection and evaluates all
+ * 4 n columns of that interval by Horner's rule, the columns innermost (contiguous, so the
+ * compiler vectorises them). The GIL is released while it runs. Without a C compiler the
+ * module is not built and paths.PowerForm evaluates with numpy, to the same values up to
+ * rounding.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+
+#include <stdlib.h>
+#include <string.h>
+
+/* the interval i with breaks[i] <= x < breaks[i + 1], clipped to 0 .. m - 1 */
+static Py_ssize_t interval_of(const double *breaks, Py_ssize_t m, double x) {
+    Py_ssize_t low = 0, high = m;  /* breaks[low] <= x < breaks[high], as far as known */
+    if (!(x >= breaks[1])) return 0;
+    if (x >= breaks[m - 1]) return m - 1;
+    while (high - low > 1) {
+        Py_ssize_t middle = low + (high - low) / 2;
+        if (x >= breaks[middle]) low = middle; else high = middle;
+    }
+    return low;
+}
+
+static void evaluate(const double *breaks, Py_ssize_t m, const double *coefficients,
+                     Py_ssize_t order, Py_ssize_t width, const double *s, Py_ssize_t count,
+                     double *out, double *value) {
+    const Py_ssize_t axes = width / 4;
+    Py_ssize_t interval = 0;
+    for (Py_ssize_t p = 0; p < count; ++p) {
+        const double x = s[p];
+        /* sorted points (the samples of a motion) mostly stay in the last one's interval */
+        int inside = x >= breaks[interval] && (interval == m - 1 || x < breaks[interval + 1]);
+        if (!inside) interval = interval_of(breaks, m, x);
+        const double local = x - breaks[interval];
+        const double *c = coefficients + (size_t)interval * order * width;
+        for (Py_ssize_t j = 0; j < width; ++j) value[j] = c[j];
+        for (Py_ssize_t k = 1; k < order; ++k) {
+            const double *row = c + k * width;
+            for (Py_ssize_t j = 0; j < width; ++j) value[j] = value[j] * local + row[j];
+        }
+        for (Py_ssize_t d = 0; d < 4; ++d)
+            memcpy(out + ((size_t)d * count + p) * axes, value + d * axes, sizeof(double) * axes);
+    }
+}
+
+static int take(PyObject *object, Py_buffer *view, int writable, const char *name) {
+    if (PyObject_GetBuffer(object, view, PyBUF_C_CONTIGUOUS | (writable ? PyBUF_WRITABLE : 0)) < 0)
+        return 0;
+    if (view->itemsize != (Py_ssize_t)sizeof(double)) {
+        PyErr_Format(PyExc_ValueError, "%s: expected float64 entries", name);
+        PyBuffer_Release(view);
+        return 0;
+    }
+    return 1;
+}
+
+static PyObject *run(PyObject *self, PyObject *args) {
+    (void)self;
+    PyObject *objects[4];
+    Py_ssize_t m, order, width;
+    if (!PyArg_ParseTuple(args, "OOnnnOO", &objects[0], &objects[1], &m, &order, &width,
+                          &objects[2], &objects[3]))
+        return NULL;
+    if (m < 1 || order < 1 || width < 4 || width % 4) {
+        PyErr_SetString(PyExc_ValueError, "inconsistent polynomial sizes");
+        return NULL;
+    }
+    const char *names[4] = {"breaks", "coefficients", "s", "out"};
+    Py_buffer views[4];
+    int taken = 0;
+    for (; taken < 4; ++taken)
+        if (!take(objects[taken], &views[taken], taken == 3, names[taken])) break;
+    PyObject *answer = NULL;
+    if (taken == 4) {
+        Py_ssize_t count = views[2].len / (Py_ssize_t)sizeof(double);
+        Py_ssize_t expected[4] = {m + 1, m * order * width, count, 4 * count * (width / 4)};
+        int ok = 1;
+        for (int i = 0; i < 4 && ok; ++i)
+            if (views[i].len != expected[i] * (Py_ssize_t)sizeof(double)) {
+                PyErr_Format(PyExc_ValueError, "%s: expected %zd entries, got %zd", names[i],
+                             expected[i], views[i].len / (Py_ssize_t)sizeof(double));
+                ok = 0;
+            }
+        double *value = ok ? malloc(sizeof(double) * (size_t)width) : NULL;
+        if (ok && !value) PyErr_NoMemory();
+        if (value) {
+            Py_BEGIN_ALLOW_THREADS
+            evaluate(views[0].buf, m, views[1].buf, order, width, views[2].buf, count,
+                     views[3].buf, value);
+            Py_END_ALLOW_THREADS
+            free(value);
+            Py_INCREF(Py_None);
+            answer = Py_None;
+        }
+    }
+    for (int i = 0; i < taken; ++i) PyBuffer_Release(&views[i]);
+    return answer;
+}
+
+static PyMethodDef methods[] = {
+    {"evaluate", run, METH_VARARGS,
+     "evaluate(breaks, coefficients, m, order, width, s, out): see paths.PowerForm."},
+    {NULL, NULL, 0, NULL}};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_path_native",
+                                    "Compiled evaluation of piecewise polynomials in power form.",
+                                    -1, methods, NULL, NULL, NULL, NULL};
+
+PyMODINIT_FUNC PyInit__path_native(void) { return PyModule_Create(&module); }
