@@ -716,7 +716,7 @@ def test_compiled_and_numpy_interior_iterations_take_the_same_steps(programs, ca
 
 @pytest.mark.skipif(ipm_module._ipm_native is None, reason='_ipm_native is not built')
 def test_compiled_interior_iterations_check_their_input_and_pass_errors_on(programs):
-    """An array of the wrong length: ValueError naming it; should_stop raising: raised."""
+    """Arrays of the wrong length, indices off the band: ValueError; should_stop raising: raised."""
     lp = programs['butterfly']['(7)']
 
     def broken():
@@ -724,19 +724,28 @@ def test_compiled_interior_iterations_check_their_input_and_pass_errors_on(progr
 
     with pytest.raises(RuntimeError, match='from should_stop'):
         solve_interior(lp, native=True, should_stop=broken)
-    original = ipm_module._native_arguments
+    captured = {}
+    original = ipm_module._ipm_native
 
-    def short_diagonal(system, A, E):
-        arguments = list(original(system, A, E))
-        arguments[10] = arguments[10][:-1]  # the band places of the column diagonal
-        return tuple(arguments)
+    class Spy:
+        def run(self, *arguments):
+            captured['arguments'] = list(arguments)
+            return original.run(*arguments)
 
-    ipm_module._native_arguments = short_diagonal
+    ipm_module._ipm_native = Spy()
     try:
-        with pytest.raises(ValueError, match='diag: expected'):
-            solve_interior(lp, native=True)
+        solve_interior(lp, native=True)
     finally:
-        ipm_module._native_arguments = original
+        ipm_module._ipm_native = original
+    arguments = captured['arguments']
+    short = list(arguments)
+    short[15] = short[15][:-1]  # hi, one column short
+    with pytest.raises(ValueError, match='hi: expected'):
+        original.run(*short)
+    far = list(arguments)
+    far[16] = far[16][::-1].copy()  # positions reversed: every row spans the whole band
+    with pytest.raises(ValueError, match='spans more than the band'):
+        original.run(*far)
 
 
 def test_a_dependent_binding_set_loses_a_member_of_the_dependency():

@@ -13,9 +13,11 @@
  * of several calls, and the GIL is released while the method runs (it is taken back only
  * to ask the caller's should_stop function, once an iteration).
  *
- * Python prepares every array (ipm._native_arguments): CSR matrices with int32 indices, the
- * band places of each inequality row's coefficient products in column-major band storage
- * (entry (i, j) of the system at j * (3 w + 1) + 2 w + i - j), the constants of ipm.py.
+ * Python hands over the program as ipm._banded_form has it (CSR matrices with int32
+ * indices, the position of every column and equality multiplier along the path) and the
+ * constants of ipm.py. The band is held column-major (entry (i, j) of the system at
+ * j * (3 w + 1) + 2 w + i - j) and assembled here, each row's coefficient products added
+ * where they go.
  * Without a C compiler the module is not built and ipm.py runs the same loop in numpy.
  */
 #define PY_SSIZE_T_CLEAN
@@ -36,16 +38,14 @@ enum {
 
 /* outcomes, as ipm._NATIVE_OUTCOMES */
 enum { OUT_CONVERGED, OUT_RESTART, OUT_STOPPED, OUT_BREAKDOWN, OUT_STALL, OUT_SINGULAR,
-       OUT_ITERATIONS, OUT_MEMORY };
+       OUT_ITERATIONS, OUT_MEMORY, OUT_LAYOUT };
 
 typedef struct {
     int rows, columns, equalities, size, width;
     const int *a_ptr, *a_idx; const double *a_val;   /* inequality rows (CSR) */
     const int *e_ptr, *e_idx; const double *e_val;   /* equality rows (CSR) */
     const double *u, *e, *c, *lo, *hi;
-    const int *g_ptr, *g_place; const double *g_val; /* band products per inequality row */
-    const double *base;                              /* equality part of the band */
-    const int *diag, *mult_diag, *position;
+    const int *position;                             /* along the path: columns, equalities */
     const double *k;
     double tolerance;
     int max_iterations, reduce;
@@ -65,9 +65,14 @@ static double dot(const double *a, const double *b, int n) {
 
 /* the largest step in [0, 1] that keeps value + step * change >= 0 (ipm._step) */
 static double step_to_boundary(const double *value, const double *change, int n) {
-    if (n == 0) return 1.0;
-    double ratio = INFINITY;
-    for (int i = 0; i < n; ++i) { double r = change[i] / value[i]; if (r < ratio) ratio = r; }
+    /* only entries with change / value < -1 can shorten the step (value > 0): those with
+       change < -value, which spares most of the divisions */
+    double ratio = -1.0;
+    for (int i = 0; i < n; ++i)
+        if (change[i] < -value[i]) {
+            double r = change[i] / value[i];
+            if (r < ratio) ratio = r;
+        }
     return ratio >= -1.0 ? 1.0 : -1.0 / ratio;
 }
 
@@ -157,8 +162,8 @@ typedef struct {
     double *x, *s, *z, *wl, *wu, *vl, *vu, *y;
     double *rd, *re, *rp, *rl, *ru, *weight, *weight_l, *weight_u, *weighted_rp, *fixed_part;
     double *dx, *dy, *ds, *dz, *dwl, *dvl, *dwu, *dvu, *q, *rlc, *ruc, *work_c, *work_r;
-    double *band, *rhs, *residuals;
-    int *active, *pivot;
+    double *band, *base, *rhs, *residuals;
+    int *active, *pivot, *a_pos;
     double *block;
 } Work;
 
@@ -167,12 +172,14 @@ static int allocate(Work *w, const Problem *p) {
     size_t cols = (size_t)(p->columns > 0 ? p->columns : 1);
     size_t eqs = (size_t)(p->equalities > 0 ? p->equalities : 1);
     size_t length = (size_t)(3 * p->width + 1) * (size_t)p->size;
-    size_t total = 12 * rows + 23 * cols + 3 * eqs + length + (size_t)p->size
+    size_t total = 12 * rows + 23 * cols + 3 * eqs + 2 * length + (size_t)p->size
                    + (size_t)p->max_iterations + 1;
+    size_t entries = (size_t)p->a_ptr[p->rows];
     w->block = malloc(sizeof(double) * total);
     w->active = malloc(sizeof(int) * rows);
     w->pivot = malloc(sizeof(int) * (size_t)(p->size > 0 ? p->size : 1));
-    if (!w->block || !w->active || !w->pivot) return 0;
+    w->a_pos = malloc(sizeof(int) * (entries > 0 ? entries : 1));
+    if (!w->block || !w->active || !w->pivot || !w->a_pos) return 0;
     double *next = w->block;
 #define TAKE(name, n) do { w->name = next; next += (n); } while (0)
     TAKE(s, rows); TAKE(z, rows); TAKE(rp, rows); TAKE(weight, rows); TAKE(weighted_rp, rows);
@@ -184,7 +191,7 @@ static int allocate(Work *w, const Problem *p) {
     TAKE(dvu, cols); TAKE(rlc, cols); TAKE(ruc, cols); TAKE(work_c, cols);
     next += 4 * cols;  /* spare */
     TAKE(y, eqs); TAKE(re, eqs); TAKE(dy, eqs);
-    TAKE(band, length); TAKE(rhs, (size_t)p->size); TAKE(residuals, (size_t)p->max_iterations + 1);
+    TAKE(band, length); TAKE(base, length); TAKE(rhs, (size_t)p->size); TAKE(residuals, (size_t)p->max_iterations + 1);
 #undef TAKE
     return 1;
 }
@@ -193,6 +200,65 @@ static void release(Work *w) {
     free(w->block);
     free(w->active);
     free(w->pivot);
+    free(w->a_pos);
+}
+
+/* index of entry (i, j) (places along the path) in the column-major band */
+static size_t place(int width, int i, int j) {
+    return (size_t)j * (size_t)(3 * width + 1) + (size_t)(2 * width + i - j);
+}
+
+/* the part of the band that does not change: the equalities E and E^T, the regularisation
+   of the multipliers; and every inequality entry's place along the path */
+static int prepare(const Problem *p, Work *w) {
+    size_t length = (size_t)(3 * p->width + 1) * (size_t)p->size;
+    memset(w->base, 0, sizeof(double) * length);
+    for (int i = 0; i < p->size; ++i)
+        if (p->position[i] < 0 || p->position[i] >= p->size) return 0;
+    for (int i = 0; i < p->equalities; ++i) {
+        int row = p->position[p->columns + i];
+        for (int q = p->e_ptr[i]; q < p->e_ptr[i + 1]; ++q) {
+            if (p->e_idx[q] < 0 || p->e_idx[q] >= p->columns) return 0;
+            int column = p->position[p->e_idx[q]];
+            if (abs(column - row) > p->width) return 0;
+            w->base[place(p->width, row, column)] += p->e_val[q];
+            w->base[place(p->width, column, row)] += p->e_val[q];
+        }
+        w->base[place(p->width, row, row)] -= p->k[K_DUAL_REG];
+    }
+    for (int r = 0; r < p->rows; ++r) {
+        int low = p->size, high = -1;
+        for (int q = p->a_ptr[r]; q < p->a_ptr[r + 1]; ++q) {
+            if (p->a_idx[q] < 0 || p->a_idx[q] >= p->columns) return 0;
+            int at = w->a_pos[q] = p->position[p->a_idx[q]];
+            if (at < low) low = at;
+            if (at > high) high = at;
+        }
+        if (high - low > p->width) return 0;
+    }
+    return 1;
+}
+
+/* band = base + A^T D A + diag(column_weights + regularisation), over the active rows */
+static void assemble(const Problem *p, Work *w, int count) {
+    const int width = p->width, ld = 3 * width + 1;
+    size_t length = (size_t)ld * (size_t)p->size;
+    memcpy(w->band, w->base, sizeof(double) * length);
+    for (int r = 0; r < count; ++r) {
+        int row = w->active[r];
+        double weight = w->weight[r];
+        int start = p->a_ptr[row], end = p->a_ptr[row + 1];
+        for (int a = start; a < end; ++a) {
+            double scaled = weight * p->a_val[a];
+            int column = w->a_pos[a];
+            double *target = w->band + (size_t)column * ld + 2 * width - column;
+            for (int b = start; b < end; ++b) target[w->a_pos[b]] += scaled * p->a_val[b];
+        }
+    }
+    for (int j = 0; j < p->columns; ++j) {
+        int at = p->position[j];
+        w->band[place(width, at, at)] += w->weight_l[j] + w->weight_u[j] + p->k[K_PRIMAL_REG];
+    }
 }
 
 /* the Newton step for the complementarity targets s z = s q, wl vl = rlc, wu vu = ruc */
@@ -251,6 +317,7 @@ static Result iterate(const Problem *p, Work *w, PyObject *should_stop, PyObject
     const double *k = p->k;
     const int n = p->columns, m_eq = p->equalities, total_rows = p->rows;
     Result res = {OUT_ITERATIONS, p->max_iterations, 0, 0.0, 0.0};
+    if (!prepare(p, w)) { res.outcome = OUT_LAYOUT; res.iterations = 0; return res; }
     int count = total_rows, reduced = !p->reduce, weighed = !p->reduce, recorded = 0;
     for (int r = 0; r < count; ++r) w->active[r] = r;
     for (int j = 0; j < n; ++j) {
@@ -390,16 +457,7 @@ static Result iterate(const Problem *p, Work *w, PyObject *should_stop, PyObject
             w->weight_l[j] = w->vl[j] / w->wl[j];
             w->weight_u[j] = w->vu[j] / w->wu[j];
         }
-        /* the band for these weights */
-        size_t length = (size_t)(3 * p->width + 1) * (size_t)p->size;
-        memcpy(w->band, p->base, sizeof(double) * length);
-        for (int r = 0; r < count; ++r) {
-            int row = w->active[r];
-            double weight = w->weight[r];
-            for (int q = p->g_ptr[row]; q < p->g_ptr[row + 1]; ++q) w->band[p->g_place[q]] += p->g_val[q] * weight;
-        }
-        for (int j = 0; j < n; ++j) w->band[p->diag[j]] += w->weight_l[j] + w->weight_u[j] + k[K_PRIMAL_REG];
-        for (int i = 0; i < m_eq; ++i) w->band[p->mult_diag[i]] -= k[K_DUAL_REG];
+        assemble(p, w, count);
         if (band_factor(p->size, p->width, w->band, w->pivot)) FAIL(OUT_SINGULAR);
         for (int r = 0; r < count; ++r) w->weighted_rp[r] = w->weight[r] * w->rp[r];
         for (int j = 0; j < n; ++j)
@@ -462,7 +520,7 @@ static int take(PyObject *object, Py_buffer *view, Py_ssize_t itemsize, Py_ssize
     return 1;
 }
 
-#define BUFFERS 20
+#define BUFFERS 14
 
 static PyObject *run(PyObject *self, PyObject *args) {
     (void)self;
@@ -470,29 +528,24 @@ static PyObject *run(PyObject *self, PyObject *args) {
     int rows, columns, equalities, size, width, max_iterations, reduce;
     double tolerance;
     PyObject *should_stop;
-    if (!PyArg_ParseTuple(args, "iiiiiOOOOOOOOOOOOOOOOOOOOdiiO", &rows, &columns, &equalities,
+    if (!PyArg_ParseTuple(args, "iiiiiOOOOOOOOOOOOOOdiiO", &rows, &columns, &equalities,
                           &size, &width, &objects[0], &objects[1], &objects[2], &objects[3],
                           &objects[4], &objects[5], &objects[6], &objects[7], &objects[8],
                           &objects[9], &objects[10], &objects[11], &objects[12], &objects[13],
-                          &objects[14], &objects[15], &objects[16], &objects[17], &objects[18],
-                          &objects[19], &tolerance,
-                          &max_iterations, &reduce, &should_stop))
+                          &tolerance, &max_iterations, &reduce, &should_stop))
         return NULL;
     if (rows < 0 || columns < 1 || equalities < 0 || size != columns + equalities || width < 0
-        || max_iterations < 0) {
+        || max_iterations < 0 || (long)(3 * width + 1) * size > 0x7fffffffL) {
         PyErr_SetString(PyExc_ValueError, "inconsistent problem sizes");
         return NULL;
     }
-    Py_ssize_t length = (Py_ssize_t)(3 * width + 1) * size;
     /* name, item size, entries (-1: any), writable */
     struct { const char *name; Py_ssize_t itemsize, length; int writable; } spec[BUFFERS] = {
         {"a_ptr", 4, rows + 1, 0}, {"a_idx", 4, -1, 0}, {"a_val", 8, -1, 0},
         {"e_ptr", 4, equalities + 1, 0}, {"e_idx", 4, -1, 0}, {"e_val", 8, -1, 0},
         {"u", 8, rows, 0}, {"e", 8, equalities, 0}, {"c", 8, columns, 0},
-        {"lo", 8, columns, 0}, {"hi", 8, columns, 0},
-        {"g_ptr", 4, rows + 1, 0}, {"g_place", 4, -1, 0}, {"g_val", 8, -1, 0},
-        {"base", 8, length, 0}, {"diag", 4, columns, 0}, {"mult_diag", 4, equalities, 0},
-        {"position", 4, size, 0}, {"constants", 8, K_COUNT, 0}, {"x", 8, columns, 1}};
+        {"lo", 8, columns, 0}, {"hi", 8, columns, 0}, {"position", 4, size, 0},
+        {"constants", 8, K_COUNT, 0}, {"x", 8, columns, 1}};
     Py_buffer views[BUFFERS];
     int taken = 0;
     for (; taken < BUFFERS; ++taken)
@@ -504,8 +557,7 @@ static PyObject *run(PyObject *self, PyObject *args) {
         Problem p = {rows, columns, equalities, size, width,
                      views[0].buf, views[1].buf, views[2].buf, views[3].buf, views[4].buf,
                      views[5].buf, views[6].buf, views[7].buf, views[8].buf, views[9].buf,
-                     views[10].buf, views[11].buf, views[12].buf, views[13].buf, views[14].buf,
-                     views[15].buf, views[16].buf, views[17].buf, views[18].buf,
+                     views[10].buf, views[11].buf, views[12].buf,
                      tolerance, max_iterations, reduce};
         Work w;
         memset(&w, 0, sizeof(w));
@@ -519,8 +571,11 @@ static PyObject *run(PyObject *self, PyObject *args) {
             Result res = iterate(&p, &w, should_stop, &reason, &error, &thread);
             PyEval_RestoreThread(thread);
             if (!error && res.outcome == OUT_MEMORY) PyErr_NoMemory();
+            else if (!error && res.outcome == OUT_LAYOUT)
+                PyErr_SetString(PyExc_ValueError, "an index or a position is out of range, "
+                                "or a row spans more than the band");
             else if (!error) {
-                memcpy(views[19].buf, w.x, sizeof(double) * (size_t)columns);
+                memcpy(views[13].buf, w.x, sizeof(double) * (size_t)columns);
                 answer = Py_BuildValue("iiiddO", res.outcome, res.iterations, res.window,
                                        res.residual, res.earlier, reason ? reason : Py_None);
             }

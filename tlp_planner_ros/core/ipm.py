@@ -312,20 +312,28 @@ def solve_interior(lp: LinearProgram, tolerance: float = 1e-9, max_iterations: i
     if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))
             and np.all(np.abs(lo) < 1e20) and np.all(np.abs(hi) < 1e20)):
         return outcome(False, np.where(np.isfinite(lo), lo, 0.0), 0, 'a column is unbounded')
-    form = _banded_form(lp, free, x_fixed)
-    if form.bandwidth > MAX_BANDWIDTH:
-        return outcome(False, 0.5 * (lo + hi), 0,
-                       f'not banded (half bandwidth {form.bandwidth})')
-    system = _BandSystem(form.position, free.size, form.bandwidth, form.inequality,
-                         form.equality.tocoo())
     if native is None:
         native = NATIVE_DEFAULT
     elif native and _ipm_native is None:
         raise RuntimeError('the compiled interior-point iterations (_ipm_native) are not '
                            'built: run scripts/setup.sh (it needs a C compiler)')
-    run = _run_native if native else _run
-    return _iterate(system, -lp.cost[free], form.inequality, form.u, form.equality, form.e,
-                    lo, hi, tolerance, max_iterations, outcome, should_stop, run)
+    form = _banded_form(lp, free, x_fixed, by_length=not native)
+    if form.bandwidth > MAX_BANDWIDTH:
+        return outcome(False, 0.5 * (lo + hi), 0,
+                       f'not banded (half bandwidth {form.bandwidth})')
+    c = -lp.cost[free]
+    if native:
+        def run(reduce: bool) -> tuple[Optional[InteriorSolution], int]:
+            return _run_native(form, c, lo, hi, tolerance, max_iterations, outcome, reduce,
+                               should_stop)
+    else:
+        system = _BandSystem(form.position, free.size, form.bandwidth, form.inequality,
+                             form.equality.tocoo())
+
+        def run(reduce: bool) -> tuple[Optional[InteriorSolution], int]:
+            return _run(system, c, form.inequality, form.u, form.equality, form.e, lo, hi,
+                        tolerance, max_iterations, outcome, reduce, should_stop)
+    return _iterate(run)
 
 
 @dataclass
@@ -334,14 +342,21 @@ class _BandedForm:
 
     equality: sp.csr_matrix
     e: np.ndarray
-    inequality: sp.csr_matrix  # rows sorted by their number of entries (_row_products)
+    inequality: sp.csr_matrix  # rows sorted by their number of entries unless not by_length
     u: np.ndarray
     position: np.ndarray  # along the path: the free columns, then the equalities
     bandwidth: int
 
 
-def _banded_form(lp: LinearProgram, free: np.ndarray, x_fixed: np.ndarray) -> _BandedForm:
-    """Return ``lp`` on its ``free`` columns, the others at ``x_fixed``, ordered along the path."""
+def _banded_form(lp: LinearProgram, free: np.ndarray, x_fixed: np.ndarray,
+                 by_length: bool = True) -> _BandedForm:
+    """
+    Return ``lp`` on its ``free`` columns, the others at ``x_fixed``, ordered along the path.
+
+    ``by_length``: inequality rows sorted by their number of entries, as the numpy
+    iterations' band assembly wants them (:func:`_row_products`); the compiled iterations
+    take them in any order.
+    """
     matrix = sp.csr_matrix(lp.matrix)
     shift = matrix @ x_fixed  # fixed columns move to the right-hand sides
     reduced = matrix[:, free].tocsr()
@@ -350,8 +365,9 @@ def _banded_form(lp: LinearProgram, free: np.ndarray, x_fixed: np.ndarray) -> _B
     # inequality rows sorted by their number of entries (see _row_products); the method
     # returns only x, so their order does not matter otherwise
     inequality_rows = np.flatnonzero(~equality_rows)
-    inequality_rows = inequality_rows[np.argsort(np.diff(reduced.indptr)[inequality_rows],
-                                                 kind='stable')]
+    if by_length:
+        inequality_rows = inequality_rows[np.argsort(np.diff(reduced.indptr)[inequality_rows],
+                                                     kind='stable')]
     inequality = reduced[inequality_rows].tocsr()
     points = int(lp.structure[1])
     key = lp.column_node + np.where(np.arange(lp.cost.size) >= points, 0.25, 0.0)
@@ -364,84 +380,51 @@ def _banded_form(lp: LinearProgram, free: np.ndarray, x_fixed: np.ndarray) -> _B
         bandwidth=_bandwidth(position, free.size, inequality, equality_coo))
 
 
-def _iterate(system: _BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray,
-             E: sp.csr_matrix, e: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-             tolerance: float, max_iterations: int, outcome: Callable[..., InteriorSolution],
-             should_stop: Optional[Callable[[], Optional[str]]] = None,
-             run: Optional[Callable[..., tuple[Optional[InteriorSolution], int]]] = None
+def _iterate(run: Callable[[bool], tuple[Optional[InteriorSolution], int]]
              ) -> InteriorSolution:
     """
     Mehrotra predictor-corrector iterations from the middle of the column box.
 
-    Once the iterates are nearly feasible and the gap has closed to a tenth, the rows far
-    from binding are set aside (at that point none of the rows that bind at the optimum is
-    among them on the reference cases, and they are most of the rows: 3-18 % less time),
-    and once it has closed to 0.02 the rows of negligible weight z / s that are not close
-    to binding either (the jerk rows of a 7-axis program, whose relative slacks stay
-    small: a quarter fewer rows carried on the Franka (7)). If the converged point
+    ``run(reduce)`` does the iterations, :func:`_run` (numpy) or :func:`_run_native`
+    (compiled). Once the iterates are nearly feasible and the gap has closed to a tenth, the
+    rows far from binding are set aside (at that point none of the rows that bind at the
+    optimum is among them on the reference cases, and they are most of the rows: 3-18 %
+    less time), and once it has closed to 0.02 the rows of negligible weight z / s that are
+    not close to binding either (the jerk rows of a 7-axis program, whose relative slacks
+    stay small: a quarter fewer rows carried on the Franka (7)). If the converged point
     violates a row set aside, the method starts again on every row (bringing the rows
-    back into the nearly converged iterates stalled it). ``run`` does the iterations:
-    :func:`_run` (numpy) or :func:`_run_native` (compiled).
+    back into the nearly converged iterates stalled it).
     """
-    run = _run if run is None else run
-    result, spent = run(system, c, A, u, E, e, lo, hi, tolerance, max_iterations, outcome,
-                        True, should_stop)
+    result, spent = run(True)
     if result is None:
-        result, _ = run(system, c, A, u, E, e, lo, hi, tolerance, max_iterations, outcome,
-                        False, should_stop)
+        result, _ = run(False)
         result.iterations += spent
     return result
 
 
-def _native_arguments(system: _BandSystem, A: sp.csr_matrix, E: sp.csr_matrix) -> tuple:
-    """
-    Return the arrays of the system for the compiled iterations, in their order.
-
-    The band goes to column-major storage (entry (i, j) at j (3 w + 1) + 2 w + i - j, where
-    the numpy iterations hand LAPACK the row-major one), indices to 32 bits.
-    """
-    size = system.position.size
-
-    def column_major(flat: np.ndarray) -> np.ndarray:
-        row, column = np.divmod(flat, size)
-        return (column * system.storage_rows + row).astype(np.int32)
-
-    gather = system.gather
-    index = np.int32
-    return (
-        A.indptr.astype(index), A.indices.astype(index), np.ascontiguousarray(A.data, float),
-        E.indptr.astype(index), E.indices.astype(index), np.ascontiguousarray(E.data, float),
-        gather.indptr.astype(index), column_major(gather.indices),
-        np.ascontiguousarray(gather.data, float),
-        np.ascontiguousarray(system.base.reshape(system.storage_rows, size).T).ravel(),
-        column_major(system.diagonal), column_major(system.multiplier_diagonal),
-        system.position.astype(index))
-
-
-def _run_native(system: _BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray,
-                E: sp.csr_matrix, e: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+def _run_native(form: _BandedForm, c: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                 tolerance: float, max_iterations: int,
                 outcome: Callable[..., InteriorSolution], reduce: bool,
                 should_stop: Optional[Callable[[], Optional[str]]] = None
                 ) -> tuple[Optional[InteriorSolution], int]:
     """
-    Run the iterations of :func:`_run` compiled (_ipm_native.c); the same results.
+    Run the iterations of :func:`_run` compiled (_ipm_native.c): the same steps.
 
-    The compiled loop releases the GIL except to ask ``should_stop``.
+    The compiled loop assembles the band itself (column-major) from the rows and the
+    positions along the path, and releases the GIL except to ask ``should_stop``.
     """
-    (a_ptr, a_idx, a_val, e_ptr, e_idx, e_val, g_ptr, g_place, g_val, base, diagonal,
-     multiplier_diagonal, position) = _native_arguments(system, A, E)
+    A, E = form.inequality, form.equality
+    index = np.int32
     x = np.empty(A.shape[1])
     code, iterations, window, residual, earlier, stop = _ipm_native.run(
-        A.shape[0], A.shape[1], E.shape[0], position.size, system.bandwidth,
-        a_ptr, a_idx, a_val, e_ptr, e_idx, e_val,
-        np.ascontiguousarray(u, float), np.ascontiguousarray(e, float),
+        A.shape[0], A.shape[1], E.shape[0], form.position.size, form.bandwidth,
+        A.indptr.astype(index), A.indices.astype(index), np.ascontiguousarray(A.data, float),
+        E.indptr.astype(index), E.indices.astype(index), np.ascontiguousarray(E.data, float),
+        np.ascontiguousarray(form.u, float), np.ascontiguousarray(form.e, float),
         np.ascontiguousarray(c, float), np.ascontiguousarray(lo, float),
-        np.ascontiguousarray(hi, float), g_ptr, g_place, g_val, base, diagonal,
-        multiplier_diagonal, position,
+        np.ascontiguousarray(hi, float), form.position.astype(index),
         np.array([globals()[name] for name in _NATIVE_CONSTANTS], dtype=np.float64), x,
-        float(tolerance),
-        int(max_iterations), int(bool(reduce)), should_stop)
+        float(tolerance), int(max_iterations), int(bool(reduce)), should_stop)
     kind = _NATIVE_OUTCOMES[code]
     if kind == 'converged':
         return outcome(True, x, iterations), iterations
