@@ -716,7 +716,7 @@ def test_compiled_and_numpy_interior_iterations_take_the_same_steps(programs, ca
 
 @pytest.mark.skipif(ipm_module._ipm_native is None, reason='_ipm_native is not built')
 def test_compiled_interior_iterations_check_their_input_and_pass_errors_on(programs):
-    """Arrays of the wrong length, indices off the band: ValueError; should_stop raising: raised."""
+    """Arrays of the wrong length, rows off the band: ValueError; should_stop's error: raised."""
     lp = programs['butterfly']['(7)']
 
     def broken():
@@ -728,6 +728,7 @@ def test_compiled_interior_iterations_check_their_input_and_pass_errors_on(progr
     original = ipm_module._ipm_native
 
     class Spy:
+
         def run(self, *arguments):
             captured['arguments'] = list(arguments)
             return original.run(*arguments)
