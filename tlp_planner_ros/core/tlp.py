@@ -816,8 +816,8 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
     # of (6) for the GIL: 0.9 -> 7 ms)
     between = _Later(interior, options.overlap_seeds)
     try:
-        interior = seeds.second_interior()
-        bar = runner.run('(6)', lp6, *seed, interior=interior, vertex=not interior)
+        point_only = seeds.second_interior()  # (not ``interior``: that is the parameter)
+        bar = runner.run('(6)', lp6, *seed, interior=point_only, vertex=not point_only)
         if not bar.optimal:
             return runner.fail('tlp', 'second-order program (6)', lp6, bar)
         objectives = {'J_bar': bar.objective}
