@@ -147,17 +147,6 @@ static void rows_times(const Problem *p, const int *active, int count, const dou
     }
 }
 
-/* out = A^T v over the active rows (v per active row) */
-static void rows_transposed(const Problem *p, const int *active, int count, const double *v,
-                            double *out) {
-    memset(out, 0, sizeof(double) * p->columns);
-    for (int r = 0; r < count; ++r) {
-        int row = active[r];
-        double value = v[r];
-        for (int q = p->a_ptr[row]; q < p->a_ptr[row + 1]; ++q) out[p->a_idx[q]] += p->a_val[q] * value;
-    }
-}
-
 typedef struct {
     double *x, *s, *z, *wl, *wu, *vl, *vu, *y;
     double *rd, *re, *rp, *rl, *ru, *weight, *weight_l, *weight_u, *weighted_rp, *fixed_part;
@@ -261,23 +250,32 @@ static void assemble(const Problem *p, Work *w, int count) {
     }
 }
 
-/* the Newton step for the complementarity targets s z = s q, wl vl = rlc, wu vu = ruc */
+/* the Newton step for the complementarity targets s z = s q, wl vl = rlc, wu vu = ruc:
+   ds = -rp - A dx and dz = -q - (z / s) ds, each row pass fused with what it feeds */
 static void direction(const Problem *p, Work *w, int count, const double *q, const double *rlc,
                       const double *ruc) {
     const int n = p->columns;
-    for (int r = 0; r < count; ++r) w->work_r[r] = w->weighted_rp[r] - q[r];
-    rows_transposed(p, w->active, count, w->work_r, w->work_c);
+    double *at = w->work_c;  /* A^T (weighted_rp - q) */
+    memset(at, 0, sizeof(double) * (size_t)n);
+    for (int r = 0; r < count; ++r) {
+        int row = w->active[r];
+        double value = w->weighted_rp[r] - q[r];
+        for (int e = p->a_ptr[row]; e < p->a_ptr[row + 1]; ++e) at[p->a_idx[e]] += p->a_val[e] * value;
+    }
     double *rhs = w->rhs;
     for (int j = 0; j < n; ++j)
-        rhs[p->position[j]] = w->fixed_part[j] - w->work_c[j] - rlc[j] / w->wl[j] + ruc[j] / w->wu[j];
+        rhs[p->position[j]] = w->fixed_part[j] - at[j] - rlc[j] / w->wl[j] + ruc[j] / w->wu[j];
     for (int i = 0; i < p->equalities; ++i) rhs[p->position[n + i]] = -w->re[i];
     band_solve(p->size, p->width, w->band, w->pivot, rhs);
     for (int j = 0; j < n; ++j) w->dx[j] = rhs[p->position[j]];
     for (int i = 0; i < p->equalities; ++i) w->dy[i] = rhs[p->position[n + i]];
-    rows_times(p, w->active, count, w->dx, w->ds);
     for (int r = 0; r < count; ++r) {
-        w->ds[r] = -(w->ds[r] + w->rp[r]);
-        w->dz[r] = -(w->weight[r] * w->ds[r] + q[r]);
+        int row = w->active[r];
+        double sum = 0.0;
+        for (int e = p->a_ptr[row]; e < p->a_ptr[row + 1]; ++e) sum += p->a_val[e] * w->dx[p->a_idx[e]];
+        double ds = -(sum + w->rp[r]);
+        w->ds[r] = ds;
+        w->dz[r] = -(w->weight[r] * ds + q[r]);
     }
     for (int j = 0; j < n; ++j) {
         w->dwl[j] = w->dx[j] + w->rl[j];
@@ -285,6 +283,18 @@ static void direction(const Problem *p, Work *w, int count, const double *q, con
         w->dwu[j] = w->ru[j] - w->dx[j];
         w->dvu[j] = -(ruc[j] + w->vu[j] * w->dwu[j]) / w->wu[j];
     }
+}
+
+/* the steps to the boundary of (s, ds) and (z, dz) over the rows, in one pass: as
+   step_to_boundary for each */
+static void row_steps(const Work *w, int count, double *primal, double *dual) {
+    double rp = -1.0, rd = -1.0;
+    for (int r = 0; r < count; ++r) {
+        if (w->ds[r] < -w->s[r]) { double v = w->ds[r] / w->s[r]; if (v < rp) rp = v; }
+        if (w->dz[r] < -w->z[r]) { double v = w->dz[r] / w->z[r]; if (v < rd) rd = v; }
+    }
+    *primal = rp >= -1.0 ? 1.0 : -1.0 / rp;
+    *dual = rd >= -1.0 ? 1.0 : -1.0 / rd;
 }
 
 /* the row size |u| + |A| |x| of the active rows, into out */
@@ -352,8 +362,23 @@ static Result iterate(const Problem *p, Work *w, PyObject *should_stop, PyObject
             if (asked < 0) { *error = 1; res.iterations = iteration; return res; }
             if (asked > 0) { res.outcome = OUT_STOPPED; res.iterations = iteration; return res; }
         }
-        /* residuals */
-        rows_transposed(p, w->active, count, w->z, w->rd);
+        /* residuals: one pass over the rows for A^T z, A x + s - u and the row sums */
+        memset(w->rd, 0, sizeof(double) * (size_t)n);
+        double s_z = 0.0, u_z = 0.0, rp_largest = 0.0;
+        for (int r = 0; r < count; ++r) {
+            int row = w->active[r];
+            double zr = w->z[r], sum = 0.0;
+            for (int e = p->a_ptr[row]; e < p->a_ptr[row + 1]; ++e) {
+                int column = p->a_idx[e];
+                sum += p->a_val[e] * w->x[column];
+                w->rd[column] += p->a_val[e] * zr;
+            }
+            double residual = sum + w->s[r] - p->u[row];
+            w->rp[r] = residual;
+            s_z += w->s[r] * zr;
+            u_z += p->u[row] * zr;
+            if (fabs(residual) > rp_largest) rp_largest = fabs(residual);
+        }
         for (int j = 0; j < n; ++j) w->rd[j] += p->c[j] - w->vl[j] + w->vu[j];
         for (int i = 0; i < m_eq; ++i) {
             double sum = 0.0, yi = w->y[i];
@@ -363,19 +388,14 @@ static Result iterate(const Problem *p, Work *w, PyObject *should_stop, PyObject
             }
             w->re[i] = sum - p->e[i];
         }
-        rows_times(p, w->active, count, w->x, w->rp);
-        for (int r = 0; r < count; ++r) w->rp[r] += w->s[r] - p->u[w->active[r]];
         for (int j = 0; j < n; ++j) {
             w->rl[j] = w->x[j] - p->lo[j] - w->wl[j];
             w->ru[j] = p->hi[j] - w->x[j] - w->wu[j];
         }
-        const double s_z = dot(w->s, w->z, count);
         const double mu = (s_z + dot(w->wl, w->vl, n) + dot(w->wu, w->vu, n)) / complementarity;
         double primal = dot(p->c, w->x, n);
-        double u_z = 0.0;
-        for (int r = 0; r < count; ++r) u_z += p->u[w->active[r]] * w->z[r];
         double dual = -u_z - dot(p->e, w->y, m_eq) + dot(p->lo, w->vl, n) - dot(p->hi, w->vu, n);
-        double primal_residual = max_abs(w->rp, count) / rhs_scale;
+        double primal_residual = rp_largest / rhs_scale;
         double v = max_abs(w->re, m_eq) / equality_scale;
         if (v > primal_residual) primal_residual = v;
         v = max_abs(w->rl, n); if (v > primal_residual) primal_residual = v;
@@ -452,29 +472,37 @@ static Result iterate(const Problem *p, Work *w, PyObject *should_stop, PyObject
                 }
             }
         }
-        for (int r = 0; r < count; ++r) w->weight[r] = w->z[r] / w->s[r];
+        for (int r = 0; r < count; ++r) {
+            w->weight[r] = w->z[r] / w->s[r];
+            w->weighted_rp[r] = w->weight[r] * w->rp[r];
+        }
         for (int j = 0; j < n; ++j) {
             w->weight_l[j] = w->vl[j] / w->wl[j];
             w->weight_u[j] = w->vu[j] / w->wu[j];
         }
         assemble(p, w, count);
         if (band_factor(p->size, p->width, w->band, w->pivot)) FAIL(OUT_SINGULAR);
-        for (int r = 0; r < count; ++r) w->weighted_rp[r] = w->weight[r] * w->rp[r];
         for (int j = 0; j < n; ++j)
             w->fixed_part[j] = -w->rd[j] - w->weight_l[j] * w->rl[j] + w->weight_u[j] * w->ru[j];
         /* predictor (q = z) */
         for (int j = 0; j < n; ++j) { w->rlc[j] = w->wl[j] * w->vl[j]; w->ruc[j] = w->wu[j] * w->vu[j]; }
         direction(p, w, count, w->z, w->rlc, w->ruc);
-        double ap = fmin(step_to_boundary(w->s, w->ds, count),
-                         fmin(step_to_boundary(w->wl, w->dwl, n), step_to_boundary(w->wu, w->dwu, n)));
-        double ad = fmin(step_to_boundary(w->z, w->dz, count),
-                         fmin(step_to_boundary(w->vl, w->dvl, n), step_to_boundary(w->vu, w->dvu, n)));
+        double ap, ad;
+        row_steps(w, count, &ap, &ad);
+        ap = fmin(ap, fmin(step_to_boundary(w->wl, w->dwl, n), step_to_boundary(w->wu, w->dwu, n)));
+        ad = fmin(ad, fmin(step_to_boundary(w->vl, w->dvl, n), step_to_boundary(w->vu, w->dvu, n)));
+        double s_dz = 0.0, ds_z = 0.0, ds_dz = 0.0;
+        for (int r = 0; r < count; ++r) {
+            s_dz += w->s[r] * w->dz[r];
+            ds_z += w->ds[r] * w->z[r];
+            ds_dz += w->ds[r] * w->dz[r];
+        }
         double bounds = 0.0;
         for (int j = 0; j < n; ++j)
             bounds += (w->wl[j] + ap * w->dwl[j]) * (w->vl[j] + ad * w->dvl[j])
                       + (w->wu[j] + ap * w->dwu[j]) * (w->vu[j] + ad * w->dvu[j]);
-        const double mu_affine = (s_z + ad * dot(w->s, w->dz, count) + ap * dot(w->ds, w->z, count)
-                                  + ap * ad * dot(w->ds, w->dz, count) + bounds) / complementarity;
+        const double mu_affine = (s_z + ad * s_dz + ap * ds_z + ap * ad * ds_dz + bounds)
+                                 / complementarity;
         const double ratio = mu_affine / mu;
         const double target = ratio * ratio * ratio * mu;
         for (int r = 0; r < count; ++r) w->q[r] = (w->ds[r] * w->dz[r] - target) / w->s[r] + w->z[r];
@@ -484,12 +512,11 @@ static Result iterate(const Problem *p, Work *w, PyObject *should_stop, PyObject
         }
         /* corrector */
         direction(p, w, count, w->q, w->rlc, w->ruc);
-        ap = k[K_STEP_FRACTION] * fmin(step_to_boundary(w->s, w->ds, count),
-                                       fmin(step_to_boundary(w->wl, w->dwl, n),
-                                            step_to_boundary(w->wu, w->dwu, n)));
-        ad = k[K_STEP_FRACTION] * fmin(step_to_boundary(w->z, w->dz, count),
-                                       fmin(step_to_boundary(w->vl, w->dvl, n),
-                                            step_to_boundary(w->vu, w->dvu, n)));
+        row_steps(w, count, &ap, &ad);
+        ap = k[K_STEP_FRACTION] * fmin(ap, fmin(step_to_boundary(w->wl, w->dwl, n),
+                                                step_to_boundary(w->wu, w->dwu, n)));
+        ad = k[K_STEP_FRACTION] * fmin(ad, fmin(step_to_boundary(w->vl, w->dvl, n),
+                                                step_to_boundary(w->vu, w->dvu, n)));
         for (int j = 0; j < n; ++j) {
             w->x[j] += ap * w->dx[j];
             w->wl[j] += ap * w->dwl[j];
