@@ -95,21 +95,20 @@ def test_a_path_whose_bounds_span_eight_orders_is_planned_on_a_raised_time_scale
 
 def test_limits_exceeded_on_the_samples_are_named_in_the_message():
     """
-    |q'| up to 1e5 x (bounds on a 1e10 apart) plans 3.5 % over the velocity limit: said.
+    |q'| up to 1e5 x (bounds on a 1e10 apart) plans 17 % over the velocity limit: said.
 
-    (17 % until session 10, whose (6) by the interior method moved the linearisation point.)
-    A plan more than ``reject_excess`` over is reported infeasible, its trajectory kept for
-    inspection; without the rejection it is returned with a warning (from 1 % over).
+    By default (``reject_excess`` 5 %) such a plan is reported infeasible, its trajectory
+    kept for inspection; without the rejection it is returned with a warning.
     """
     result = plan(_bump_problem(1e5), replace(SLOW, reject_excess=None))
     assert result.feasible, result.message
-    assert result.verification.velocity > 1.02
+    assert result.verification.velocity > 1.1
     assert '; warning: the samples exceed velocity 1.' in result.message
     assert 'x its limit (axis 0 at t = ' in result.message
-    rejected = plan(_bump_problem(1e5), replace(SLOW, reject_excess=0.02))
+    rejected = plan(_bump_problem(1e5), SLOW)
     assert not rejected.feasible
     assert rejected.message.startswith('infeasible: the planned motion exceeds its limits on '
-                                       'the samples by more than 0.02 (velocity 1.')
+                                       'the samples by more than 0.05 (velocity 1.')
     assert rejected.trajectory is not None
     assert rejected.verification.velocity == pytest.approx(result.verification.velocity)
     assert rejected.summary()['motion_time'] is None

@@ -185,6 +185,19 @@ class _Runner:
                              solves=self.solves)
 
 
+# the largest spread of the bounds on a (_bounds_spread) whose fine (6) goes to the interior
+# method: the reference cases have 1.7 (butterfly), 2.5 (Franka), 4.8 (random spline 0);
+# paths whose |q'| rises 3e3, 1e4, 1e5 x within six grid points 8.5e6, 9.5e7, 9.5e9
+_INTERIOR_SECOND_SPREAD = 1e6
+
+
+def _bounds_spread(model: GridModel) -> float:
+    """Return the ratio of the largest to the smallest finite positive cruise bound on a."""
+    bound = model.cruise_bound()
+    bound = bound[np.isfinite(bound) & (bound > 0.0)]
+    return float(bound.max() / bound.min()) if bound.size else 1.0
+
+
 def _split_third(model: GridModel, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Return the (a, b) node values from a third-order solution vector."""
     points = model.points
@@ -236,7 +249,8 @@ class _Seeds:
         self._third_density = 0.0
         self._coarse = False  # whether a coarse third-order program was solved
         self._interior_density = (options.interior_density if options.interior else None)
-        self._second_interior = options.interior_second
+        self._second_interior = options.interior_second and _bounds_spread(model) <= (
+            _INTERIOR_SECOND_SPREAD)
         self._direct_interior = False  # decided from the coarse (6) alone
         self._pending: Optional[Future] = None
         self._binding: dict[int, tuple[np.ndarray, np.ndarray]] = {}
@@ -319,7 +333,10 @@ class _Seeds:
         Only its optimum is needed (a linearisation point; the third-order program after it
         is seeded from the point, not from a basis), which the method gives in 18-19
         iterations; the dual simplex took 260-564 iterations from the coarse seeds.
-        Grids without a coarse grid keep the simplex.
+        Grids without a coarse grid keep the simplex, and so do models whose bounds on a
+        span more than ``_INTERIOR_SECOND_SPREAD`` (:func:`_bounds_spread`): the method's
+        tolerances are relative to the typical a, and where a must fall 1e10 x (a 1-axis
+        path whose |q'| rises 1e5 x within six grid points) its point made (7) stop there.
         """
         return (self._interior_density is not None and self.second is not None
                 and self._second_interior and not self.midpoint_rows)
