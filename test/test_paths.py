@@ -356,6 +356,37 @@ def test_power_form_equals_the_piecewise_polynomial(layout, axes, native):
         assert values.flags.c_contiguous or not native  # numpy blocks: rows contiguous
 
 
+@pytest.mark.parametrize('native', NATIVE)
+@pytest.mark.parametrize('kind', ['spline', 'sampled'])
+def test_motion_along_a_path_is_the_chain_rule(kind, native):
+    """Path.motion: the compiled one pass equals evaluate + chain_rule, to rounding."""
+    from tlp_planner_ros.core.geometry import chain_rule
+    rng = np.random.default_rng(5)
+    spline = random_spline_path(4, waypoints=12, dof=7)
+    grid = spline.default_grid(200)
+    samples = spline.evaluate(grid)
+    path = spline if kind == 'spline' else SampledPath(grid, samples.q, samples.dq,
+                                                       samples.ddq, samples.dddq)
+    s = np.sort(rng.uniform(0.0, 1.0, 5000))
+    sd, sdd, sddd = rng.uniform(0.0, 2.0, s.size), rng.normal(size=s.size), rng.normal(
+        size=s.size)
+    expected = chain_rule(path.evaluate(s), sd, sdd, sddd)
+    got = path._pieces.motion(s, sd, sdd, sddd, native=native)
+    for value, reference in zip(got, expected):
+        assert value.shape == (s.size, 7)
+        np.testing.assert_allclose(value, reference, rtol=1e-12,
+                                   atol=1e-12 * np.abs(reference).max())
+    # the default path (the planner's) is the same
+    for value, reference in zip(path.motion(s, sd, sdd, sddd), expected):
+        np.testing.assert_allclose(value, reference, rtol=1e-12,
+                                   atol=1e-12 * np.abs(reference).max())
+    # on a sampled path's own grid: its stored arrays
+    if kind == 'sampled':
+        ones = np.ones(grid.size)
+        np.testing.assert_array_equal(path.motion(grid, ones, 0 * ones, 0 * ones)[1],
+                                      samples.dq)
+
+
 @pytest.mark.skipif(paths_module._path_native is None, reason='_path_native is not built')
 def test_compiled_path_evaluation_checks_its_input():
     """Arrays of the wrong length or type: ValueError naming the array."""
@@ -370,6 +401,9 @@ def test_compiled_path_evaluation_checks_its_input():
                               np.zeros((4, 5, 2)))
     with pytest.raises(ValueError, match='inconsistent'):
         _path_native.evaluate(breaks, coefficients, 3, 2, 7, s, np.zeros((4, 5, 2)))
+    with pytest.raises(ValueError, match='sdd: expected 5 entries'):
+        _path_native.motion(breaks, coefficients, 3, 2, 8, s, s, s[:4], s,
+                            np.zeros((4, 5, 2)))
 
 
 # fuzzed 6-axis waypoints with near-duplicates (0 and 1 are 4.2e-8 apart, 1.4e-10 of the path)

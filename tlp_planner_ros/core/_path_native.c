@@ -1,6 +1,7 @@
 /*
  * Compiled evaluation of paths.PowerForm (optional): q and its first three derivatives of
- * every axis at many points, from one piecewise polynomial in power form.
+ * every axis at many points, from one piecewise polynomial in power form, and (motion) the
+ * joint position, velocity, acceleration and jerk of a motion along it by the chain rule.
  *
  * numpy evaluates the 1 kHz samples of a long motion by blocks of matrix products (or by
  * scipy's PPoly); for the 40 000 samples of a 40 s motion along a 7-axis path that was
@@ -47,6 +48,39 @@ static void evaluate(const double *breaks, Py_ssize_t m, const double *coefficie
         }
         for (Py_ssize_t d = 0; d < 4; ++d)
             memcpy(out + ((size_t)d * count + p) * axes, value + d * axes, sizeof(double) * axes);
+    }
+}
+
+/* q, q-dot, q-ddot, q-dddot of a motion along the path: the values of evaluate() and the
+   chain rule of geometry.chain_rule, in the same order of operations */
+static void motion(const double *breaks, Py_ssize_t m, const double *coefficients,
+                   Py_ssize_t order, Py_ssize_t width, const double *s, const double *sd,
+                   const double *sdd, const double *sddd, Py_ssize_t count, double *out,
+                   double *value) {
+    const Py_ssize_t axes = width / 4;
+    Py_ssize_t interval = 0;
+    double *q = out, *qd = out + count * axes, *qdd = qd + count * axes, *qddd = qdd + count * axes;
+    for (Py_ssize_t p = 0; p < count; ++p) {
+        const double x = s[p];
+        int inside = x >= breaks[interval] && (interval == m - 1 || x < breaks[interval + 1]);
+        if (!inside) interval = interval_of(breaks, m, x);
+        const double local = x - breaks[interval];
+        const double *c = coefficients + (size_t)interval * order * width;
+        for (Py_ssize_t j = 0; j < width; ++j) value[j] = c[j];
+        for (Py_ssize_t k = 1; k < order; ++k) {
+            const double *row = c + k * width;
+            for (Py_ssize_t j = 0; j < width; ++j) value[j] = value[j] * local + row[j];
+        }
+        const double v = sd[p], a = sdd[p], j3 = sddd[p];
+        const double v2 = v * v, v3 = v * v * v, cross = 3.0 * v * a;
+        const double *g0 = value, *g1 = value + axes, *g2 = value + 2 * axes, *g3 = value + 3 * axes;
+        const size_t at = (size_t)p * axes;
+        for (Py_ssize_t i = 0; i < axes; ++i) {
+            q[at + i] = g0[i];
+            qd[at + i] = g1[i] * v;
+            qdd[at + i] = g2[i] * v2 + g1[i] * a;
+            qddd[at + i] = g3[i] * v3 + g2[i] * cross + g1[i] * j3;
+        }
     }
 }
 
@@ -104,9 +138,56 @@ static PyObject *run(PyObject *self, PyObject *args) {
     return answer;
 }
 
+static PyObject *run_motion(PyObject *self, PyObject *args) {
+    (void)self;
+    PyObject *objects[7];
+    Py_ssize_t m, order, width;
+    if (!PyArg_ParseTuple(args, "OOnnnOOOOO", &objects[0], &objects[1], &m, &order, &width,
+                          &objects[2], &objects[3], &objects[4], &objects[5], &objects[6]))
+        return NULL;
+    if (m < 1 || order < 1 || width < 4 || width % 4) {
+        PyErr_SetString(PyExc_ValueError, "inconsistent polynomial sizes");
+        return NULL;
+    }
+    const char *names[7] = {"breaks", "coefficients", "s", "sd", "sdd", "sddd", "out"};
+    Py_buffer views[7];
+    int taken = 0;
+    for (; taken < 7; ++taken)
+        if (!take(objects[taken], &views[taken], taken == 6, names[taken])) break;
+    PyObject *answer = NULL;
+    if (taken == 7) {
+        Py_ssize_t count = views[2].len / (Py_ssize_t)sizeof(double);
+        Py_ssize_t expected[7] = {m + 1, m * order * width, count, count, count, count,
+                                  4 * count * (width / 4)};
+        int ok = 1;
+        for (int i = 0; i < 7 && ok; ++i)
+            if (views[i].len != expected[i] * (Py_ssize_t)sizeof(double)) {
+                PyErr_Format(PyExc_ValueError, "%s: expected %zd entries, got %zd", names[i],
+                             expected[i], views[i].len / (Py_ssize_t)sizeof(double));
+                ok = 0;
+            }
+        double *value = ok ? malloc(sizeof(double) * (size_t)width) : NULL;
+        if (ok && !value) PyErr_NoMemory();
+        if (value) {
+            Py_BEGIN_ALLOW_THREADS
+            motion(views[0].buf, m, views[1].buf, order, width, views[2].buf, views[3].buf,
+                   views[4].buf, views[5].buf, count, views[6].buf, value);
+            Py_END_ALLOW_THREADS
+            free(value);
+            Py_INCREF(Py_None);
+            answer = Py_None;
+        }
+    }
+    for (int i = 0; i < taken; ++i) PyBuffer_Release(&views[i]);
+    return answer;
+}
+
 static PyMethodDef methods[] = {
     {"evaluate", run, METH_VARARGS,
      "evaluate(breaks, coefficients, m, order, width, s, out): see paths.PowerForm."},
+    {"motion", run_motion, METH_VARARGS,
+     "motion(breaks, coefficients, m, order, width, s, sd, sdd, sddd, out): see "
+     "paths.PowerForm.motion."},
     {NULL, NULL, 0, NULL}};
 
 static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_path_native",

@@ -40,6 +40,24 @@ class PathSamples:
         return int(self.s.shape[0])
 
 
+def chain_rule(geometry: PathSamples, sd: np.ndarray, sdd: np.ndarray, sddd: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Return q, q-dot, q-ddot, q-dddot from q(s) and its derivatives and s's time derivatives.
+
+    qd = q' s-dot, qdd = q'' s-dot^2 + q' s-ddot,
+    qddd = q''' s-dot^3 + 3 q'' s-dot s-ddot + q' s-dddot (the time factors formed per
+    sample first, then one pass per term).
+    """
+    qd = geometry.dq * sd[:, None]
+    qdd = geometry.ddq * (sd * sd)[:, None]
+    qdd += geometry.dq * sdd[:, None]
+    qddd = geometry.dddq * (sd * sd * sd)[:, None]
+    qddd += geometry.ddq * (3.0 * sd * sdd)[:, None]
+    qddd += geometry.dq * sddd[:, None]
+    return geometry.q, qd, qdd, qddd
+
+
 class Path(ABC):
     """A C3 path q(s), s in [s_start, s_end], that can be evaluated on any grid."""
 
@@ -56,6 +74,17 @@ class Path(ABC):
     @abstractmethod
     def evaluate(self, s: np.ndarray) -> PathSamples:
         """Return q, q', q'', q''' at the parameter values ``s`` (1-D, inside the domain)."""
+
+    def motion(self, s: np.ndarray, sd: np.ndarray, sdd: np.ndarray, sddd: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """
+        Return q and its first three time derivatives (K, n) along a motion s(t).
+
+        ``s`` (K,) inside the domain and its time derivatives ``sd``, ``sdd``, ``sddd`` (K,)
+        at the same instants; the chain rule of :func:`chain_rule`. Paths with a faster way
+        (compiled power forms) override it, to the same values.
+        """
+        return chain_rule(self.evaluate(s), sd, sdd, sddd)
 
     def default_grid(self, points: int) -> np.ndarray:
         """

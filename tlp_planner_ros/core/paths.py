@@ -16,7 +16,7 @@ import warnings
 import numpy as np
 from scipy.interpolate import BSpline, make_interp_spline, PPoly
 
-from .geometry import Path, PathSamples
+from .geometry import chain_rule, Path, PathSamples
 
 try:  # the compiled evaluation (_path_native.c), built by setup.py when a C compiler is there
     from . import _path_native
@@ -256,6 +256,11 @@ class SplinePath(Path):
         s = _check_parameter(s, self.domain)
         return self._pieces.evaluate(s)
 
+    def motion(self, s: np.ndarray, sd: np.ndarray, sdd: np.ndarray, sddd: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Return q and its time derivatives along s(t) (``Path.motion``), in one pass."""
+        return self._pieces.motion(_check_parameter(s, self.domain), sd, sdd, sddd)
+
 
 @dataclass(frozen=True)
 class BoundaryParameters:
@@ -352,6 +357,29 @@ class PowerForm:
             axes = self._polynomial.c.shape[2] // 4
             values = np.ascontiguousarray(values.reshape(s.size, 4, axes).transpose(1, 0, 2))
         return PathSamples(s=s, q=values[0], dq=values[1], ddq=values[2], dddq=values[3])
+
+    def motion(self, s: np.ndarray, sd: np.ndarray, sdd: np.ndarray, sddd: np.ndarray,
+               native: Optional[bool] = None
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """
+        Return q, q-dot, q-ddot, q-dddot (K, n) along the motion s(t) (see ``Path.motion``).
+
+        Compiled (_path_native.c, the path's values and the chain rule in one pass: the
+        39 509 samples of a 7-axis motion 7 -> 1.5 ms) or :func:`.geometry.chain_rule` on
+        :meth:`evaluate`; ``native`` as there.
+        """
+        s = np.ascontiguousarray(s, dtype=float)
+        if native is None:
+            native = NATIVE_PATHS
+        if not native or s.ndim != 1:
+            return chain_rule(self.evaluate(s, native=native), sd, sdd, sddd)
+        intervals, order, width = self._by_interval.shape
+        values = np.empty((4, s.size, width // 4))
+        _path_native.motion(self.breaks, self._by_interval, intervals, order, width, s,
+                            np.ascontiguousarray(sd, dtype=float),
+                            np.ascontiguousarray(sdd, dtype=float),
+                            np.ascontiguousarray(sddd, dtype=float), values)
+        return values[0], values[1], values[2], values[3]
 
     def _by_blocks(self, s: np.ndarray) -> Optional[np.ndarray]:
         """Return the values (4, K, n) by blocks, or None if the points are too scattered."""
@@ -608,6 +636,14 @@ class SampledPath(Path):
             return PathSamples(s=self._grid.copy(),
                                **{name: self._arrays[name].copy() for name in self.FIELDS})
         return self._pieces.evaluate(_check_parameter(s, self.domain))
+
+    def motion(self, s: np.ndarray, sd: np.ndarray, sdd: np.ndarray, sddd: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Return q and its time derivatives along s(t) (``Path.motion``), in one pass."""
+        s = np.asarray(s, dtype=float)
+        if s.shape == self._grid.shape and np.array_equal(s, self._grid):
+            return super().motion(s, sd, sdd, sddd)  # the stored arrays
+        return self._pieces.motion(_check_parameter(s, self.domain), sd, sdd, sddd)
 
 
 def random_spline_path(seed: Union[int, np.random.Generator], waypoints: int = 50,

@@ -110,13 +110,6 @@ def sample_at(timeline: Timeline, path: Path, t: np.ndarray,
     s = np.clip(s, start, end)
     if at_end:
         s[-1] = end
-    geometry = path.evaluate(s)
-    # the time factors are per sample: form them first, then one pass per term
-    qd = geometry.dq * sd[:, None]
-    qdd = geometry.ddq * (sd * sd)[:, None]
-    qdd += geometry.dq * sdd[:, None]
-    qddd = geometry.dddq * (sd * sd * sd)[:, None]
-    qddd += geometry.ddq * (3.0 * sd * sdd)[:, None]
-    qddd += geometry.dq * sddd[:, None]
-    return SampledTrajectory(t=t, q=geometry.q, qd=qd, qdd=qdd, qddd=qddd, s=s, sd=sd, sdd=sdd,
+    q, qd, qdd, qddd = path.motion(s, sd, sdd, sddd)
+    return SampledTrajectory(t=t, q=q, qd=qd, qdd=qdd, qddd=qddd, s=s, sd=sd, sdd=sdd,
                              sddd=sddd)
