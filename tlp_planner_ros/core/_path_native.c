@@ -29,10 +29,16 @@ static Py_ssize_t interval_of(const double *breaks, Py_ssize_t m, double x) {
     return low;
 }
 
-static void evaluate(const double *breaks, Py_ssize_t m, const double *coefficients,
-                     Py_ssize_t order, Py_ssize_t width, const double *s, Py_ssize_t count,
-                     double *out, double *value) {
+/* Evaluate at every point: without time derivatives (sd == NULL) q and its first three
+   derivatives into out (4, count, axes); with them q, q-dot, q-ddot, q-dddot of the motion
+   s(t) by the chain rule of geometry.chain_rule, in the same order of operations. */
+static void sweep(const double *breaks, Py_ssize_t m, const double *coefficients,
+                  Py_ssize_t order, Py_ssize_t width, const double *s, const double *sd,
+                  const double *sdd, const double *sddd, Py_ssize_t count, double *out,
+                  double *value) {
     const Py_ssize_t axes = width / 4;
+    double *q = out, *qd = out + count * axes, *qdd = qd + count * axes;
+    double *qddd = qdd + count * axes;
     Py_ssize_t interval = 0;
     for (Py_ssize_t p = 0; p < count; ++p) {
         const double x = s[p];
@@ -46,35 +52,18 @@ static void evaluate(const double *breaks, Py_ssize_t m, const double *coefficie
             const double *row = c + k * width;
             for (Py_ssize_t j = 0; j < width; ++j) value[j] = value[j] * local + row[j];
         }
-        for (Py_ssize_t d = 0; d < 4; ++d)
-            memcpy(out + ((size_t)d * count + p) * axes, value + d * axes, sizeof(double) * axes);
-    }
-}
-
-/* q, q-dot, q-ddot, q-dddot of a motion along the path: the values of evaluate() and the
-   chain rule of geometry.chain_rule, in the same order of operations */
-static void motion(const double *breaks, Py_ssize_t m, const double *coefficients,
-                   Py_ssize_t order, Py_ssize_t width, const double *s, const double *sd,
-                   const double *sdd, const double *sddd, Py_ssize_t count, double *out,
-                   double *value) {
-    const Py_ssize_t axes = width / 4;
-    Py_ssize_t interval = 0;
-    double *q = out, *qd = out + count * axes, *qdd = qd + count * axes, *qddd = qdd + count * axes;
-    for (Py_ssize_t p = 0; p < count; ++p) {
-        const double x = s[p];
-        int inside = x >= breaks[interval] && (interval == m - 1 || x < breaks[interval + 1]);
-        if (!inside) interval = interval_of(breaks, m, x);
-        const double local = x - breaks[interval];
-        const double *c = coefficients + (size_t)interval * order * width;
-        for (Py_ssize_t j = 0; j < width; ++j) value[j] = c[j];
-        for (Py_ssize_t k = 1; k < order; ++k) {
-            const double *row = c + k * width;
-            for (Py_ssize_t j = 0; j < width; ++j) value[j] = value[j] * local + row[j];
+        const double *g0 = value, *g1 = value + axes, *g2 = value + 2 * axes;
+        const double *g3 = value + 3 * axes;
+        const size_t at = (size_t)p * axes;
+        if (sd == NULL) {
+            memcpy(q + at, g0, sizeof(double) * axes);
+            memcpy(qd + at, g1, sizeof(double) * axes);
+            memcpy(qdd + at, g2, sizeof(double) * axes);
+            memcpy(qddd + at, g3, sizeof(double) * axes);
+            continue;
         }
         const double v = sd[p], a = sdd[p], j3 = sddd[p];
         const double v2 = v * v, v3 = v * v * v, cross = 3.0 * v * a;
-        const double *g0 = value, *g1 = value + axes, *g2 = value + 2 * axes, *g3 = value + 3 * axes;
-        const size_t at = (size_t)p * axes;
         for (Py_ssize_t i = 0; i < axes; ++i) {
             q[at + i] = g0[i];
             qd[at + i] = g1[i] * v;
@@ -84,108 +73,78 @@ static void motion(const double *breaks, Py_ssize_t m, const double *coefficient
     }
 }
 
-static int take(PyObject *object, Py_buffer *view, int writable, const char *name) {
-    if (PyObject_GetBuffer(object, view, PyBUF_C_CONTIGUOUS | (writable ? PyBUF_WRITABLE : 0)) < 0)
-        return 0;
-    if (view->itemsize != (Py_ssize_t)sizeof(double)) {
-        PyErr_Format(PyExc_ValueError, "%s: expected float64 entries", name);
-        PyBuffer_Release(view);
-        return 0;
-    }
-    return 1;
-}
-
-static PyObject *run(PyObject *self, PyObject *args) {
-    (void)self;
-    PyObject *objects[4];
+/* evaluate(breaks, coefficients, m, order, width, s, out) or
+   motion(breaks, coefficients, m, order, width, s, sd, sdd, sddd, out) */
+static PyObject *call(PyObject *args, int with_motion) {
+    enum { MOST = 7 };
+    const char *names[MOST] = {"breaks", "coefficients", "s", "sd", "sdd", "sddd", "out"};
+    PyObject *objects[MOST] = {NULL};
     Py_ssize_t m, order, width;
-    if (!PyArg_ParseTuple(args, "OOnnnOO", &objects[0], &objects[1], &m, &order, &width,
-                          &objects[2], &objects[3]))
-        return NULL;
+    int parsed = with_motion
+        ? PyArg_ParseTuple(args, "OOnnnOOOOO", &objects[0], &objects[1], &m, &order, &width,
+                           &objects[2], &objects[3], &objects[4], &objects[5], &objects[6])
+        : PyArg_ParseTuple(args, "OOnnnOO", &objects[0], &objects[1], &m, &order, &width,
+                           &objects[2], &objects[6]);
+    if (!parsed) return NULL;
     if (m < 1 || order < 1 || width < 4 || width % 4) {
         PyErr_SetString(PyExc_ValueError, "inconsistent polynomial sizes");
         return NULL;
     }
-    const char *names[4] = {"breaks", "coefficients", "s", "out"};
-    Py_buffer views[4];
-    int taken = 0;
-    for (; taken < 4; ++taken)
-        if (!take(objects[taken], &views[taken], taken == 3, names[taken])) break;
-    PyObject *answer = NULL;
-    if (taken == 4) {
-        Py_ssize_t count = views[2].len / (Py_ssize_t)sizeof(double);
-        Py_ssize_t expected[4] = {m + 1, m * order * width, count, 4 * count * (width / 4)};
-        int ok = 1;
-        for (int i = 0; i < 4 && ok; ++i)
-            if (views[i].len != expected[i] * (Py_ssize_t)sizeof(double)) {
-                PyErr_Format(PyExc_ValueError, "%s: expected %zd entries, got %zd", names[i],
-                             expected[i], views[i].len / (Py_ssize_t)sizeof(double));
-                ok = 0;
-            }
-        double *value = ok ? malloc(sizeof(double) * (size_t)width) : NULL;
-        if (ok && !value) PyErr_NoMemory();
-        if (value) {
-            Py_BEGIN_ALLOW_THREADS
-            evaluate(views[0].buf, m, views[1].buf, order, width, views[2].buf, count,
-                     views[3].buf, value);
-            Py_END_ALLOW_THREADS
-            free(value);
-            Py_INCREF(Py_None);
-            answer = Py_None;
+    Py_buffer views[MOST];
+    int taken[MOST] = {0}, ok = 1;
+    Py_ssize_t count = 0;
+    for (int i = 0; i < MOST && ok; ++i) {
+        if (objects[i] == NULL) continue;
+        if (PyObject_GetBuffer(objects[i], &views[i],
+                               PyBUF_C_CONTIGUOUS | (i == 6 ? PyBUF_WRITABLE : 0)) < 0) {
+            ok = 0;
+            break;
+        }
+        taken[i] = 1;
+        if (views[i].itemsize != (Py_ssize_t)sizeof(double)) {
+            PyErr_Format(PyExc_ValueError, "%s: expected float64 entries", names[i]);
+            ok = 0;
+            break;
+        }
+        if (i == 2) count = views[i].len / (Py_ssize_t)sizeof(double);
+        Py_ssize_t expected = i == 0 ? m + 1 : i == 1 ? m * order * width
+                              : i == 6 ? 4 * count * (width / 4) : count;
+        if (views[i].len != expected * (Py_ssize_t)sizeof(double)) {
+            PyErr_Format(PyExc_ValueError, "%s: expected %zd entries, got %zd", names[i],
+                         expected, views[i].len / (Py_ssize_t)sizeof(double));
+            ok = 0;
         }
     }
-    for (int i = 0; i < taken; ++i) PyBuffer_Release(&views[i]);
-    return answer;
+    double *value = ok ? malloc(sizeof(double) * (size_t)width) : NULL;
+    if (ok && !value) PyErr_NoMemory();
+    if (value) {
+        Py_BEGIN_ALLOW_THREADS
+        sweep(views[0].buf, m, views[1].buf, order, width, views[2].buf,
+              with_motion ? views[3].buf : NULL, with_motion ? views[4].buf : NULL,
+              with_motion ? views[5].buf : NULL, count, views[6].buf, value);
+        Py_END_ALLOW_THREADS
+        free(value);
+    }
+    for (int i = 0; i < MOST; ++i)
+        if (taken[i]) PyBuffer_Release(&views[i]);
+    if (!value) return NULL;
+    Py_RETURN_NONE;
 }
 
-static PyObject *run_motion(PyObject *self, PyObject *args) {
+static PyObject *evaluate(PyObject *self, PyObject *args) {
     (void)self;
-    PyObject *objects[7];
-    Py_ssize_t m, order, width;
-    if (!PyArg_ParseTuple(args, "OOnnnOOOOO", &objects[0], &objects[1], &m, &order, &width,
-                          &objects[2], &objects[3], &objects[4], &objects[5], &objects[6]))
-        return NULL;
-    if (m < 1 || order < 1 || width < 4 || width % 4) {
-        PyErr_SetString(PyExc_ValueError, "inconsistent polynomial sizes");
-        return NULL;
-    }
-    const char *names[7] = {"breaks", "coefficients", "s", "sd", "sdd", "sddd", "out"};
-    Py_buffer views[7];
-    int taken = 0;
-    for (; taken < 7; ++taken)
-        if (!take(objects[taken], &views[taken], taken == 6, names[taken])) break;
-    PyObject *answer = NULL;
-    if (taken == 7) {
-        Py_ssize_t count = views[2].len / (Py_ssize_t)sizeof(double);
-        Py_ssize_t expected[7] = {m + 1, m * order * width, count, count, count, count,
-                                  4 * count * (width / 4)};
-        int ok = 1;
-        for (int i = 0; i < 7 && ok; ++i)
-            if (views[i].len != expected[i] * (Py_ssize_t)sizeof(double)) {
-                PyErr_Format(PyExc_ValueError, "%s: expected %zd entries, got %zd", names[i],
-                             expected[i], views[i].len / (Py_ssize_t)sizeof(double));
-                ok = 0;
-            }
-        double *value = ok ? malloc(sizeof(double) * (size_t)width) : NULL;
-        if (ok && !value) PyErr_NoMemory();
-        if (value) {
-            Py_BEGIN_ALLOW_THREADS
-            motion(views[0].buf, m, views[1].buf, order, width, views[2].buf, views[3].buf,
-                   views[4].buf, views[5].buf, count, views[6].buf, value);
-            Py_END_ALLOW_THREADS
-            free(value);
-            Py_INCREF(Py_None);
-            answer = Py_None;
-        }
-    }
-    for (int i = 0; i < taken; ++i) PyBuffer_Release(&views[i]);
-    return answer;
+    return call(args, 0);
+}
+
+static PyObject *motion(PyObject *self, PyObject *args) {
+    (void)self;
+    return call(args, 1);
 }
 
 static PyMethodDef methods[] = {
-    {"evaluate", run, METH_VARARGS,
+    {"evaluate", evaluate, METH_VARARGS,
      "evaluate(breaks, coefficients, m, order, width, s, out): see paths.PowerForm."},
-    {"motion", run_motion, METH_VARARGS,
+    {"motion", motion, METH_VARARGS,
      "motion(breaks, coefficients, m, order, width, s, sd, sdd, sddd, out): see "
      "paths.PowerForm.motion."},
     {NULL, NULL, 0, NULL}};
