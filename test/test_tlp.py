@@ -343,3 +343,29 @@ def test_a_program_without_a_verdict_is_solved_whole():
     statuses = [record.status for record in result.solves[:3]]
     assert statuses == [INTERIOR_OPTIMAL, 'Optimal', 'Optimal']
     assert result.verification.within(1e-3), result.verification
+
+
+@pytest.mark.parametrize('case', ['butterfly', 'franka', 'random'])
+def test_plans_are_the_same_without_the_compiled_kernels(monkeypatch, case):
+    """
+    The numpy interior iterations and path evaluation plan what the compiled ones plan.
+
+    Both (6) and (7) go to the interior method on these grids (400 points: a coarse grid),
+    so every compiled kernel is used; the motion times agree to 1e-6 (the random spline's
+    (6) and (7) have optimal faces, where the two stop at different points of them).
+    """
+    from tlp_planner_ros.core import ipm, paths
+    problem = {'butterfly': lambda: butterfly_case(400), 'franka': lambda: franka_case(400),
+               'random': lambda: random_spline_case(0, 400)}[case]()
+    compiled = plan(problem)
+    assert compiled.feasible, compiled.message
+    monkeypatch.setattr(ipm, 'NATIVE_DEFAULT', False)
+    monkeypatch.setattr(paths, 'NATIVE_PATHS', False)
+    numpy_only = plan(problem)
+    assert numpy_only.feasible, numpy_only.message
+    assert numpy_only.motion_time == pytest.approx(compiled.motion_time, rel=1e-6)
+    assert [s.name for s in numpy_only.solves] == [s.name for s in compiled.solves]
+    for kind in ('velocity', 'acceleration', 'jerk', 'torque'):
+        expected = getattr(compiled.verification, kind)
+        assert getattr(numpy_only.verification, kind) == (
+            None if expected is None else pytest.approx(expected, rel=1e-5)), kind

@@ -21,8 +21,12 @@ optimal basis from it and HiGHS finishes (no simplex iteration on the reference 
 other than the random 7-axis ones), which gives the exact vertex, a basis to warm start
 the next program, and HiGHS's own verdict. When the method does not converge (an
 infeasible program, a numerical difficulty) it says why, and the caller solves the program
-without it. Which programs go to it: :meth:`.tlp._Seeds.interior`; measurements:
-docs/method.md (session 4).
+without it. Which programs go to it: :meth:`.tlp._Seeds.interior` and
+:meth:`.tlp._Seeds.second_interior`; measurements: docs/method.md (sessions 4 and 10).
+
+The iterations run compiled when the optional extension ``_ipm_native`` is built
+(:func:`_run_native`, the same steps as :func:`_run`: about half the time of the method on
+the reference programs, and the GIL is released), in numpy otherwise.
 """
 
 from __future__ import annotations
