@@ -662,6 +662,22 @@ def second_order_lp(model: GridModel, boundary: ParameterBoundary,
         structure=('second', points, upper.size))
 
 
+def third_order_template(model: GridModel, boundary: ParameterBoundary) -> '_ThirdOrderTemplate':
+    """
+    Return the template of the third-order programs of ``model`` for ``boundary``'s kind.
+
+    Built on first use and kept on the model (``GridModel.templates``): everything of
+    (7), (10), (11), (12) that does not depend on the linearisation point. It can be built
+    ahead, on another thread, while something else is solved (:func:`.tlp.solve_tlp`).
+    """
+    key = (boundary.start_at_rest, boundary.goal_at_rest, boundary.a_start == 0.0,
+           boundary.a_goal == 0.0)
+    template = model.templates.get(key)
+    if template is None:
+        template = model.templates[key] = _ThirdOrderTemplate.build(model, *key)
+    return template
+
+
 def third_order_lp(model: GridModel, boundary: ParameterBoundary, linearisation: np.ndarray,
                    mode: str = 'tangent') -> LinearProgram:
     """
@@ -682,10 +698,7 @@ def third_order_lp(model: GridModel, boundary: ParameterBoundary, linearisation:
     num_col = 2 * points
     rest_start = boundary.start_at_rest
     rest_goal = boundary.goal_at_rest
-    key = (rest_start, rest_goal, boundary.a_start == 0.0, boundary.a_goal == 0.0)
-    template = model.templates.get(key)
-    if template is None:
-        template = model.templates[key] = _ThirdOrderTemplate.build(model, *key)
+    template = third_order_template(model, boundary)
 
     lam = _linearisation_point(linearisation, boundary, last)[template.third_node]
     if mode == 'tangent':

@@ -30,7 +30,7 @@ from .lp import (continues, diagnose_infeasibility, FLOOR_LABEL, floor_rows,
                  fraction_program, GridModel,
                  INTERIOR_OPTIMAL, LinearProgram, LpSolution, ParameterBoundary,
                  second_order_lp, solve,
-                 SolverOptions, third_order_lp, Violation)
+                 SolverOptions, third_order_lp, third_order_template, Violation)
 from .profile import Profile, ProfileStops
 from .stopping import StopCondition
 
@@ -826,6 +826,10 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
         raise ValueError(f'ilm_steps: expected at least 1, got {ilm_steps}')
     runner = _Runner(model, options, stop)
     seeds = _Seeds(model, boundary, options, 'tangent', stop)
+    # the third-order template on the worker while (6) is solved (HiGHS and the compiled
+    # interior iterations release the GIL): random 7-axis 5 ms off the main thread
+    template = (_worker().submit(third_order_template, model, boundary)
+                if options.overlap_seeds else None)
     lp6 = second_order_lp(model, boundary, seeds.midpoint_rows)
     seed = seeds.for_second(lp6)
     # the constraints between grid points are evaluated on the worker thread while HiGHS,
@@ -839,6 +843,8 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
             return runner.fail('tlp', 'second-order program (6)', lp6, bar)
         objectives = {'J_bar': bar.objective}
         lam7 = _first_linearisation(model, bar, reference)
+        if template is not None:
+            template.result()
         lp7 = third_order_lp(model, boundary, lam7)
         tilde = runner.run('(7)', lp7, *seeds.for_third(bar, lp7), interior=seeds.interior())
         if tilde.optimal:
@@ -910,6 +916,8 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
     finally:  # a plan that ends early (infeasible, stopped) leaves no work behind
         between.cancel()
         seeds.cancel()
+        if template is not None:
+            template.cancel()
 
 
 ALGORITHMS = {
