@@ -27,10 +27,9 @@ import numpy as np
 
 from .interior import InteriorPoints
 from .lp import (continues, diagnose_infeasibility, FLOOR_LABEL, floor_rows,
-                 fraction_program, GridModel,
-                 INTERIOR_OPTIMAL, LinearProgram, LpSolution, ParameterBoundary,
-                 second_order_lp, solve,
-                 SolverOptions, third_order_lp, third_order_template, Violation)
+                 fraction_program, GridModel, INTERIOR_OPTIMAL, LinearProgram, LpSolution,
+                 ParameterBoundary, second_order_lp, solve, SolverOptions, third_order_lp,
+                 third_order_template, Violation)
 from .profile import Profile, ProfileStops
 from .stopping import StopCondition
 
