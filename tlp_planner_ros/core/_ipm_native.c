@@ -161,7 +161,7 @@ static int allocate(Work *w, const Problem *p) {
     size_t cols = (size_t)(p->columns > 0 ? p->columns : 1);
     size_t eqs = (size_t)(p->equalities > 0 ? p->equalities : 1);
     size_t length = (size_t)(3 * p->width + 1) * (size_t)p->size;
-    size_t total = 12 * rows + 23 * cols + 3 * eqs + 2 * length + (size_t)p->size
+    size_t total = 9 * rows + 19 * cols + 3 * eqs + 2 * length + (size_t)p->size
                    + (size_t)p->max_iterations + 1;
     size_t entries = (size_t)p->a_ptr[p->rows];
     w->block = malloc(sizeof(double) * total);
@@ -173,12 +173,10 @@ static int allocate(Work *w, const Problem *p) {
 #define TAKE(name, n) do { w->name = next; next += (n); } while (0)
     TAKE(s, rows); TAKE(z, rows); TAKE(rp, rows); TAKE(weight, rows); TAKE(weighted_rp, rows);
     TAKE(ds, rows); TAKE(dz, rows); TAKE(q, rows); TAKE(work_r, rows);
-    next += 3 * rows;  /* spare */
     TAKE(x, cols); TAKE(wl, cols); TAKE(wu, cols); TAKE(vl, cols); TAKE(vu, cols);
     TAKE(rd, cols); TAKE(rl, cols); TAKE(ru, cols); TAKE(weight_l, cols); TAKE(weight_u, cols);
     TAKE(fixed_part, cols); TAKE(dx, cols); TAKE(dwl, cols); TAKE(dvl, cols); TAKE(dwu, cols);
     TAKE(dvu, cols); TAKE(rlc, cols); TAKE(ruc, cols); TAKE(work_c, cols);
-    next += 4 * cols;  /* spare */
     TAKE(y, eqs); TAKE(re, eqs); TAKE(dy, eqs);
     TAKE(band, length); TAKE(base, length); TAKE(rhs, (size_t)p->size); TAKE(residuals, (size_t)p->max_iterations + 1);
 #undef TAKE

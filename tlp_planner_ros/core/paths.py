@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 import os
-from typing import Optional, Sequence, Union
+from typing import Callable, Optional, Sequence, Union
 import warnings
 
 import numpy as np
@@ -28,6 +28,17 @@ except ImportError:  # pragma: no cover - depends on the build
 NATIVE_PATHS = _path_native is not None and os.environ.get('TLP_PATH_NATIVE', '1') != '0'
 
 ArrayLike = Union[Sequence[float], Sequence[Sequence[float]], np.ndarray]
+
+
+def _use_compiled(native: Optional[bool]) -> bool:
+    """Return whether to use _path_native (None: :data:`NATIVE_PATHS`); error if not built."""
+    if native is None:
+        return NATIVE_PATHS
+    if native and _path_native is None:
+        raise RuntimeError('the compiled path evaluation (_path_native) is not built: '
+                           'run scripts/setup.sh (it needs a C compiler)')
+    return bool(native)
+
 
 #: Consecutive waypoints closer than this times the path scale are treated as repeated.
 REPEAT_TOLERANCE = 1e-12
@@ -336,16 +347,8 @@ class PowerForm:
         compiled one when built and TLP_PATH_NATIVE is not '0'.
         """
         s = np.ascontiguousarray(s, dtype=float)
-        if native is None:
-            native = NATIVE_PATHS
-        elif native and _path_native is None:
-            raise RuntimeError('the compiled path evaluation (_path_native) is not built: '
-                               'run scripts/setup.sh (it needs a C compiler)')
-        if native and s.ndim == 1:
-            intervals, order, width = self._by_interval.shape
-            values = np.empty((4, s.size, width // 4))
-            _path_native.evaluate(self.breaks, self._by_interval, intervals, order, width, s,
-                                  values)
+        if _use_compiled(native) and s.ndim == 1:
+            values = self._compiled(_path_native.evaluate, s)
             return PathSamples(s=s, q=values[0], dq=values[1], ddq=values[2], dddq=values[3])
         values = None
         if (self._by_interval is not None and s.size >= self.DENSE
@@ -369,17 +372,19 @@ class PowerForm:
         :meth:`evaluate`; ``native`` as there.
         """
         s = np.ascontiguousarray(s, dtype=float)
-        if native is None:
-            native = NATIVE_PATHS
+        native = _use_compiled(native)
         if not native or s.ndim != 1:
             return chain_rule(self.evaluate(s, native=native), sd, sdd, sddd)
+        values = self._compiled(_path_native.motion, s, *(
+            np.ascontiguousarray(rate, dtype=float) for rate in (sd, sdd, sddd)))
+        return values[0], values[1], values[2], values[3]
+
+    def _compiled(self, function: Callable, s: np.ndarray, *rates: np.ndarray) -> np.ndarray:
+        """Return (4, K, n) from ``function`` of _path_native at ``s`` (and the s rates)."""
         intervals, order, width = self._by_interval.shape
         values = np.empty((4, s.size, width // 4))
-        _path_native.motion(self.breaks, self._by_interval, intervals, order, width, s,
-                            np.ascontiguousarray(sd, dtype=float),
-                            np.ascontiguousarray(sdd, dtype=float),
-                            np.ascontiguousarray(sddd, dtype=float), values)
-        return values[0], values[1], values[2], values[3]
+        function(self.breaks, self._by_interval, intervals, order, width, s, *rates, values)
+        return values
 
     def _by_blocks(self, s: np.ndarray) -> Optional[np.ndarray]:
         """Return the values (4, K, n) by blocks, or None if the points are too scattered."""

@@ -449,9 +449,9 @@ def _velocity_guess(model: GridModel) -> np.ndarray:
 def _second(runner: _Runner, seeds: _Seeds, boundary: ParameterBoundary, name: str):
     """Solve (6); return (lp, solution)."""
     lp = second_order_lp(runner.model, boundary, seeds.midpoint_rows)
-    interior = seeds.second_interior()
-    return lp, runner.run(name, lp, *seeds.for_second(lp), interior=interior,
-                          vertex=not interior)
+    point_only = seeds.second_interior()
+    seed = () if point_only else seeds.for_second(lp)  # the interior method takes no seeds
+    return lp, runner.run(name, lp, *seed, interior=point_only, vertex=not point_only)
 
 
 def _third_guess(model: GridModel, second: LpSolution) -> np.ndarray:
@@ -830,13 +830,13 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
     template = (_worker().submit(third_order_template, model, boundary)
                 if options.overlap_seeds else None)
     lp6 = second_order_lp(model, boundary, seeds.midpoint_rows)
-    seed = seeds.for_second(lp6)
+    point_only = seeds.second_interior()  # (not ``interior``: that is the parameter)
+    seed = () if point_only else seeds.for_second(lp6)
     # the constraints between grid points are evaluated on the worker thread while HiGHS,
     # which releases the GIL, solves (6) (started earlier, they competed with the assembly
     # of (6) for the GIL: 0.9 -> 7 ms)
     between = _Later(interior, options.overlap_seeds)
     try:
-        point_only = seeds.second_interior()  # (not ``interior``: that is the parameter)
         bar = runner.run('(6)', lp6, *seed, interior=point_only, vertex=not point_only)
         if not bar.optimal:
             return runner.fail('tlp', 'second-order program (6)', lp6, bar)
