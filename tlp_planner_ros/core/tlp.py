@@ -238,7 +238,9 @@ class _Seeds:
 
         With ``options.overlap_seeds`` the coarse third-order program is solved on a worker
         thread while the caller goes on with the fine (6), which does not need it (HiGHS
-        releases the GIL while it solves); :meth:`for_third` waits for it.
+        releases the GIL while it solves); :meth:`for_third` waits for it. When the fine (6)
+        goes to the interior method alone (:meth:`second_interior`), which takes no seeds,
+        the coarse (6) goes to the worker too.
         """
         self.model = model
         self.midpoint_rows = mode is None
@@ -251,12 +253,33 @@ class _Seeds:
         self._second_interior = options.interior_second and _bounds_spread(model) <= (
             _INTERIOR_SECOND_SPREAD)
         self._direct_interior = False  # decided from the coarse (6) alone
+        self._coarse_grid = False
         self._pending: Optional[Future] = None
         self._binding: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         factor = int(options.coarse_factor)
         self.window = factor  # fine grid points around a coarse binding row
         if factor < 2 or model.points < 40 * factor:
             return
+        self._coarse_grid = True
+        if options.overlap_seeds and self.second_interior():
+            # the fine (6) takes no seeds from the coarse grid: all of the coarse programs
+            # on the worker, beside it (they are needed from (7) on)
+            self._pending = _worker().submit(self._solve_coarse, boundary, options, mode,
+                                             stop, False)
+        else:
+            self._solve_coarse(boundary, options, mode, stop, options.overlap_seeds)
+
+    def _solve_coarse(self, boundary: ParameterBoundary, options: SolverOptions,
+                      mode: Optional[str], stop: Optional[StopCondition],
+                      overlap: bool) -> None:
+        """
+        Solve the coarse (6), then the coarse third-order program (see :meth:`__init__`).
+
+        With ``overlap`` the third-order program goes to the worker thread (left in
+        ``_pending``); without it, it is solved here and its outcome stored.
+        """
+        model = self.model
+        factor = self.window
         coarse = model.coarsened(factor)
         fine_node = model.coarse_nodes(factor)
         runner = _Runner(coarse, options, stop)
@@ -287,7 +310,7 @@ class _Seeds:
             return _binding_rows(lp, tilde.x, fine_node), tilde.iterations / points
 
         self._coarse = True
-        if options.overlap_seeds:
+        if overlap:
             self._pending = _worker().submit(coarse_third)
         else:
             self._store(coarse_third())
@@ -337,7 +360,7 @@ class _Seeds:
         tolerances are relative to the typical a, and where a must fall 1e10 x (a 1-axis
         path whose |q'| rises 1e5 x within six grid points) its point made (7) stop there.
         """
-        return (self._interior_density is not None and self.second is not None
+        return (self._interior_density is not None and self._coarse_grid
                 and self._second_interior and not self.midpoint_rows)
 
     def cancel(self) -> None:
@@ -353,8 +376,7 @@ class _Seeds:
 
     def rows(self, lp: LinearProgram) -> Optional[np.ndarray]:
         """Return the mask of the rows of ``lp`` whose limit binds nearby on the coarse grid."""
-        if lp.order == 3:
-            self._wait()  # the binding rows of the coarse third-order program
+        self._wait()  # the binding rows of the coarse programs
         binding = self._binding.get(lp.order)
         if binding is None:
             return None
@@ -379,7 +401,8 @@ class _Seeds:
                   ) -> tuple[np.ndarray, Optional[float], Optional[np.ndarray]]:
         """Return the seed point, margin and rows for the first third-order program."""
         guess = _third_guess(self.model, second)
-        if self.second is not None:  # a coarse grid
+        self._wait()  # the coarse programs, when they are on the worker
+        if self.second is not None:  # a coarse (6)
             return guess, self.margin, self.rows(lp)
         return guess, None, None
 
