@@ -708,6 +708,32 @@ def test_a_path_through_a_moving_state_plans_from_it_in_any_unit():
     assert result.feasible, result.message
 
 
+def test_a_goal_moving_without_acceleration_at_a_natural_end_is_accepted():
+    """
+    Accept zero acceleration at a natural spline end, whose q'' is 0 up to its rounding.
+
+    Through waypoints 1e-3 and 1 apart the fitted end has |q''| = 2e-8 (the path's largest
+    is about 8): the normal part of the goal acceleration then differs from q'' s-dot^2 by
+    more than the floors on the size of q, and the request was rejected (session 10 fuzzing:
+    3 of 200). The acceleration's floor now includes a part of the path's largest |q''|.
+    """
+    waypoints = np.array([[-0.137117, -0.030035], [-0.136825, -0.031717],
+                          [0.173563, 0.918294], [0.173318, 0.918533]])
+    path = SplinePath(waypoints)
+    end = path.evaluate(np.array([1.0]))
+    assert 1e-9 < np.max(np.abs(end.ddq)) < 1e-7  # the rounding this is about
+    tangent = end.dq[0] / np.max(np.abs(end.dq[0]))
+    goal = BoundaryState(velocity=0.26 * tangent, acceleration=np.zeros(2))
+    limits = Limits.symmetric(2, velocity=1.3, acceleration=56.5, jerk=160.0)
+    result = plan(PlanningProblem(path=path, limits=limits, goal=goal, grid_points=50))
+    assert result.feasible, result.message
+    assert np.allclose(result.trajectory.qd[-1], goal.velocity, rtol=1e-6, atol=1e-9)
+    # a goal acceleration that is really off the path is still refused
+    wrong = BoundaryState(velocity=goal.velocity, acceleration=np.array([0.0, 1e-3]))
+    with pytest.raises(ValueError, match=r'^goal acceleration is inconsistent with the path'):
+        plan(PlanningProblem(path=path, limits=limits, goal=wrong, grid_points=50))
+
+
 def test_a_motion_too_long_to_sample_is_refused_naming_the_rate():
     """More samples than MAX_SAMPLES: a ValueError on sample_rate, before any is made."""
     with pytest.raises(ValueError, match=r'^sample_rate: 2\d\.\d s of motion at 1e\+06 Hz would '

@@ -29,6 +29,11 @@ ABSOLUTE_TOLERANCE = 1e-9
 # span^2 for accelerations): the rounding of q', q'' of a path whose positions are large
 # numbers (a stage in nanometres: 3e-8 nm/s^2 in q'' s-dot^2 for waypoints of 1e6 nm)
 ROUNDING_TOLERANCE = 1e-10
+# ... and, for accelerations, below this times the path's largest |q''| times s-dot^2: the
+# rounding of q'' of a spline fitted through unevenly spaced waypoints (a natural end, where
+# q'' = 0, came out as 4e-8 on a path whose |q''| reaches 8: a goal moving with zero
+# acceleration there was rejected, 3 of 200 fuzzed problems, session 10)
+CURVATURE_ROUNDING = 1e-7
 
 
 def _vector(name: str, value: Optional[np.ndarray], dof: int) -> np.ndarray:
@@ -49,7 +54,8 @@ def _vector(name: str, value: Optional[np.ndarray], dof: int) -> np.ndarray:
 
 def path_rates(where: str, dq: np.ndarray, ddq: np.ndarray, velocity: Optional[np.ndarray],
                acceleration: Optional[np.ndarray], tolerance: float = 1e-6,
-               size: float = 0.0, span: float = 1.0) -> tuple[float, float]:
+               size: float = 0.0, span: float = 1.0, curvature: float = 0.0
+               ) -> tuple[float, float]:
     """
     Return (s-dot, s-ddot) for a joint state at a path point with tangent dq, curvature ddq.
 
@@ -57,7 +63,9 @@ def path_rates(where: str, dq: np.ndarray, ddq: np.ndarray, velocity: Optional[n
     accepted residual relative to the size of the state; residuals below
     :data:`ABSOLUTE_TOLERANCE`, or :data:`ROUNDING_TOLERANCE` times the path's ``size``
     (its largest |q|) times s-dot / ``span`` (s-dot^2 / span^2 for the acceleration; span
-    is the parameter range of the path), are accepted too.
+    is the parameter range of the path), are accepted too, and for the acceleration also
+    residuals below :data:`CURVATURE_ROUNDING` times the path's largest |q''|
+    (``curvature``) times s-dot^2.
     """
     dof = dq.size
     qd = _vector(f'{where} velocity', velocity, dof)
@@ -80,7 +88,8 @@ def path_rates(where: str, dq: np.ndarray, ddq: np.ndarray, velocity: Optional[n
     scale = max(np.linalg.norm(qdd), np.linalg.norm(ddq) * sd * sd,
                 np.linalg.norm(dq) * abs(sdd), 1e-12)
     # a floor far below any servo resolution, for states that are almost at rest
-    floor = max(ABSOLUTE_TOLERANCE, ROUNDING_TOLERANCE * size * sd * sd / span ** 2)
+    floor = max(ABSOLUTE_TOLERANCE, ROUNDING_TOLERANCE * size * sd * sd / span ** 2,
+                CURVATURE_ROUNDING * curvature * sd * sd)
     if residual > tolerance * scale and residual > floor:
         raise ValueError(f'{where} acceleration is inconsistent with the path: the part '
                          f"normal to the path differs from q'' s-dot^2 by {residual:.3g}")
@@ -108,10 +117,11 @@ def parameter_boundary(path: PathSamples, start: BoundaryState, goal: BoundarySt
     span = float(path.s[-1] - path.s[0])
     size = float(np.max(np.abs(path.q))) if span > 0.0 else 0.0
     span = span if span > 0.0 else 1.0
+    curvature = float(np.max(np.abs(path.ddq))) if path.ddq.size else 0.0
     sd0, sdd0 = path_rates('start', path.dq[0], path.ddq[0], start.velocity,
-                           start.acceleration, tolerance, size, span)
+                           start.acceleration, tolerance, size, span, curvature)
     sdf, sddf = path_rates('goal', path.dq[-1], path.ddq[-1], goal.velocity,
-                           goal.acceleration, tolerance, size, span)
+                           goal.acceleration, tolerance, size, span, curvature)
     if sd0 == 0.0 and sdd0 < 0.0:
         raise ValueError('start: at rest with an acceleration pointing backwards along the path')
     if sdf == 0.0 and sddf > 0.0:
