@@ -271,11 +271,18 @@ def test_seeds_change_the_speed_never_the_optimum(solver):
         assert first.iterations < plain.iterations
 
 
-def test_coarse_program_on_the_worker_thread_changes_nothing():
-    """The coarse (7) solved alongside the fine (6) gives the sequential plan exactly."""
+@pytest.mark.parametrize('second_density', [np.inf, SolverOptions().interior_second_density],
+                         ids=['coarse-7', 'coarse-6-decides'])
+def test_coarse_program_on_the_worker_thread_changes_nothing(second_density):
+    """
+    The coarse programs solved alongside the fine (6) give the sequential plan exactly.
+
+    With the fine (6) by the interior method (400 points have a coarse grid) the coarse (6)
+    runs on the worker too, then, unless its density already decides (7), the coarse (7).
+    """
     problem = franka_case(400)
-    # the coarse (6) alone would send this case to the interior method without a coarse (7)
-    solve_both = SolverOptions(interior_second_density=np.inf)
+    # by default the coarse (6) alone sends this case to the interior method, no coarse (7)
+    solve_both = SolverOptions(interior_second_density=second_density)
     overlapped = plan(problem, PlannerOptions(solver=solve_both))
     sequential = plan(problem, PlannerOptions(solver=replace(solve_both, overlap_seeds=False)))
     assert overlapped.feasible and sequential.feasible
