@@ -189,3 +189,35 @@ def test_settings_give_refinement_and_rejection_to_tlp_with_limits_between_grid_
     assert Settings(limits=limits, between_grid_points=False).options().refine_rounds == 0
     for settings in (Settings(limits=limits), Settings(limits=limits, refine_rounds=0)):
         settings.options().validate()
+
+
+def test_a_replan_whose_interior_points_nearly_stop_is_solved_with_vertices():
+    """
+    A 1000-point Franka replan whose (10) by the interior method holds a at 1e-17.
+
+    Where a vertex has a = 0 (a stop, which the programs after (7) re-linearise away) the
+    interior point has a tiny positive a: the motion would have taken 3e5 s (a ValueError
+    on sample_rate). solve_tlp then solves (7) again for a vertex and goes on as before
+    (tlp._nearly_stops; session 11, found by scripts/measure_replans.py).
+    """
+    robot = RobotModel.franka_panda()
+    settings = Settings(limits=panda_limits(robot), grid_points=1000)
+    first = plan_waypoints(robot, FRANKA_WAYPOINTS, BoundaryState(), BoundaryState(), settings)
+    result = first.result
+    assert result.feasible
+    samples = result.trajectory
+    motion = Motion(point_ns=np.round(samples.t * 1e9).astype(np.int64), q=samples.q,
+                    qd=samples.qd, qdd=samples.qdd,
+                    segments=(Segment(start_ns=0, result=result, grid=first.grid),),
+                    joint_names=robot.joint_names, columns=tuple(range(robot.dof)),
+                    generation=1)
+    waypoints = FRANKA_WAYPOINTS.copy()
+    waypoints[-1] = NEW_GOAL
+    splice = splice_point(motion, int(0.85 * result.motion_time * 1e9))
+    replanned = plan_from_splice(robot, splice, waypoints, BoundaryState(), settings)
+    assert replanned.result.feasible, replanned.result.message
+    assert replanned.blend_time == pytest.approx(settings.blend_time)
+    names = [record.name for record in replanned.result.solves]
+    assert '(7) with a vertex' in names, names
+    assert replanned.result.motion_time < 2.0
+    assert replanned.result.verification.within(1e-3), replanned.result.verification

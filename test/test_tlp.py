@@ -5,10 +5,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from tlp_planner_ros.core import tlp as tlp_module
 from tlp_planner_ros.core.boundary import tangential_state
 from tlp_planner_ros.core.cases import butterfly_case, franka_case, random_spline_case
 from tlp_planner_ros.core.limits import Limits
-from tlp_planner_ros.core.lp import GridModel, INTERIOR_OPTIMAL, SolverOptions, third_order_lp
+from tlp_planner_ros.core.lp import (GridModel, INTERIOR_OPTIMAL, LpSolution, SolverOptions,
+                                     third_order_lp)
 from tlp_planner_ros.core.paths import ButterflyPath
 from tlp_planner_ros.core.planner import build_constraints, plan, PlannerOptions
 from tlp_planner_ros.core.problem import PlanningProblem
@@ -157,11 +159,33 @@ def test_boundary_states_off_the_tangent_or_over_a_limit_are_rejected():
         plan(backwards)
 
 
+def test_third_program_by_the_interior_method_alone_never_loses_to_the_second():
+    """
+    By default the butterfly's (7) and (10) are interior points, J* >= J-tilde.
+
+    (10) gets the rows between grid points near (7)'s limits (tlp._NEAR_LIMIT): at 1000
+    points that spares the second solve for the rows its own profile exceeds there (47 of
+    them before), at 600 points 77 rows are still left for it (by the interior method too).
+    """
+    for points, solved in ((1000, 3), (600, 4)):
+        result = plan(butterfly_case(points))
+        solves = {s.name: s for s in result.solves}
+        assert [s.status for s in result.solves] == [INTERIOR_OPTIMAL] * solved, result.solves
+        assert not solves['(10)'].warm
+        assert solves['(10)'].objective >= solves['(7)'].objective - 1e-12
+        assert result.verification.within(1e-3), result.verification
+    vertex = plan(butterfly_case(600),
+                  PlannerOptions(solver=SolverOptions(interior_third=False)))
+    # the rows near (7)'s limits are linearised at (7)'s profile, as (10)'s own rows at the
+    # grid points are, where a pass after (10) linearises at (10)'s: a little more careful
+    assert vertex.motion_time <= result.motion_time <= vertex.motion_time * (1 + 1e-4)
+
+
 @pytest.mark.parametrize('interior', [True, False], ids=['interior-point', 'simplex'])
 def test_third_program_never_loses_to_the_second_and_warm_starts(interior):
-    """On the butterfly, J* >= J-tilde and (10) starts from the basis of (7)."""
+    """With a vertex of (7) (HiGHS), J* >= J-tilde and (10) starts from the basis of (7)."""
     result = plan(butterfly_case(600),
-                  PlannerOptions(solver=SolverOptions(interior=interior)))
+                  PlannerOptions(solver=SolverOptions(interior=interior, interior_third=False)))
     solves = {s.name: s for s in result.solves}
     assert solves['(10)'].warm and not solves['(7)'].warm
     assert bool(solves['(7)'].interior) == interior
@@ -344,12 +368,21 @@ def test_a_program_without_a_verdict_is_solved_whole():
     path = ButterflyPath(5.0, 0.029297927260135137, 0.08442408237195231)
     limits = Limits.symmetric(2, acceleration=101.804091, jerk=4499.563158,
                               feedrate=15.575559382129272)
-    result = plan(PlanningProblem(path=path, limits=limits, grid_points=1702))
+    problem = PlanningProblem(path=path, limits=limits, grid_points=1702)
+    result = plan(problem, PlannerOptions(solver=SolverOptions(interior_third=False)))
     assert result.feasible, result.message
     # (6) by the interior method alone, (7) whole after 'Unknown', (10)
     statuses = [record.status for record in result.solves[:3]]
     assert statuses == [INTERIOR_OPTIMAL, 'Optimal', 'Optimal']
     assert result.verification.within(1e-3), result.verification
+    # by default (7) and (10) are interior points: no HiGHS finish to leave 'Unknown'
+    points = plan(problem)
+    assert points.feasible, points.message
+    assert [record.status for record in points.solves[:3]] == [INTERIOR_OPTIMAL] * 3
+    assert points.verification.within(1e-3), points.verification
+    # other rows between grid points (near (7)'s limits, linearised at its profile): here
+    # 2e-4 shorter
+    assert points.motion_time == pytest.approx(result.motion_time, rel=1e-3)
 
 
 @pytest.mark.parametrize('case', ['butterfly', 'franka', 'random'])
@@ -376,3 +409,22 @@ def test_plans_are_the_same_without_the_compiled_kernels(monkeypatch, case):
         expected = getattr(compiled.verification, kind)
         assert getattr(numpy_only.verification, kind) == (
             None if expected is None else pytest.approx(expected, rel=1e-5)), kind
+
+
+def test_a_profile_held_near_zero_counts_as_a_stop_for_interior_points():
+    """A profile with a at 1e-17 of its largest inside the path stops for _nearly_stops."""
+    problem = butterfly_case(250)
+    grid = problem.path.default_grid(250)
+    model = GridModel.build(problem.path.evaluate(grid), build_constraints(problem))
+    points = model.points
+    a = np.full(points, 0.5)
+    a[0] = a[-1] = 0.0
+    b = np.zeros(points)
+    held = a.copy()
+    held[100] = held[101] = 1e-17
+    for values, stops in ((a, False), (held, True)):
+        solution = LpSolution(status=INTERIOR_OPTIMAL, optimal=True,
+                              x=np.concatenate([values, b]), objective=0.0, iterations=0,
+                              basis=None, solve_time=0.0)
+        assert tlp_module._nearly_stops(model, solution) == stops
+        assert not tlp_module._stops(model, solution)  # the exact check does not see it

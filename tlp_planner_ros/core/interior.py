@@ -201,6 +201,19 @@ class InteriorPoints:
         tolerates
         (:data:`SOLVER_MARGIN` on the row scaled to a largest coefficient of 1).
         """
+        found = self.rows_near(a, b, lp, 0.0)
+        return None if found is None else found[0]
+
+    def rows_near(self, a: np.ndarray, b: np.ndarray, lp: LinearProgram, near: float
+                  ) -> Optional[tuple[tuple[sp.csr_matrix, np.ndarray, np.ndarray, np.ndarray],
+                                      np.ndarray]]:
+        """
+        Return the rows of :meth:`cuts` for every limit the profile comes within ``near`` of.
+
+        ``near`` is a fraction of the limit (0: only the limits exceeded, as :meth:`cuts`);
+        the rows are linearised at the profile as those of :meth:`cuts`. Returns (rows, mask
+        of the rows the profile violates), or None when no limit is that close.
+        """
         points = self.s.size
         tolerance = self.tolerance
         h = np.diff(self.s)
@@ -225,13 +238,13 @@ class InteriorPoints:
             b_p = wb[:, 1] * b_i + wb[:, 2] * b_next
             c_p = wc[:, 2] * (b_next - b_i)
             if group.a_max is not None:
-                p = np.flatnonzero(a_p > group.a_limit)
+                p = np.flatnonzero(a_p > group.a_limit - near * group.a_max)
                 parts.append((wa[p], group.a_max[p], np.full(p.size, middle_label), i[p]))
             if group.n.shape[1]:
                 # n' a + m' b > g' with the rows divided by their scale, tolerance added
                 work = np.multiply(group.n_scaled, a_p[:, None], out=group.work2)
                 work += np.multiply(group.m_scaled, b_p[:, None], out=group.spare2)
-                flag = np.greater(work, group.g_limit, out=group.flag2)
+                flag = np.greater(work, group.g_limit - near, out=group.flag2)
                 p, k = np.nonzero(flag) if flag.any() else (i[:0], i[:0])
                 weights = group.n[p, k, None] * wa[p] + group.m[p, k, None] * wb[p]
                 parts.append((weights, group.g[p, k], group.second[k], i[p]))
@@ -243,7 +256,7 @@ class InteriorPoints:
                 work += np.multiply(group.s_scaled, b_p[:, None], out=group.spare3)
                 work += np.multiply(group.t_scaled, c_p[:, None], out=group.spare3)
                 work *= root[:, None]
-                flag = np.greater(work, 1.0 + tolerance, out=group.flag3)
+                flag = np.greater(work, 1.0 + tolerance - near, out=group.flag3)
                 p, k = np.nonzero(flag) if flag.any() else (i[:0], i[:0])
                 keep = moving[p]
                 p, k = p[keep], k[keep]
@@ -263,15 +276,16 @@ class InteriorPoints:
         x = np.concatenate([a, b])
         largest = np.maximum(np.abs(weights).max(axis=1), 1e-300)
         excess = (np.einsum('pk,pk->p', weights, x[columns]) - upper) / largest
-        keep = excess > SOLVER_MARGIN
+        violated = excess > SOLVER_MARGIN
+        keep = violated if near <= 0.0 else np.ones(violated.size, dtype=bool)
         if not np.any(keep):
             return None
-        weights, upper, label, node, columns = (array[keep] for array in
-                                                (weights, upper, label, node, columns))
+        weights, upper, label, node, columns, violated = (
+            array[keep] for array in (weights, upper, label, node, columns, violated))
         count = upper.size
         matrix = sp.csr_matrix((weights.ravel(), columns.ravel(),
                                 np.arange(0, 3 * count + 1, 3)), shape=(count, lp.cost.size))
-        return matrix, upper, label, node
+        return (matrix, upper, label, node), violated
 
 
 #: Intervals evaluated at a time by :meth:`InteriorPoints.build` (a cancel is seen between

@@ -1124,7 +1124,10 @@ class SolverOptions:
     third-order program is not solved; see :meth:`.tlp._Seeds.interior`).
     ``interior_second``: solve the fine (6) of TLP, ILM and the LP baseline (grids with a
     coarse grid) by that method alone; its point is the linearisation point, no vertex is
-    needed (:meth:`.tlp._Seeds.second_interior`).
+    needed (:meth:`.tlp._Seeds.second_interior`). ``interior_third``: when TLP's (7) goes
+    to that method, take its converged point as it is (no HiGHS finish), and solve (10)
+    and the programs after it by the method too (:func:`.tlp.solve_tlp`): no program of
+    the plan then needs a vertex.
     """
 
     algorithm: str = 'simplex'
@@ -1144,6 +1147,7 @@ class SolverOptions:
     interior_density: float = 2.5
     interior_second_density: float = 2.0
     interior_second: bool = True
+    interior_third: bool = True
 
 
 @dataclass

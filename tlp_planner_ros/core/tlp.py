@@ -137,6 +137,9 @@ class _Runner:
         self.stop = stop
         self.solves: list[SolveRecord] = []
         self._last: Optional[LpSolution] = None
+        # every cold start by the interior method alone, its point the solution
+        # (SolverOptions.interior_third, set by solve_tlp once (7) was solved so)
+        self.points_only = False
 
     def run(self, name: str, lp: LinearProgram, guess: Optional[np.ndarray] = None,
             margin: Optional[float] = None, rows: Optional[np.ndarray] = None,
@@ -151,6 +154,8 @@ class _Runner:
         started: rows known to be violated).
         """
         warm = self._last is not None and continues(self._last.structure, lp.structure)
+        if self.points_only and not warm:
+            interior, vertex = True, False
         result = solve(lp, self.options, warm_start=self._last if warm else None,
                        initial_point=None if warm else guess,
                        seed_margin=None if warm else margin,
@@ -183,6 +188,12 @@ class _Runner:
                              ilm_steps=ilm_steps if ilm_step is not None else 0,
                              solves=self.solves)
 
+
+# (10) solved by the interior method gets rows between grid points wherever (7)'s profile
+# comes within this fraction of a limit there (see solve_tlp)
+_NEAR_LIMIT = 0.1
+# ... unless that gives more than this many rows per grid interval (see _with_cuts)
+NEAR_ROWS = 1.0
 
 # the largest spread of the bounds on a (_bounds_spread) whose fine (6) goes to the interior
 # method: the reference cases have 1.7 (butterfly), 2.5 (Franka), 4.8 (random spline 0);
@@ -811,19 +822,92 @@ def _cut_rows(lp: LinearProgram) -> int:
 
 
 def _with_cuts(interior: Optional[InteriorPoints], lp: LinearProgram, a: np.ndarray,
-               b: np.ndarray) -> tuple[LinearProgram, Optional[np.ndarray]]:
+               b: np.ndarray, near: float = 0.0
+               ) -> tuple[LinearProgram, Optional[np.ndarray]]:
     """
     Return ``lp`` with rows cutting off the profile (a, b) between grid points, and a mask.
 
-    The mask marks the new rows; without any, ``lp`` itself and None.
+    The mask marks the new rows the profile violates (None if there is none); without any
+    new row, ``lp`` itself. With ``near`` (a fraction of the limit) rows are added wherever
+    the profile comes that close to a limit between grid points, violated or not
+    (:meth:`.interior.InteriorPoints.rows_near`).
     """
-    cuts = None if interior is None else interior.cuts(a, b, lp)
-    if cuts is None:
+    found = None if interior is None else interior.rows_near(a, b, lp, near)
+    if found is not None and near > 0.0 and found[1].size > NEAR_ROWS * (lp.structure[1] - 1):
+        # a profile along a limit over most of the path (the Franka case's jerk: 5 321 rows
+        # within a tenth of a limit) has its own rows at the grid points there; the near ones
+        # would only slow the interior method down (29 -> 36 iterations)
+        found = interior.rows_near(a, b, lp, 0.0)
+    if found is None:
         return lp, None
-    extended = lp.with_rows(*cuts)
+    rows, violated = found
+    extended = lp.with_rows(*rows)
     fresh = np.zeros(extended.matrix.shape[0], dtype=bool)
-    fresh[lp.matrix.shape[0]:] = True
-    return extended, fresh
+    fresh[lp.matrix.shape[0]:] = violated
+    return extended, fresh if fresh.any() else None
+
+
+def _after_seven(runner: _Runner, boundary: ParameterBoundary, lam7: np.ndarray,
+                 tilde: LpSolution, between: Optional[InteriorPoints],
+                 objectives: dict[str, float], points_only: bool) -> Optional[ProfileResult]:
+    """
+    Solve (10) and what follows it from (7)'s solution ``tilde``; return the result.
+
+    With ``points_only`` ((7) by the interior method alone) every program is solved by the
+    method too (``_Runner.points_only``), and None is returned where its profile stops or
+    nearly stops (:func:`_nearly_stops`: an interior point holds a at 1e-17 where a vertex
+    has it at 0, which the checks for stops do not see) or a program fails: the caller
+    then solves (7) again for a vertex and calls this without ``points_only``.
+    """
+    model = runner.model
+    options = runner.options
+    runner.points_only = points_only
+    objectives = dict(objectives, J_tilde=tilde.objective)
+    a_tilde, b_tilde = _split_third(model, tilde.x)
+    lp10 = third_order_lp(model, boundary, a_tilde)
+    # with rows where (7)'s profile exceeds a limit between grid points, linearised at it
+    # like the rest of (10): they join (10)'s first round instead of a pass after it; solved
+    # by the interior method, (10) also gets the rows where the profile comes near a limit,
+    # which spares a second solve for the rows (10)'s profile then exceeds (on the
+    # butterfly: 47 rows, all of them near (7)'s limits)
+    cut, fresh = _with_cuts(between, lp10, a_tilde, b_tilde,
+                            _NEAR_LIMIT if points_only else 0.0)
+    seed = (tilde.x, options.coarse_margin) if points_only else ()
+    star = runner.run('(10)', cut, *seed, rows=fresh)
+    if star.optimal:
+        lp10 = cut
+    elif cut is not lp10:  # those rows and the boundary state conflict: without them
+        star = runner.run('(10)', lp10)
+    if not star.optimal:  # cannot happen in exact arithmetic: a-tilde is feasible in (10)
+        return None if points_only else runner.fail('tlp', 'program (10)', lp10, star)
+    first = star
+    if star.objective > _FAR_GAIN * tilde.objective:
+        lp10, star = _relinearised(runner, boundary, lp10, star)
+    # a stop is re-linearised from the point of (7), the program before the one that held
+    # the profile at zero
+    lp10, star = _without_stops(runner, boundary, lam7, lp10, star)
+    # a re-linearised program has none of the rows found at (7)'s profile: more passes
+    star, objectives['rows_between_points'] = _between_grid_points(
+        runner, between, lp10, star, passes=1 if star is first else 3)
+    if points_only and _nearly_stops(model, star):
+        return None
+    objectives['J_star'] = star.objective
+    a, b = _split_third(model, star.x)
+    return ProfileResult(method='tlp', profile=Profile.third_order(model.s, a, b),
+                         objectives=objectives, solves=runner.solves)
+
+
+# a at or below this fraction of its largest value counts as zero for _nearly_stops (the
+# interior method's relative accuracy is 1e-9; a rest start on 16 000 points has its
+# second grid point at about 2.5e-6)
+_NEAR_ZERO = 1e-9
+
+
+def _nearly_stops(model: GridModel, result: LpSolution) -> bool:
+    """Return True if the profile stops inside the path once a near zero is taken as zero."""
+    a, b = _split_third(model, result.x)
+    tiny = _NEAR_ZERO * max(float(np.max(a)), 1e-300)
+    return Profile.third_order(model.s, np.where(a <= tiny, 0.0, a), b).rest_interval() is not None
 
 
 def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10,
@@ -868,35 +952,25 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
         if template is not None:
             template.result()
         lp7 = third_order_lp(model, boundary, lam7)
-        tilde = runner.run('(7)', lp7, *seeds.for_third(bar, lp7), interior=seeds.interior())
+        by_interior = seeds.interior()
+        # by the interior method alone under the conditions of (6) (no vertex: bounds on a
+        # spread at most _INTERIOR_SECOND_SPREAD)
+        points_only = by_interior and options.interior_third and point_only
+        tilde = runner.run('(7)', lp7, *seeds.for_third(bar, lp7), interior=by_interior,
+                           vertex=not points_only)
+        if tilde.optimal and tilde.status == INTERIOR_OPTIMAL:
+            outcome = _after_seven(runner, boundary, lam7, tilde, between.value(), objectives,
+                                   points_only=True)
+            if outcome is not None:
+                return outcome
+            # the points' profile (nearly) stops, or a program failed: again with vertices,
+            # which the stops and floors of the programs after (7) were made for
+            runner.points_only = False
+            tilde = runner.run('(7) with a vertex', lp7, *seeds.for_third(bar, lp7),
+                               interior=by_interior)
         if tilde.optimal:
-            objectives['J_tilde'] = tilde.objective
-            a_tilde, _ = _split_third(model, tilde.x)
-            lp10 = third_order_lp(model, boundary, a_tilde)
-            # with rows where (7)'s profile exceeds a limit between grid points, linearised at
-            # it like the rest of (10): they join (10)'s first round instead of a pass after it
-            cut, fresh = _with_cuts(between.value(), lp10, a_tilde,
-                                    _split_third(model, tilde.x)[1])
-            star = runner.run('(10)', cut, rows=fresh)
-            if star.optimal:
-                lp10 = cut
-            elif fresh is not None:  # those rows and the boundary state conflict: without them
-                star = runner.run('(10)', lp10)
-            if not star.optimal:  # cannot happen in exact arithmetic: a-tilde is feasible in (10)
-                return runner.fail('tlp', 'program (10)', lp10, star)
-            first = star
-            if star.objective > _FAR_GAIN * tilde.objective:
-                lp10, star = _relinearised(runner, boundary, lp10, star)
-            # a stop is re-linearised from the point of (7), the program before the one that
-            # held the profile at zero
-            lp10, star = _without_stops(runner, boundary, lam7, lp10, star)
-            # a re-linearised program has none of the rows found at (7)'s profile: more passes
-            star, objectives['rows_between_points'] = _between_grid_points(
-                runner, between.value(), lp10, star, passes=1 if star is first else 3)
-            objectives['J_star'] = star.objective
-            a, b = _split_third(model, star.x)
-            return ProfileResult(method='tlp', profile=Profile.third_order(model.s, a, b),
-                                 objectives=objectives, solves=runner.solves)
+            return _after_seven(runner, boundary, lam7, tilde, between.value(), objectives,
+                                points_only=False)
 
         # ILM: start from the stationary problem and move the boundary out in M steps.
         rest = ParameterBoundary()
