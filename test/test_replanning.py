@@ -20,8 +20,13 @@ NEW_GOAL = FRANKA_WAYPOINTS[-1] + np.array([0.2, 0.0, 0.1, 0.1, -0.2, 0.1, 0.2])
 @pytest.fixture(scope='module')
 def franka_motion():
     """Plan the Franka example at rest (250 grid points) and wrap it as the motion executing."""
+    return _franka_motion(250)
+
+
+def _franka_motion(grid_points: int):
+    """Plan the Franka example at rest and wrap it as the motion executing (see the fixture)."""
     robot = RobotModel.franka_panda()
-    settings = Settings(limits=panda_limits(robot), grid_points=250)
+    settings = Settings(limits=panda_limits(robot), grid_points=grid_points)
     first = plan_waypoints(robot, FRANKA_WAYPOINTS, BoundaryState(), BoundaryState(), settings)
     result = first.result
     assert result.feasible
@@ -200,19 +205,7 @@ def test_a_replan_whose_interior_points_nearly_stop_is_solved_with_vertices():
     on sample_rate). solve_tlp then solves (7) again for a vertex and goes on as before
     (tlp._nearly_stops; session 11, found by scripts/measure_replans.py).
     """
-    robot = RobotModel.franka_panda()
-    settings = Settings(limits=panda_limits(robot), grid_points=1000)
-    first = plan_waypoints(robot, FRANKA_WAYPOINTS, BoundaryState(), BoundaryState(), settings)
-    result = first.result
-    assert result.feasible
-    samples = result.trajectory
-    motion = Motion(point_ns=np.round(samples.t * 1e9).astype(np.int64), q=samples.q,
-                    qd=samples.qd, qdd=samples.qdd,
-                    segments=(Segment(start_ns=0, result=result, grid=first.grid),),
-                    joint_names=robot.joint_names, columns=tuple(range(robot.dof)),
-                    generation=1)
-    waypoints = FRANKA_WAYPOINTS.copy()
-    waypoints[-1] = NEW_GOAL
+    robot, settings, result, motion, waypoints = _franka_motion(1000)
     splice = splice_point(motion, int(0.85 * result.motion_time * 1e9))
     replanned = plan_from_splice(robot, splice, waypoints, BoundaryState(), settings)
     assert replanned.result.feasible, replanned.result.message

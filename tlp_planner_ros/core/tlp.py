@@ -193,7 +193,7 @@ class _Runner:
 # comes within this fraction of a limit there (see solve_tlp)
 _NEAR_LIMIT = 0.1
 # ... unless that gives more than this many rows per grid interval (see _with_cuts)
-NEAR_ROWS = 1.0
+_NEAR_ROWS = 1.0
 
 # the largest spread of the bounds on a (_bounds_spread) whose fine (6) goes to the interior
 # method: the reference cases have 1.7 (butterfly), 2.5 (Franka), 4.8 (random spline 0);
@@ -833,7 +833,7 @@ def _with_cuts(interior: Optional[InteriorPoints], lp: LinearProgram, a: np.ndar
     (:meth:`.interior.InteriorPoints.rows_near`).
     """
     found = None if interior is None else interior.rows_near(a, b, lp, near)
-    if found is not None and near > 0.0 and found[1].size > NEAR_ROWS * (lp.structure[1] - 1):
+    if found is not None and near > 0.0 and found[1].size > _NEAR_ROWS * (lp.structure[1] - 1):
         # a profile along a limit over most of the path (the Franka case's jerk: 5 321 rows
         # within a tenth of a limit) has its own rows at the grid points there; the near ones
         # would only slow the interior method down (29 -> 36 iterations)
