@@ -6,7 +6,9 @@ Algorithm 1 of the paper (TLP with ILM) and the two baselines, on a :class:`Grid
   boundary conditions, the incremental linearisation method: (6), (7), (10) with the
   boundary at rest give a*_0, then for p = 1..M program (11) with the boundary scaled by
   p / M, linearised at a*_{p-1}. Successive programs of the same shape are warm started
-  from the previous basis.
+  from the previous basis; where (7) goes to the interior method, (7), (10) and what
+  follows are interior points instead, no vertex needed (``SolverOptions.interior_third``,
+  :func:`_after_seven`).
 * :func:`solve_lp_baseline`: the LP of the paper's reference [2], (12): a-bar from (6), then
   one third-order program with f a^(-1/2) replaced by the constant f a-bar^(-1/2).
 * :func:`solve_second_order`: (6) alone, the second-order optimum (no jerk limit), a lower
