@@ -192,7 +192,7 @@ class _Runner:
 
 
 # (10) solved by the interior method gets rows between grid points wherever (7)'s profile
-# comes within this fraction of a limit there (see solve_tlp)
+# comes within this fraction of a limit there (see _after_seven)
 _NEAR_LIMIT = 0.1
 # ... unless that gives more than this many rows per grid interval (see _with_cuts)
 _NEAR_ROWS = 1.0
