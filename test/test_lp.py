@@ -898,6 +898,63 @@ def test_interior_rows_of_negligible_weight_are_set_aside(programs, monkeypatch)
 
 
 @pytest.mark.parametrize('native', NATIVE)
+@pytest.mark.parametrize('case', CASES)
+def test_interior_method_starts_on_the_rows_near_a_nearby_point(programs, case, native):
+    """
+    (10) started on the rows near (7)'s point: (10)'s optimum, on fewer rows, no restart.
+
+    The rows (7)'s method carried to its end and those of (10) nearly binding at (7)'s
+    point (:func:`.ipm.rows_to_start`) are a fraction of (10)'s; the point is the one of a
+    start on every row.
+    """
+    lp7, lp10 = programs[case]['(7)'], programs[case]['(10)']
+    seven = solve_interior(lp7, native=native)
+    assert seven.converged and seven.rows is not None
+    assert seven.rows.shape == (lp7.matrix.shape[0],)
+    assert np.all(seven.rows[lp7.row_lower == lp7.row_upper])  # the equalities are carried
+    assert seven.rows.sum() < 0.5 * seven.rows.size  # far rows were set aside
+    start = ipm_module.rows_to_start(lp10, seven.x, seven.rows)
+    assert start.sum() < 0.8 * start.size
+    whole = solve_interior(lp10, native=native)
+    started = solve_interior(lp10, native=native, rows=start)
+    assert started.converged, started.reason
+    assert started.iterations <= whole.iterations + 3  # no start on every row again
+    assert lp10.cost @ started.x == pytest.approx(lp10.cost @ whole.x, rel=1e-9)
+    assert _max_violation(lp10, started.x) <= 1e-8
+    assert np.all(started.rows <= start | (lp10.row_lower == lp10.row_upper))
+
+
+@pytest.mark.parametrize('native', NATIVE)
+def test_interior_method_started_without_binding_rows_starts_again(programs, native):
+    """A start on too few rows (the equalities and the first 100): the optimum, restarted."""
+    lp = programs['butterfly']['(10)']
+    whole = solve_interior(lp, native=native)
+    start = lp.row_lower == lp.row_upper
+    start[np.flatnonzero(~start)[:100]] = True
+    again = solve_interior(lp, native=native, rows=start)
+    assert again.converged, again.reason
+    assert again.iterations > whole.iterations  # the first start's iterations are counted
+    assert lp.cost @ again.x == pytest.approx(lp.cost @ whole.x, rel=1e-9)
+    assert _max_violation(lp, again.x) <= 1e-8
+
+
+@pytest.mark.skipif(ipm_module._ipm_native is None, reason='_ipm_native is not built')
+@pytest.mark.parametrize('case', ('butterfly', 'franka'))
+def test_compiled_and_numpy_interior_iterations_start_on_the_same_rows(programs, case):
+    """Started on a subset of the rows, the compiled iterations are still the numpy ones."""
+    lp7, lp10 = programs[case]['(7)'], programs[case]['(10)']
+    seven = solve_interior(lp7, native=False)
+    start = ipm_module.rows_to_start(lp10, seven.x, seven.rows)
+    numpy_run = solve_interior(lp10, native=False, rows=start)
+    compiled = solve_interior(lp10, native=True, rows=start)
+    assert numpy_run.converged and compiled.converged
+    assert compiled.iterations == numpy_run.iterations
+    np.testing.assert_array_equal(compiled.rows, numpy_run.rows)
+    scale = np.maximum(np.abs(lp10.col_lower), np.abs(lp10.col_upper))
+    np.testing.assert_array_less(np.abs(compiled.x - numpy_run.x), 1e-9 * scale + 1e-300)
+
+
+@pytest.mark.parametrize('native', NATIVE)
 def test_interior_rows_set_aside_too_early_restart_the_method(programs, monkeypatch, native):
     """Setting aside nearly every row, binding ones too: a restart on all rows, same optimum."""
     from tlp_planner_ros.core import ipm

@@ -49,6 +49,8 @@ typedef struct {
     const double *k;
     double tolerance;
     int max_iterations, reduce;
+    const int *initial;                              /* rows to start on (subset) */
+    int initial_count, subset;                       /* subset: initial_count < rows */
 } Problem;
 
 static double max_abs(const double *v, int n) {
@@ -308,6 +310,7 @@ static void row_size(const Problem *p, const Work *w, int count, double *out) {
 typedef struct {
     int outcome, iterations, window;
     double residual, earlier;
+    int kept;  /* rows carried at the end (w->active[0 .. kept)) */
 } Result;
 
 /* ask should_stop (with the GIL); 1 if it returned a reason (then in *reason), -1 on error */
@@ -324,10 +327,22 @@ static Result iterate(const Problem *p, Work *w, PyObject *should_stop, PyObject
                       int *error, PyThreadState **thread) {
     const double *k = p->k;
     const int n = p->columns, m_eq = p->equalities, total_rows = p->rows;
-    Result res = {OUT_ITERATIONS, p->max_iterations, 0, 0.0, 0.0};
+    Result res = {OUT_ITERATIONS, p->max_iterations, 0, 0.0, 0.0, 0};
     if (!prepare(p, w)) { res.outcome = OUT_LAYOUT; res.iterations = 0; return res; }
     int count = total_rows, reduced = !p->reduce, weighed = !p->reduce, recorded = 0;
-    for (int r = 0; r < count; ++r) w->active[r] = r;
+    /* a failure on a subset of the rows, or on rows set aside, is no verdict: a restart */
+    const int restarts = p->subset || p->reduce;
+    if (p->subset) {
+        count = p->initial_count;
+        for (int r = 0; r < count; ++r) {
+            if (p->initial[r] < 0 || p->initial[r] >= total_rows) {
+                res.outcome = OUT_LAYOUT; res.iterations = 0; return res;
+            }
+            w->active[r] = p->initial[r];
+        }
+    } else {
+        for (int r = 0; r < count; ++r) w->active[r] = r;
+    }
     for (int j = 0; j < n; ++j) {
         double width = p->hi[j] - p->lo[j];
         w->x[j] = 0.5 * (p->lo[j] + p->hi[j]);
@@ -338,9 +353,11 @@ static Result iterate(const Problem *p, Work *w, PyObject *should_stop, PyObject
     rows_times(p, w->active, count, w->x, w->s);
     double u_scale = 0.0;
     for (int r = 0; r < count; ++r) {
-        w->s[r] = fmax(p->u[r] - w->s[r], k[K_START_SLACK]);
+        w->s[r] = fmax(p->u[w->active[r]] - w->s[r], k[K_START_SLACK]);
         w->z[r] = k[K_START_DUAL];
-        double a = fabs(p->u[r]);
+    }
+    for (int row = 0; row < total_rows; ++row) {  /* over every row, also those set aside */
+        double a = fabs(p->u[row]);
         if (a > u_scale) u_scale = a;
     }
     for (int i = 0; i < m_eq; ++i) w->y[i] = 0.0;
@@ -350,7 +367,7 @@ static Result iterate(const Problem *p, Work *w, PyObject *should_stop, PyObject
     const double equality_scale = 1.0 + max_abs(p->e, m_eq);
 #define FAIL(code) do { \
         res.iterations = iteration; \
-        res.outcome = (p->reduce && reduced) ? OUT_RESTART : (code); \
+        res.outcome = (restarts && (reduced || p->subset)) ? OUT_RESTART : (code); \
         return res; } while (0)
     for (int iteration = 0; iteration < p->max_iterations; ++iteration) {
         if (should_stop != Py_None) {
@@ -404,7 +421,8 @@ static Result iterate(const Problem *p, Work *w, PyObject *should_stop, PyObject
         if (primal_residual < p->tolerance && dual_residual < p->tolerance && gap < p->tolerance) {
             res.iterations = iteration;
             res.outcome = OUT_CONVERGED;
-            if (!reduced || count == total_rows) return res;
+            res.kept = count;
+            if (count == total_rows) return res;
             /* a row set aside that the point violates: start again on every row */
             char *is_active = calloc((size_t)total_rows, 1);
             if (!is_active) { res.outcome = OUT_MEMORY; return res; }
@@ -526,7 +544,7 @@ static Result iterate(const Problem *p, Work *w, PyObject *should_stop, PyObject
         for (int i = 0; i < m_eq; ++i) w->y[i] += ad * w->dy[i];
     }
     res.iterations = p->max_iterations;
-    res.outcome = (p->reduce && reduced) ? OUT_RESTART : OUT_ITERATIONS;
+    res.outcome = (restarts && (reduced || p->subset)) ? OUT_RESTART : OUT_ITERATIONS;
     return res;
 #undef FAIL
 }
@@ -545,7 +563,7 @@ static int take(PyObject *object, Py_buffer *view, Py_ssize_t itemsize, Py_ssize
     return 1;
 }
 
-#define BUFFERS 14
+#define BUFFERS 16
 
 static PyObject *run(PyObject *self, PyObject *args) {
     (void)self;
@@ -553,11 +571,12 @@ static PyObject *run(PyObject *self, PyObject *args) {
     int rows, columns, equalities, size, width, max_iterations, reduce;
     double tolerance;
     PyObject *should_stop;
-    if (!PyArg_ParseTuple(args, "iiiiiOOOOOOOOOOOOOOdiiO", &rows, &columns, &equalities,
+    if (!PyArg_ParseTuple(args, "iiiiiOOOOOOOOOOOOOOdiiOOO", &rows, &columns, &equalities,
                           &size, &width, &objects[0], &objects[1], &objects[2], &objects[3],
                           &objects[4], &objects[5], &objects[6], &objects[7], &objects[8],
                           &objects[9], &objects[10], &objects[11], &objects[12], &objects[13],
-                          &tolerance, &max_iterations, &reduce, &should_stop))
+                          &tolerance, &max_iterations, &reduce, &should_stop, &objects[14],
+                          &objects[15]))
         return NULL;
     if (rows < 0 || columns < 1 || equalities < 0 || size != columns + equalities || width < 0
         || max_iterations < 0 || (long)(3 * width + 1) * size > 0x7fffffffL) {
@@ -570,7 +589,8 @@ static PyObject *run(PyObject *self, PyObject *args) {
         {"e_ptr", 4, equalities + 1, 0}, {"e_idx", 4, -1, 0}, {"e_val", 8, -1, 0},
         {"u", 8, rows, 0}, {"e", 8, equalities, 0}, {"c", 8, columns, 0},
         {"lo", 8, columns, 0}, {"hi", 8, columns, 0}, {"position", 4, size, 0},
-        {"constants", 8, K_COUNT, 0}, {"x", 8, columns, 1}};
+        {"constants", 8, K_COUNT, 0}, {"x", 8, columns, 1}, {"initial", 4, -1, 0},
+        {"kept", 4, rows, 1}};
     Py_buffer views[BUFFERS];
     int taken = 0;
     for (; taken < BUFFERS; ++taken)
@@ -583,7 +603,9 @@ static PyObject *run(PyObject *self, PyObject *args) {
                      views[0].buf, views[1].buf, views[2].buf, views[3].buf, views[4].buf,
                      views[5].buf, views[6].buf, views[7].buf, views[8].buf, views[9].buf,
                      views[10].buf, views[11].buf, views[12].buf,
-                     tolerance, max_iterations, reduce};
+                     tolerance, max_iterations, reduce, views[14].buf,
+                     (int)(views[14].len / 4), 0};
+        p.subset = p.initial_count > 0 && p.initial_count < rows;
         Work w;
         memset(&w, 0, sizeof(w));
         if (!allocate(&w, &p)) {
@@ -601,8 +623,10 @@ static PyObject *run(PyObject *self, PyObject *args) {
                                 "or a row spans more than the band");
             else if (!error) {
                 memcpy(views[13].buf, w.x, sizeof(double) * (size_t)columns);
-                answer = Py_BuildValue("iiiddO", res.outcome, res.iterations, res.window,
-                                       res.residual, res.earlier, reason ? reason : Py_None);
+                memcpy(views[15].buf, w.active, sizeof(int) * (size_t)res.kept);
+                answer = Py_BuildValue("iiiddOi", res.outcome, res.iterations, res.window,
+                                       res.residual, res.earlier, reason ? reason : Py_None,
+                                       res.kept);
             }
             Py_XDECREF(reason);
             release(&w);

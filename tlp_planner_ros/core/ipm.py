@@ -113,6 +113,9 @@ class InteriorSolution:
 
     ``x`` is the last iterate (every column of the program), ``iterations`` the number of
     Newton steps; ``reason`` says why the method stopped when it did not converge.
+    ``rows`` (converged only) marks the program's rows the method carried to the end: the
+    equalities and the inequality rows it had not set aside (a start for a program of the
+    same rows, :func:`solve_interior`'s ``rows``).
     """
 
     converged: bool
@@ -120,6 +123,7 @@ class InteriorSolution:
     iterations: int
     solve_time: float
     reason: str = ''
+    rows: Optional[np.ndarray] = None
 
 
 class _BandSystem:
@@ -289,7 +293,8 @@ def _max_abs(values: np.ndarray) -> float:
 
 def solve_interior(lp: LinearProgram, tolerance: float = 1e-9, max_iterations: int = 50,
                    should_stop: Optional[Callable[[], Optional[str]]] = None,
-                   native: Optional[bool] = None) -> InteriorSolution:
+                   native: Optional[bool] = None, rows: Optional[np.ndarray] = None
+                   ) -> InteriorSolution:
     """
     Solve ``lp`` (maximised) by the banded interior method.
 
@@ -298,6 +303,12 @@ def solve_interior(lp: LinearProgram, tolerance: float = 1e-9, max_iterations: i
     every iteration; when it returns a reason the method stops there (not converged,
     reason 'stopped: ...'). ``native``: run the compiled iterations (the same steps, see
     _ipm_native.c) or the numpy ones; None: :data:`NATIVE_DEFAULT`.
+
+    ``rows`` (a mask over the program's rows, such as the ``rows`` of the solution of a
+    program with the same rows at a nearby point) starts the method on those inequality
+    rows only, the others set aside from the start as the method sets far rows aside
+    itself: checked at the converged point, and a row it violates (or a failure on the
+    subset) means a start on every row (:func:`_iterate`).
     """
     started = time.perf_counter()
     lower, upper = lp.col_lower, lp.col_upper
@@ -306,11 +317,16 @@ def solve_interior(lp: LinearProgram, tolerance: float = 1e-9, max_iterations: i
     x_fixed = np.where(fixed, lower, 0.0)
 
     def outcome(converged: bool, x_free: np.ndarray, iterations: int,
-                reason: str = '') -> InteriorSolution:
+                reason: str = '', kept: Optional[np.ndarray] = None) -> InteriorSolution:
         x = x_fixed.copy()
         x[free] = x_free
+        carried = None
+        if converged and kept is not None:  # kept: the form's inequality rows, by index
+            carried = lp.row_lower == lp.row_upper
+            carried[form.rows[kept]] = True
         return InteriorSolution(converged=converged, x=x, iterations=iterations,
-                                solve_time=time.perf_counter() - started, reason=reason)
+                                solve_time=time.perf_counter() - started, reason=reason,
+                                rows=carried)
 
     lo, hi = lower[free], upper[free]
     if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))
@@ -326,18 +342,44 @@ def solve_interior(lp: LinearProgram, tolerance: float = 1e-9, max_iterations: i
         return outcome(False, 0.5 * (lo + hi), 0,
                        f'not banded (half bandwidth {form.bandwidth})')
     c = -lp.cost[free]
+    initial = None
+    if rows is not None:
+        initial = np.flatnonzero(np.asarray(rows, dtype=bool)[form.rows]).astype(np.int32)
+        if initial.size in (0, form.rows.size):  # nothing set aside (or nothing to start on)
+            initial = None
     if native:
-        def run(reduce: bool) -> tuple[Optional[InteriorSolution], int]:
+        def run(reduce: bool, subset: Optional[np.ndarray]
+                ) -> tuple[Optional[InteriorSolution], int]:
             return _run_native(form, c, lo, hi, tolerance, max_iterations, outcome, reduce,
-                               should_stop)
+                               should_stop, subset)
     else:
         system = _BandSystem(form.position, free.size, form.bandwidth, form.inequality,
                              form.equality.tocoo())
 
-        def run(reduce: bool) -> tuple[Optional[InteriorSolution], int]:
+        def run(reduce: bool, subset: Optional[np.ndarray]
+                ) -> tuple[Optional[InteriorSolution], int]:
             return _run(system, c, form.inequality, form.u, form.equality, form.e, lo, hi,
-                        tolerance, max_iterations, outcome, reduce, should_stop)
-    return _iterate(run)
+                        tolerance, max_iterations, outcome, reduce, should_stop, subset)
+    return _iterate(run, initial)
+
+
+def rows_to_start(lp: LinearProgram, x: np.ndarray, carried: np.ndarray) -> np.ndarray:
+    """
+    Return the rows of ``lp`` to start the method on, from a nearby program's point ``x``.
+
+    ``carried`` marks the rows the method carried to the end of that program (its
+    solution's ``rows``; ``lp`` may have more rows appended, which are all taken). Taken
+    too: every row of ``lp`` whose slack at ``x`` is at most the method's own threshold for
+    setting a row aside (``_REDUCE_SLACK`` of the size of its terms). The carried rows
+    alone were too few for the Franka (10) after its (7): rows it had set aside by their
+    weight bound there once re-linearised (a start on every row again, 59 instead of 29
+    iterations); the near rows alone missed two rows of the butterfly's.
+    """
+    start = np.ones(lp.matrix.shape[0], dtype=bool)
+    start[:carried.size] = carried
+    size = np.abs(lp.row_upper) + abs(lp.matrix) @ np.abs(x)
+    start |= lp.row_upper - lp.matrix @ x <= _REDUCE_SLACK * size
+    return start
 
 
 @dataclass
@@ -348,6 +390,7 @@ class _BandedForm:
     e: np.ndarray
     inequality: sp.csr_matrix  # rows sorted by their number of entries unless not by_length
     u: np.ndarray
+    rows: np.ndarray  # the program's row of each inequality row
     position: np.ndarray  # along the path: the free columns, then the equalities
     bandwidth: int
 
@@ -380,16 +423,18 @@ def _banded_form(lp: LinearProgram, free: np.ndarray, x_fixed: np.ndarray,
     return _BandedForm(
         equality=equality, e=lp.row_upper[equality_rows] - shift[equality_rows],
         inequality=inequality, u=lp.row_upper[inequality_rows] - shift[inequality_rows],
-        position=position,
+        rows=inequality_rows, position=position,
         bandwidth=_bandwidth(position, free.size, inequality, equality_coo))
 
 
-def _iterate(run: Callable[[bool], tuple[Optional[InteriorSolution], int]]
-             ) -> InteriorSolution:
+_Run = Callable[[bool, Optional[np.ndarray]], tuple[Optional[InteriorSolution], int]]
+
+
+def _iterate(run: _Run, initial: Optional[np.ndarray] = None) -> InteriorSolution:
     """
     Mehrotra predictor-corrector iterations from the middle of the column box.
 
-    ``run(reduce)`` does the iterations, :func:`_run` (numpy) or :func:`_run_native`
+    ``run(reduce, rows)`` does the iterations, :func:`_run` (numpy) or :func:`_run_native`
     (compiled). Once the iterates are nearly feasible and the gap has closed to a tenth, the
     rows far from binding are set aside (at that point none of the rows that bind at the
     optimum is among them on the reference cases, and they are most of the rows: 3-18 %
@@ -397,19 +442,28 @@ def _iterate(run: Callable[[bool], tuple[Optional[InteriorSolution], int]]
     not close to binding either (the jerk rows of a 7-axis program, whose relative slacks
     stay small: a quarter fewer rows carried on the Franka (7)). If the converged point
     violates a row set aside, the method starts again on every row (bringing the rows
-    back into the nearly converged iterates stalled it).
+    back into the nearly converged iterates stalled it). Started on the ``initial`` rows
+    only (indices), a point violating a row left out, or a failure, means a start on
+    every row, as above.
     """
-    result, spent = run(True)
-    if result is None:
-        result, _ = run(False)
-        result.iterations += spent
-    return result
+    attempts = [(True, None), (False, None)]
+    if initial is not None:
+        attempts.insert(0, (True, initial))
+    spent = 0
+    for reduce, subset in attempts:
+        result, iterations = run(reduce, subset)
+        if result is not None:
+            result.iterations += spent
+            return result
+        spent += iterations
+    raise AssertionError('a start on every row without setting rows aside returns a result')
 
 
 def _run_native(form: _BandedForm, c: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                 tolerance: float, max_iterations: int,
                 outcome: Callable[..., InteriorSolution], reduce: bool,
-                should_stop: Optional[Callable[[], Optional[str]]] = None
+                should_stop: Optional[Callable[[], Optional[str]]] = None,
+                initial: Optional[np.ndarray] = None
                 ) -> tuple[Optional[InteriorSolution], int]:
     """
     Run the iterations of :func:`_run` compiled (_ipm_native.c): the same steps.
@@ -420,7 +474,9 @@ def _run_native(form: _BandedForm, c: np.ndarray, lo: np.ndarray, hi: np.ndarray
     A, E = form.inequality, form.equality
     index = np.int32
     x = np.empty(A.shape[1])
-    code, iterations, window, residual, earlier, stop = _ipm_native.run(
+    kept = np.empty(A.shape[0], dtype=index)
+    start = np.zeros(0, dtype=index) if initial is None else np.ascontiguousarray(initial, index)
+    code, iterations, window, residual, earlier, stop, count = _ipm_native.run(
         A.shape[0], A.shape[1], E.shape[0], form.position.size, form.bandwidth,
         A.indptr.astype(index), A.indices.astype(index), np.ascontiguousarray(A.data, float),
         E.indptr.astype(index), E.indices.astype(index), np.ascontiguousarray(E.data, float),
@@ -428,10 +484,10 @@ def _run_native(form: _BandedForm, c: np.ndarray, lo: np.ndarray, hi: np.ndarray
         np.ascontiguousarray(c, float), np.ascontiguousarray(lo, float),
         np.ascontiguousarray(hi, float), form.position.astype(index),
         np.array([globals()[name] for name in _NATIVE_CONSTANTS], dtype=np.float64), x,
-        float(tolerance), int(max_iterations), int(bool(reduce)), should_stop)
+        float(tolerance), int(max_iterations), int(bool(reduce)), should_stop, start, kept)
     kind = _NATIVE_OUTCOMES[code]
     if kind == 'converged':
-        return outcome(True, x, iterations), iterations
+        return outcome(True, x, iterations, kept=kept[:count]), iterations
     if kind == 'restart':
         return None, iterations
     reasons = {
@@ -447,22 +503,28 @@ def _run_native(form: _BandedForm, c: np.ndarray, lo: np.ndarray, hi: np.ndarray
 def _run(system: _BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray,
          E: sp.csr_matrix, e: np.ndarray, lo: np.ndarray, hi: np.ndarray, tolerance: float,
          max_iterations: int, outcome: Callable[..., InteriorSolution], reduce: bool,
-         should_stop: Optional[Callable[[], Optional[str]]] = None
+         should_stop: Optional[Callable[[], Optional[str]]] = None,
+         initial: Optional[np.ndarray] = None
          ) -> tuple[Optional[InteriorSolution], int]:
     """
-    Run the iterations (see :func:`_iterate`).
+    Run the iterations (see :func:`_iterate`), on the ``initial`` inequality rows only.
 
     Returns the solution and the iterations run; None instead of the solution, for a start
-    on every row, if rows were set aside and the method then failed or its point violates
-    one of them.
+    on every row, if rows were set aside (or left out) and the method then failed or its
+    point violates one of them.
     """
     full_A, full_u = A, u
+    rhs_scale = 1.0 + _max_abs(u)  # over every row, also those left out
     active = np.arange(A.shape[0])
+    subset = initial is not None
+    if subset:
+        active = np.asarray(initial, dtype=np.int64)
+        A, u, system = full_A[active], full_u[active], system.rows(active)
     reduced = not reduce
     weighed = not reduce
 
     def failed(iteration: int, reason: str) -> tuple[Optional[InteriorSolution], int]:
-        if reduce and reduced:
+        if (reduce and reduced) or subset:
             return None, iteration
         return outcome(False, x, iteration, reason), iteration
 
@@ -479,7 +541,6 @@ def _run(system: _BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray,
     y = np.zeros(E.shape[0])
     count = rows + 2 * columns
     cost_scale = 1.0 + _max_abs(c)
-    rhs_scale = 1.0 + _max_abs(u)
     equality_scale = 1.0 + _max_abs(e)
     residuals: list[float] = []
     for iteration in range(max_iterations):
@@ -502,13 +563,12 @@ def _run(system: _BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray,
         dual_residual = _max_abs(rd) / cost_scale
         gap = abs(primal - dual) / max(abs(primal), abs(dual), 1e-300)
         if primal_residual < tolerance and dual_residual < tolerance and gap < tolerance:
-            if not reduced or active.size == full_A.shape[0]:
-                return outcome(True, x, iteration), iteration
-            excess = full_A @ x - full_u
-            excess[active] = 0.0
-            if np.any(excess > tolerance * rhs_scale):
-                return None, iteration
-            return outcome(True, x, iteration), iteration
+            if active.size < full_A.shape[0]:
+                excess = full_A @ x - full_u
+                excess[active] = 0.0
+                if np.any(excess > tolerance * rhs_scale):
+                    return None, iteration
+            return outcome(True, x, iteration, kept=active), iteration
         far = None
         if not reduced and gap < _REDUCE_GAP and primal_residual < _REDUCE_RESIDUAL:
             size = np.abs(u) + abs(A) @ np.abs(x)

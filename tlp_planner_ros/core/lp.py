@@ -1161,7 +1161,9 @@ class LpSolution:
     added in later rounds come last). A warm start loads the rows in that order, so that the
     basis applies as it is (reading HiGHS's row statuses back into Python to reorder them
     cost 1-2 ms a program). ``interior`` describes the interior-point attempt, if any
-    (its time is included in ``solve_time``).
+    (its time is included in ``solve_time``). ``interior_rows``, for a point of the interior
+    method alone (status :data:`INTERIOR_OPTIMAL`): the rows the method carried to its end
+    (:attr:`.ipm.InteriorSolution.rows`), a start for the next program of these rows.
     """
 
     status: str
@@ -1176,6 +1178,7 @@ class LpSolution:
     rounds: int = 1
     order: Optional[np.ndarray] = None
     interior: str = ''
+    interior_rows: Optional[np.ndarray] = None
 
 
 def _column_largest(lp: LinearProgram) -> np.ndarray:
@@ -1466,7 +1469,8 @@ def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
           seed_margin: Optional[float] = None,
           seed_rows: Optional[np.ndarray] = None,
           seed_basis: bool = False, interior: bool = False,
-          stop: Optional[StopCondition] = None, vertex: bool = True) -> LpSolution:
+          stop: Optional[StopCondition] = None, vertex: bool = True,
+          interior_rows: Optional[np.ndarray] = None) -> LpSolution:
     """
     Solve ``lp`` (a maximisation) with HiGHS, optionally after the interior-point method.
 
@@ -1505,7 +1509,9 @@ def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
     program is solved as without it, from the other seeds. With ``vertex=False`` its
     converged point is the solution as it is (status :data:`INTERIOR_OPTIMAL`, no basis
     and no working set: nothing to warm start from), for a program whose optimum is only
-    a linearisation point (the (6) of TLP and of the LP baseline).
+    a linearisation point (the (6) of TLP and of the LP baseline). ``interior_rows`` (a
+    mask over the rows) starts the method on those rows only
+    (:func:`.ipm.solve_interior`'s ``rows``).
 
     ``stop`` (a deadline, a cancel request) bounds HiGHS's time by the deadline and is
     checked at every round and every interior iteration: PlanningStopped is raised when it
@@ -1514,16 +1520,19 @@ def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
     if stop is not None:
         stop.check('a linear program')
     if interior and warm_start is None and options.lazy_rows:
-        inner = solve_interior(lp, should_stop=None if stop is None else stop.reason)
+        inner = solve_interior(lp, should_stop=None if stop is None else stop.reason,
+                               rows=interior_rows)
         if not inner.converged and stop is not None:
             stop.check('the end of the interior-point method')
         note = (f'interior point: {inner.iterations} iterations, '
                 f'{1e3 * inner.solve_time:.1f} ms')
+        if interior_rows is not None:
+            note += f' (started on {int(np.count_nonzero(interior_rows))} rows)'
         if inner.converged and not vertex:
             return LpSolution(status=INTERIOR_OPTIMAL, optimal=True, x=inner.x,
                               objective=float(lp.cost @ inner.x), iterations=0, basis=None,
                               solve_time=inner.solve_time, structure=lp.structure,
-                              interior=note)
+                              interior=note, interior_rows=inner.rows)
         if inner.converged:
             result = _solve(lp, options, None, inner.x, _INTERIOR_MARGIN, None, True,
                             binding=_INTERIOR_BINDING, stop=stop)

@@ -28,6 +28,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from .interior import InteriorPoints
+from .ipm import rows_to_start
 from .lp import (continues, diagnose_infeasibility, FLOOR_LABEL, floor_rows,
                  fraction_program, GridModel, INTERIOR_OPTIMAL, LinearProgram, LpSolution,
                  ParameterBoundary, second_order_lp, solve, SolverOptions, third_order_lp,
@@ -139,6 +140,9 @@ class _Runner:
         self.stop = stop
         self.solves: list[SolveRecord] = []
         self._last: Optional[LpSolution] = None
+        # the last point of the interior method alone, whose rows start the next program
+        # of the same rows (see run)
+        self._last_point: Optional[LpSolution] = None
         # every cold start by the interior method alone, its point the solution
         # (SolverOptions.interior_third, set by solve_tlp once (7) was solved so)
         self.points_only = False
@@ -154,17 +158,32 @@ class _Runner:
         method first (cold starts only), and with ``vertex=False`` take its point as the
         solution (no basis to warm start from). ``rows`` joins the working set (warm
         started: rows known to be violated).
+
+        A program of the rows of the last point of the interior method alone (the same
+        rows, or more appended: (10) after (7), the rows between grid points after (10))
+        starts the method on the rows near binding there (:func:`.ipm.rows_to_start`): the
+        rows far from binding at the previous point (three quarters of the butterfly's
+        (10)) are left out from the start instead of after a dozen iterations.
         """
         warm = self._last is not None and continues(self._last.structure, lp.structure)
         if self.points_only and not warm:
             interior, vertex = True, False
+        start = None
+        point = self._last_point
+        if (interior and not warm and not vertex and point is not None
+                and point.interior_rows is not None
+                and continues(point.structure, lp.structure)):
+            start = rows_to_start(lp, point.x, point.interior_rows)
         result = solve(lp, self.options, warm_start=self._last if warm else None,
                        initial_point=None if warm else guess,
                        seed_margin=None if warm else margin,
                        seed_rows=rows,
                        seed_basis=self.options.seed_basis and margin is not None,
-                       interior=interior and not warm, stop=self.stop, vertex=vertex)
-        if result.optimal and result.status != INTERIOR_OPTIMAL:  # a point without a basis
+                       interior=interior and not warm, stop=self.stop, vertex=vertex,
+                       interior_rows=start)
+        if result.status == INTERIOR_OPTIMAL:
+            self._last_point = result
+        elif result.optimal:  # a vertex: its basis warm starts the next program
             self._last = result
         self.solves.append(SolveRecord(
             name=name, status=result.status, objective=result.objective,
