@@ -96,13 +96,33 @@ def _ratios(values: np.ndarray, upper: np.ndarray, lower: np.ndarray) -> np.ndar
 
 def _peak(values: np.ndarray, upper: np.ndarray, lower: np.ndarray,
           times: np.ndarray) -> Peak:
-    """Largest sign-aware ratio of ``values`` (K, n) to the bounds, and where it is."""
-    ratio = _ratios(values, upper, lower)
-    flat = int(np.argmax(ratio))
-    k, axis = np.unravel_index(flat, ratio.shape)
+    """
+    Largest sign-aware ratio of ``values`` (K, n) to the bounds, and where it is.
+
+    The peak of each axis comes from its largest and smallest value (a positive factor
+    keeps the order of rounded products, so this is the largest ratio exactly), and only
+    the axes that reach the peak are searched for its first sample. The samples are
+    copied axis by axis first: numpy reduces a (39 500, 7) array along its samples 40 x
+    slower than a row of 39 500, and the full ratios (:func:`_ratios`) make three fresh
+    arrays of the samples' size (3.3 ms for a random 7-axis spline's kind against 0.5).
+    Not-a-number values take the full ratios.
+    """
+    axes = np.ascontiguousarray(values.T)
+    with np.errstate(invalid='ignore'):
+        per_axis = np.maximum(axes.max(axis=1) * (1.0 / upper),
+                              axes.min(axis=1) * (1.0 / lower))
+    if np.isnan(per_axis).any():
+        ratio = _ratios(values, upper, lower)
+        k, axis = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+        peak = float(ratio[k, axis])
+    else:
+        peak = float(per_axis.max())
+        # the first sample, then the first axis, where the ratio is the peak (np.argmax's)
+        k, axis = min((int(np.argmax(_ratios(axes[j], upper[j], lower[j]) == peak)), j)
+                      for j in np.flatnonzero(per_axis == peak))
     value = float(values[k, axis])
     limit = float(upper[axis] if value >= 0.0 else lower[axis])
-    return Peak(ratio=float(ratio[k, axis]), time=float(times[k]), axis=int(axis),
+    return Peak(ratio=peak, time=float(times[k]), axis=int(axis),
                 value=value, limit=limit)
 
 
