@@ -98,6 +98,35 @@ def test_non_finite_samples_fail():
     assert not result.within(1e3)
 
 
+def test_peaks_are_those_of_the_full_ratio_array():
+    """
+    The peak, its sample and its axis: those of np.argmax over every sample's ratio.
+
+    verify._peak finds each axis's peak from its extreme samples and searches only the
+    axes that reach it; ties (the first sample, then the first axis), infinite and
+    not-a-number samples and an infinite bound give what the full ratios give.
+    """
+    from tlp_planner_ros.core import verify as verify_module
+    rng = np.random.default_rng(7)
+    for trial in range(600):
+        samples, axes = int(rng.integers(1, 40)), int(rng.integers(1, 8))
+        values = rng.normal(size=(samples, axes)) * rng.choice([1e-3, 1.0, 1e3])
+        if trial % 3 == 0:
+            values = np.round(values, 1)  # ties within and across axes
+        if trial % 7 == 0:
+            values[rng.integers(samples), rng.integers(axes)] = rng.choice(
+                [np.nan, np.inf, -np.inf])
+        upper = rng.uniform(0.5, 2.0, axes)
+        lower = -upper if trial % 5 == 0 else -rng.uniform(0.5, 2.0, axes)
+        if trial % 11 == 0:
+            upper[0] = np.inf
+        times = 1e-3 * np.arange(samples)
+        ratio = verify_module._ratios(values, upper, lower)
+        k, axis = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+        peak = verify_module._peak(values, upper, lower, times)
+        assert (peak.ratio, peak.time, peak.axis) == (ratio[k, axis], times[k], axis), trial
+
+
 def test_bad_shapes_raise():
     t = np.array([0.0, 1.0])
     with pytest.raises(ValueError, match=r'trajectory.qd: expected shape \(2, 2\)'):
