@@ -7,11 +7,12 @@
  *
  * with the Newton system [[A^T D A + B, E^T], [E, -delta I]] held as a band matrix in path
  * order and factorised by LU with partial pivoting (the algorithm of LAPACK's dgbtf2), and
- * the same rules for setting far rows aside, for stalls and for stopping. In Python each
- * iteration is some sixty numpy and LAPACK calls on arrays of 10^3-10^4 entries, whose call
- * overhead was about half of the method's time; here one pass over the rows does the work
- * of several calls, and the GIL is released while the method runs (it is taken back only
- * to ask the caller's should_stop function, once an iteration).
+ * the same rules for setting far rows aside (and for a start on a subset of the rows), for
+ * stalls and for stopping. In Python each iteration is some sixty numpy and LAPACK calls on
+ * arrays of 10^3-10^4 entries, whose call overhead was about half of the method's time;
+ * here one pass over the rows does the work of several calls, and the GIL is released
+ * while the method runs (it is taken back only to ask the caller's should_stop function,
+ * once an iteration).
  *
  * Python hands over the program as ipm._banded_form has it (CSR matrices with int32
  * indices, the position of every column and equality multiplier along the path) and the
@@ -330,8 +331,8 @@ static Result iterate(const Problem *p, Work *w, PyObject *should_stop, PyObject
     Result res = {OUT_ITERATIONS, p->max_iterations, 0, 0.0, 0.0, 0};
     if (!prepare(p, w)) { res.outcome = OUT_LAYOUT; res.iterations = 0; return res; }
     int count = total_rows, reduced = !p->reduce, weighed = !p->reduce, recorded = 0;
-    /* a failure on a subset of the rows, or on rows set aside, is no verdict: a restart */
-    const int restarts = p->subset || p->reduce;
+    /* started on a subset of the rows: those left out are checked at the end as those set
+       aside are, and a failure is no verdict (a restart on every row) */
     if (p->subset) {
         count = p->initial_count;
         for (int r = 0; r < count; ++r) {
@@ -367,7 +368,7 @@ static Result iterate(const Problem *p, Work *w, PyObject *should_stop, PyObject
     const double equality_scale = 1.0 + max_abs(p->e, m_eq);
 #define FAIL(code) do { \
         res.iterations = iteration; \
-        res.outcome = (restarts && (reduced || p->subset)) ? OUT_RESTART : (code); \
+        res.outcome = ((p->reduce && reduced) || p->subset) ? OUT_RESTART : (code); \
         return res; } while (0)
     for (int iteration = 0; iteration < p->max_iterations; ++iteration) {
         if (should_stop != Py_None) {
@@ -544,7 +545,7 @@ static Result iterate(const Problem *p, Work *w, PyObject *should_stop, PyObject
         for (int i = 0; i < m_eq; ++i) w->y[i] += ad * w->dy[i];
     }
     res.iterations = p->max_iterations;
-    res.outcome = (restarts && (reduced || p->subset)) ? OUT_RESTART : OUT_ITERATIONS;
+    res.outcome = ((p->reduce && reduced) || p->subset) ? OUT_RESTART : OUT_ITERATIONS;
     return res;
 #undef FAIL
 }

@@ -446,17 +446,16 @@ def _iterate(run: _Run, initial: Optional[np.ndarray] = None) -> InteriorSolutio
     only (indices), a point violating a row left out, or a failure, means a start on
     every row, as above.
     """
-    attempts = [(True, None), (False, None)]
-    if initial is not None:
-        attempts.insert(0, (True, initial))
     spent = 0
-    for reduce, subset in attempts:
-        result, iterations = run(reduce, subset)
+    for subset in ([initial] if initial is not None else []) + [None]:
+        result, iterations = run(True, subset)
         if result is not None:
             result.iterations += spent
             return result
         spent += iterations
-    raise AssertionError('a start on every row without setting rows aside returns a result')
+    result, _ = run(False, None)  # every row, none set aside: always a result
+    result.iterations += spent
+    return result
 
 
 def _run_native(form: _BandedForm, c: np.ndarray, lo: np.ndarray, hi: np.ndarray,
