@@ -919,6 +919,7 @@ def test_interior_method_starts_on_the_rows_near_a_nearby_point(programs, case, 
     started = solve_interior(lp10, native=native, rows=start)
     assert started.converged, started.reason
     assert started.iterations <= whole.iterations + 3  # no start on every row again
+    assert not started.restarted and not whole.restarted
     assert lp10.cost @ started.x == pytest.approx(lp10.cost @ whole.x, rel=1e-9)
     assert _max_violation(lp10, started.x) <= 1e-8
     assert np.all(started.rows <= start | (lp10.row_lower == lp10.row_upper))
@@ -933,6 +934,7 @@ def test_interior_method_started_without_binding_rows_starts_again(programs, nat
     start[np.flatnonzero(~start)[:100]] = True
     again = solve_interior(lp, native=native, rows=start)
     assert again.converged, again.reason
+    assert again.restarted
     assert again.iterations > whole.iterations  # the first start's iterations are counted
     assert lp.cost @ again.x == pytest.approx(lp.cost @ whole.x, rel=1e-9)
     assert _max_violation(lp, again.x) <= 1e-8
@@ -963,6 +965,7 @@ def test_interior_rows_set_aside_too_early_restart_the_method(programs, monkeypa
     monkeypatch.setattr(ipm, '_REDUCE_SLACK', 1e-6)
     again = solve_interior(lp, native=native)
     assert again.converged, again.reason
+    assert again.restarted and not expected.restarted
     assert again.iterations > expected.iterations
     assert lp.cost @ again.x == pytest.approx(lp.cost @ expected.x, rel=1e-8)
     assert _max_violation(lp, again.x) <= 1e-8

@@ -181,6 +181,30 @@ def test_third_program_by_the_interior_method_alone_never_loses_to_the_second():
     assert vertex.motion_time <= result.motion_time <= vertex.motion_time * (1 + 1e-4)
 
 
+def test_programs_after_an_interior_point_start_on_its_near_rows(monkeypatch):
+    """
+    (10) and the pass after it start on the rows near the last point: the same plan.
+
+    Not after a point whose own solve started again on every row (the method's rule for
+    setting rows aside, brought to a slack of 1e-6 here, failed on it).
+    """
+    from tlp_planner_ros.core import ipm
+    problem = butterfly_case(600)
+    started = plan(problem)
+    notes = {s.name: s.interior for s in started.solves}
+    assert 'started on' in notes['(10)'] and 'started on' in notes[
+        'rows between grid points 1 (77)'], notes
+    monkeypatch.setattr(tlp_module, 'rows_to_start', lambda *args: None)
+    whole = plan(problem)
+    assert all('started on' not in s.interior for s in whole.solves)
+    assert started.motion_time == pytest.approx(whole.motion_time, rel=1e-9)
+    monkeypatch.undo()
+    monkeypatch.setattr(ipm, '_REDUCE_SLACK', 1e-6)  # every solve restarts
+    restarted = plan(problem)
+    assert all('started on' not in s.interior for s in restarted.solves), restarted.solves
+    assert restarted.motion_time == pytest.approx(whole.motion_time, rel=1e-9)
+
+
 @pytest.mark.parametrize('interior', [True, False], ids=['interior-point', 'simplex'])
 def test_third_program_never_loses_to_the_second_and_warm_starts(interior):
     """With a vertex of (7) (HiGHS), J* >= J-tilde and (10) starts from the basis of (7)."""

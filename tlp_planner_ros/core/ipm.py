@@ -115,7 +115,8 @@ class InteriorSolution:
     Newton steps; ``reason`` says why the method stopped when it did not converge.
     ``rows`` (converged only) marks the program's rows the method carried to the end: the
     equalities and the inequality rows it had not set aside (a start for a program of the
-    same rows, :func:`solve_interior`'s ``rows``).
+    same rows, :func:`solve_interior`'s ``rows``). ``restarted``: the method started again
+    on every row (a row it had set aside, or left out, bound after all).
     """
 
     converged: bool
@@ -124,6 +125,7 @@ class InteriorSolution:
     solve_time: float
     reason: str = ''
     rows: Optional[np.ndarray] = None
+    restarted: bool = False
 
 
 class _BandSystem:
@@ -451,10 +453,12 @@ def _iterate(run: _Run, initial: Optional[np.ndarray] = None) -> InteriorSolutio
         result, iterations = run(True, subset)
         if result is not None:
             result.iterations += spent
+            result.restarted = spent > 0
             return result
         spent += iterations
     result, _ = run(False, None)  # every row, none set aside: always a result
     result.iterations += spent
+    result.restarted = True
     return result
 
 

@@ -1163,7 +1163,8 @@ class LpSolution:
     cost 1-2 ms a program). ``interior`` describes the interior-point attempt, if any
     (its time is included in ``solve_time``). ``interior_rows``, for a point of the interior
     method alone (status :data:`INTERIOR_OPTIMAL`): the rows the method carried to its end
-    (:attr:`.ipm.InteriorSolution.rows`), a start for the next program of these rows.
+    (:attr:`.ipm.InteriorSolution.rows`), a start for the next program of these rows, and
+    ``interior_restarted`` whether the method had to start again on every row.
     """
 
     status: str
@@ -1179,6 +1180,7 @@ class LpSolution:
     order: Optional[np.ndarray] = None
     interior: str = ''
     interior_rows: Optional[np.ndarray] = None
+    interior_restarted: bool = False
 
 
 def _column_largest(lp: LinearProgram) -> np.ndarray:
@@ -1532,7 +1534,8 @@ def solve(lp: LinearProgram, options: SolverOptions = SolverOptions(),
             return LpSolution(status=INTERIOR_OPTIMAL, optimal=True, x=inner.x,
                               objective=float(lp.cost @ inner.x), iterations=0, basis=None,
                               solve_time=inner.solve_time, structure=lp.structure,
-                              interior=note, interior_rows=inner.rows)
+                              interior=note, interior_rows=inner.rows,
+                              interior_restarted=inner.restarted)
         if inner.converged:
             result = _solve(lp, options, None, inner.x, _INTERIOR_MARGIN, None, True,
                             binding=_INTERIOR_BINDING, stop=stop)

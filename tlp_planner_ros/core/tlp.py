@@ -163,7 +163,10 @@ class _Runner:
         rows, or more appended: (10) after (7), the rows between grid points after (10))
         starts the method on the rows near binding there (:func:`.ipm.rows_to_start`): the
         rows far from binding at the previous point (three quarters of the butterfly's
-        (10)) are left out from the start instead of after a dozen iterations.
+        (10)) are left out from the start instead of after a dozen iterations. Not after a
+        point whose own solve started again on every row: where the method's rule for
+        setting rows aside failed once, a start on the rows it kept failed too (fuzz seed 2:
+        every such start restarted).
         """
         warm = self._last is not None and continues(self._last.structure, lp.structure)
         if self.points_only and not warm:
@@ -171,7 +174,7 @@ class _Runner:
         start = None
         point = self._last_point
         if (interior and not warm and not vertex and point is not None
-                and point.interior_rows is not None
+                and point.interior_rows is not None and not point.interior_restarted
                 and continues(point.structure, lp.structure)):
             start = rows_to_start(lp, point.x, point.interior_rows)
         result = solve(lp, self.options, warm_start=self._last if warm else None,
