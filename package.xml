@@ -29,6 +29,7 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>pinocchio</exec_depend>
   <exec_depend>example-robot-data</exec_depend>
   <!-- HiGHS LP solver: a pip-only dependency (PyPI package "highspy"); rosdep has

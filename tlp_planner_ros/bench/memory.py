@@ -12,29 +12,12 @@ memory). A subprocess keeps earlier runs from raising the high-water mark.
 from __future__ import annotations
 
 import json
-import resource
 import subprocess
 import sys
 import tracemalloc
 from typing import Any, Optional
 
-
-def _rss_mib() -> float:
-    """
-    Return this process's peak resident set size in MiB.
-
-    Linux's ``VmHWM`` (the high-water mark of this address space) where available:
-    ``ru_maxrss`` keeps the parent's peak across fork and exec, so a subprocess of a large
-    benchmark would start from the parent's figure. Elsewhere ``ru_maxrss`` (KiB).
-    """
-    try:
-        with open('/proc/self/status', encoding='ascii') as handle:
-            for line in handle:
-                if line.startswith('VmHWM:'):
-                    return float(line.split()[1]) / 1024.0
-    except OSError:
-        pass
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+from ..offline.cli import peak_memory
 
 
 def measure_here(method_name: str, grid_points: int) -> dict[str, Any]:
@@ -47,12 +30,12 @@ def measure_here(method_name: str, grid_points: int) -> dict[str, Any]:
     if reason is not None:
         return {'method': method_name, 'grid_points': grid_points, 'skipped': reason}
     case = butterfly(grid_points)
-    before = _rss_mib()
+    before = peak_memory()
     tracemalloc.start()
     attempt = method.run(case.problem)
     _, python_peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
-    after = _rss_mib()
+    after = peak_memory()
     return {'method': method_name, 'grid_points': grid_points, 'feasible': attempt.feasible,
             'rss_before_mib': before, 'rss_peak_mib': after,
             'rss_increase_mib': max(0.0, after - before),

@@ -83,7 +83,8 @@ def _feedrate_bound(problem: PlanningProblem, geometry: PathSamples) -> Optional
     """Return the bound V^2 / |q'|^2 on a of a tangential feedrate limit, or None."""
     if problem.limits.feedrate is None:
         return None
-    return FeedrateConstraint(problem.limits.feedrate).velocity_bound(geometry)
+    return FeedrateConstraint(problem.limits.feedrate,
+                              problem.limits.feedrate_axes).velocity_bound(geometry)
 
 
 def copp_chain(problem: PlanningProblem, geometry: PathSamples,

@@ -12,6 +12,7 @@ from typing import Optional, Sequence, Union
 
 import numpy as np
 
+from .paths.base import AxisSubset, Path
 from .validation import axis_vector
 
 ArrayLike = Union[float, Sequence[float], np.ndarray]
@@ -32,7 +33,9 @@ class Limits:
 
     Upper bounds must be positive and lower bounds negative (the machine must be able to
     move arbitrarily slowly, the paper's f > 0 assumption). ``feedrate`` bounds the norm of
-    the axis velocity vector (a tangential feedrate for machine tools).
+    the velocity vector of the axes ``feedrate_axes`` (a tangential feedrate for machine
+    tools; empty: every axis, as for a 3-axis machine; the translational axes of a 5-axis
+    one, whose rotary axes have limits of their own).
     """
 
     dof: int
@@ -46,6 +49,7 @@ class Limits:
     torque_lower: Optional[np.ndarray] = None
     feedrate: Optional[float] = None
     axis_names: tuple[str, ...] = field(default=())
+    feedrate_axes: tuple[int, ...] = field(default=())
 
     def __post_init__(self) -> None:
         """Validate shapes and signs; raise ValueError naming the offending field and axis."""
@@ -76,6 +80,11 @@ class Limits:
                 raise ValueError('feedrate: expected a positive finite limit, got '
                                  f'{self.feedrate!r}')
             object.__setattr__(self, 'feedrate', feedrate)
+        axes = tuple(int(axis) for axis in self.feedrate_axes)
+        if any(not 0 <= axis < self.dof for axis in axes) or len(set(axes)) != len(axes):
+            raise ValueError(f'feedrate_axes: expected distinct axes in 0..{self.dof - 1}, '
+                             f'got {list(self.feedrate_axes)}')
+        object.__setattr__(self, 'feedrate_axes', axes)
         if self.axis_names and len(self.axis_names) != self.dof:
             raise ValueError(f'axis_names: expected {self.dof} names, got {len(self.axis_names)}')
         object.__setattr__(self, 'axis_names', tuple(self.axis_names))
@@ -84,7 +93,8 @@ class Limits:
     def symmetric(cls, dof: int, velocity: Optional[ArrayLike] = None,
                   acceleration: Optional[ArrayLike] = None, jerk: Optional[ArrayLike] = None,
                   torque: Optional[ArrayLike] = None, feedrate: Optional[float] = None,
-                  axis_names: Sequence[str] = ()) -> 'Limits':
+                  axis_names: Sequence[str] = (), feedrate_axes: Sequence[int] = ()
+                  ) -> 'Limits':
         """Build limits with lower bound = -upper bound for every kind given."""
         values = {}
         for kind, value in (('velocity', velocity), ('acceleration', acceleration),
@@ -92,7 +102,8 @@ class Limits:
             upper = _axis_array(kind, value, dof)
             values[f'{kind}_upper'] = upper
             values[f'{kind}_lower'] = None if upper is None else -upper
-        return cls(dof=dof, feedrate=feedrate, axis_names=tuple(axis_names), **values)
+        return cls(dof=dof, feedrate=feedrate, axis_names=tuple(axis_names),
+                   feedrate_axes=tuple(feedrate_axes), **values)
 
     def bounds(self, kind: str) -> Optional[tuple[np.ndarray, np.ndarray]]:
         """Return (upper, lower) arrays for ``kind`` in LIMIT_KINDS, or None when unlimited."""
@@ -115,6 +126,19 @@ class Limits:
         if self.feedrate is not None:
             changes['feedrate'] = self.feedrate * float(velocity)
         return replace(self, **changes)
+
+    def feed(self, values: np.ndarray) -> np.ndarray:
+        """Return the columns of ``values`` (..., n) whose norm the feedrate bounds."""
+        return values[..., list(self.feedrate_axes)] if self.feedrate_axes else values
+
+    def feed_path(self, path: Path) -> Path:
+        """Return ``path`` reduced to the axes whose norm the feedrate bounds."""
+        return AxisSubset(path, self.feedrate_axes) if self.feedrate_axes else path
+
+    def feed_limits(self, kind: str) -> Optional[tuple[np.ndarray, np.ndarray]]:
+        """Return (upper, lower) of ``kind`` on the feedrate's axes, or None when unlimited."""
+        bounds = self.bounds(kind)
+        return None if bounds is None else (self.feed(bounds[0]), self.feed(bounds[1]))
 
     def axis_label(self, axis: int) -> str:
         """Human-readable axis name for messages: the joint name when known, else its index."""

@@ -40,7 +40,8 @@ class Verification:
     value to limit over all samples and axes (a positive value over the upper limit, a
     negative one over the lower limit, 0.0 for a zero value, inf for a non-finite value),
     or None when that kind is unlimited (torque also needs a robot model). ``peaks`` tells
-    where each occurs. ``feedrate_max`` is the largest norm of the joint velocity vector;
+    where each occurs. ``feedrate_max`` is the largest norm of the velocity vector (over
+    ``Limits.feedrate_axes``);
     ``feedrate_overshoot`` is max(0, feedrate_max / V - 1) for a feedrate limit V, else None.
     """
 
@@ -156,9 +157,9 @@ def _kind_values(arrays: dict[str, np.ndarray], limits: Limits,
         yield kind, data, bounds[0], bounds[1]
 
 
-def _speed(qd: np.ndarray) -> np.ndarray:
-    """Return the norm of each sample's joint velocity vector (inf where not finite)."""
-    speed = np.linalg.norm(qd, axis=1)
+def _speed(qd: np.ndarray, limits: Limits) -> np.ndarray:
+    """Return each sample's feedrate, the norm over the feedrate's axes (inf if not finite)."""
+    speed = np.linalg.norm(limits.feed(qd), axis=1)
     return np.where(np.isfinite(speed), speed, np.inf)
 
 
@@ -186,7 +187,7 @@ def verify(trajectory: SampledTrajectory, limits: Limits,
     for kind, data, upper, lower in _kind_values(arrays, limits, robot):
         peaks[kind] = _peak(data, upper, lower, arrays['t'])
         ratios[kind] = peaks[kind].ratio
-    speed = _speed(arrays['qd'])
+    speed = _speed(arrays['qd'], limits)
     k = int(np.argmax(speed))
     overshoot = None
     if limits.feedrate is not None:
@@ -244,5 +245,5 @@ def sample_excess(trajectory: SampledTrajectory, limits: Limits,
     for _, data, upper, lower in _kind_values(arrays, limits, robot):
         np.maximum(worst, _ratios(data, upper, lower).max(axis=1) - 1.0, out=worst)
     if limits.feedrate is not None:
-        np.maximum(worst, _speed(arrays['qd']) / limits.feedrate - 1.0, out=worst)
+        np.maximum(worst, _speed(arrays['qd'], limits) / limits.feedrate - 1.0, out=worst)
     return worst

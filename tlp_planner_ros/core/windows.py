@@ -39,7 +39,7 @@ from .timing.profile import sample_times
 from .timing.timeline import sample_at, Timeline
 from .timing.trajectory import SampledTrajectory
 from .validation import number, whole
-from .verify import Verification, verify
+from .verify import merged, Verification, verify
 
 
 @dataclass(frozen=True)
@@ -98,6 +98,39 @@ class Chunk:
         return self.commit == self.last
 
 
+@dataclass
+class Progress:
+    """
+    What a windowed plan has produced so far, for its summary (:meth:`add` each chunk).
+
+    ``planning_time`` is the whole pipeline of every window (programs, sampling,
+    verification; not what the caller does with the samples), ``first_output_time`` the
+    time from the start to the first chunk. ``motion_time`` is the time of the last sample
+    so far: the duration of the sampled trajectory once the last chunk is in.
+    """
+
+    grid_points: int
+    windows: int = 0
+    samples: int = 0
+    motion_time: float = 0.0
+    planning_time: float = 0.0
+    first_output_time: Optional[float] = None
+    committed: int = 0
+    verification: Optional[Verification] = None
+
+    def add(self, chunk: 'Chunk') -> None:
+        """Count ``chunk`` in."""
+        self.windows += 1
+        self.samples += len(chunk.trajectory)
+        self.motion_time = chunk.trajectory.duration
+        self.planning_time += chunk.planning_time
+        if self.first_output_time is None:
+            self.first_output_time = chunk.planning_time
+        self.committed = chunk.commit
+        self.verification = chunk.verification if self.verification is None else merged(
+            [self.verification, chunk.verification])
+
+
 class WindowFailed(Exception):
     """A window has no plan: ``result`` says why (``index``, grid points ``first``-``last``)."""
 
@@ -116,16 +149,17 @@ def stopping_distance(limits: Limits) -> Optional[float]:
 
     The top speed is the feedrate limit, else the norm of the axis velocity limits; the
     deceleration and its jerk are the smallest axis limits (along any direction the
-    tangential limit is at least the smallest axis one): v^2 / (2 A) + v A / (2 J).
+    tangential limit is at least the smallest axis one): v^2 / (2 A) + v A / (2 J). With
+    ``Limits.feedrate_axes`` all of it is on those axes, and so is the arc length.
     """
-    velocity = limits.bounds('velocity')
-    acceleration = limits.bounds('acceleration')
+    velocity = limits.feed_limits('velocity')
+    acceleration = limits.feed_limits('acceleration')
     if acceleration is None or (velocity is None and limits.feedrate is None):
         return None
     top = limits.feedrate if limits.feedrate is not None else float(
         np.linalg.norm(np.maximum(velocity[0], -velocity[1])))
     decelerate = float(np.min(np.minimum(acceleration[0], -acceleration[1])))
-    jerk = limits.bounds('jerk')
+    jerk = limits.feed_limits('jerk')
     distance = top * top / (2.0 * decelerate)
     if jerk is not None:
         distance += top * decelerate / (2.0 * float(np.min(np.minimum(jerk[0], -jerk[1]))))
@@ -218,7 +252,7 @@ def _points_covering(problem: PlanningProblem, grid: np.ndarray, last: int, leng
     """Return how many grid points back from ``last`` cover ``length`` of arc (axis norm)."""
     low = first
     while True:
-        q = problem.path.evaluate(grid[low:last + 1]).q
+        q = problem.limits.feed(problem.path.evaluate(grid[low:last + 1]).q)
         arc = np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1)[::-1])
         reached = np.flatnonzero(arc >= length)
         if reached.size:

@@ -2,14 +2,22 @@
 ``tlp_plan``: plan from a request file offline (no ROS needed), or through a running node.
 
     tlp_plan REQUEST.yaml|PATH.npz [--json SUMMARY.json] [--trajectory TRAJECTORY.npz|.csv]
-             [--method tlp|lp|second-order] [--grid-points N] [--plot PLOT.png]
+             [--method tlp|lp|second-order] [--grid-points N] [--window-points N]
+             [--plot PLOT.png]
     tlp_plan REQUEST.yaml --service [/tlp_planner/plan] [--timeout S]
              [--velocity-scaling F] [--acceleration-scaling F] [--jerk-scaling F]
              [--torque-scaling F] [--json ...] [--trajectory ...] [--plot ...]
 
 The JSON summary holds ``feasible``, ``message``, ``motion_time``, ``planning_time`` (the
 whole pipeline), ``grid_points``, ``ilm_steps``, ``utilisation`` (per kind, from the same
-verification the service reports) and ``method``, plus diagnostics. The exit status is 0
+verification the service reports) and ``method``, plus diagnostics, ``windows``,
+``first_output_time`` (to the first samples) and ``peak_memory`` (the process's peak
+resident set, MiB).
+
+A path of more than :data:`AUTO_WINDOW_POINTS` grid points is planned window by window
+(:func:`.core.windows.plan_in_windows`, ``--window-points`` to choose, 0 for one window):
+samples go to the trajectory file as each window commits them, memory is bounded by the
+window, and a progress bar shows on a terminal for plans over two seconds. The exit status is 0
 for a plan, 1 for an infeasible problem, 2 for invalid input and 4 for an internal error
 (a bug: the traceback is printed).
 
@@ -34,6 +42,9 @@ EXIT_INVALID = 2
 EXIT_INTERNAL = 4
 EXIT_UNREACHABLE = 3
 
+#: Paths with more grid points are planned window by window unless --window-points says.
+AUTO_WINDOW_POINTS = 4000
+
 
 def _parser() -> argparse.ArgumentParser:
     """Command-line interface."""
@@ -48,6 +59,9 @@ def _parser() -> argparse.ArgumentParser:
                         help="planning method (default: the request's, else tlp)")
     parser.add_argument('--grid-points', type=int, metavar='N',
                         help="grid points (default: the request's)")
+    parser.add_argument('--window-points', type=int, metavar='N',
+                        help='grid points per window of a long path (default: windows of '
+                        f'2000 above {AUTO_WINDOW_POINTS} grid points; 0: one window)')
     parser.add_argument('--refine-rounds', type=int, metavar='R',
                         help='rounds of grid refinement where the samples exceed a limit by '
                         "more than 0.2 %% (default: the request's, else 3; 0: none)")
@@ -74,9 +88,10 @@ def _summary_text(summary: dict) -> str:
     lines = [summary['message']]
     if summary['feasible']:
         lines.append(f"motion time    {summary['motion_time']:.4f} s")
+        steps = f", {summary['ilm_steps']} ILM steps" if 'ilm_steps' in summary else ''
         lines.append(f"planning time  {summary['planning_time'] * 1e3:.1f} ms "
-                     f"({summary['grid_points']} grid points, method {summary['method']}, "
-                     f"{summary['ilm_steps']} ILM steps)")
+                     f"({summary['grid_points']} grid points, method {summary['method']}"
+                     f'{steps})')
         for kind, value in summary['utilisation'].items():
             if value is not None:
                 lines.append(f'{kind:<19}{value:.4f}')
@@ -101,6 +116,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         if args.reject_excess is not None:
             options = replace(options, reject_excess=args.reject_excess or None)
         options.validate()
+        windows = _windows(problem, options, args.window_points)
+        if windows is not None:
+            return _windowed_main(args, problem, options, windows)
         result = plan(problem, options)
     except (ValueError, FileNotFoundError) as error:
         print(f'tlp_plan: invalid request: {error}', file=sys.stderr)
@@ -116,6 +134,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
               'with the request file', file=sys.stderr)
         return EXIT_INTERNAL
     summary = result.summary()
+    summary.update(windows=1, first_output_time=result.planning_time,
+                   peak_memory=peak_memory())
     summary['name'] = problem.name
     summary['joint_names'] = list(problem.limits.axis_names)
     print(_summary_text(summary))
@@ -129,6 +149,105 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         plot_trajectory(result.trajectory, problem.limits, args.plot,
                         title=f'{problem.name}: {result.message}', robot=problem.robot)
     return EXIT_OK if result.feasible else EXIT_INFEASIBLE
+
+
+def peak_memory() -> float:
+    """
+    Return this process's peak resident set size so far, MiB.
+
+    Linux's ``VmHWM`` (the high-water mark of this address space) where available:
+    ``ru_maxrss`` keeps the parent's peak across fork and exec, so a ``tlp_plan`` started by
+    a large process would report that process's figure. Elsewhere ``ru_maxrss`` (KiB).
+    """
+    try:
+        with open('/proc/self/status', encoding='ascii') as handle:
+            for line in handle:
+                if line.startswith('VmHWM:'):
+                    return float(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    import resource
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def _windows(problem, options, window_points: Optional[int]):
+    """Return the WindowOptions to plan with, or None for one window (a short path)."""
+    from ..core.planner import problem_grid
+    from ..core.windows import WindowOptions
+    if window_points is None:
+        if problem_grid(problem, options).size <= AUTO_WINDOW_POINTS:
+            return None
+        return WindowOptions()
+    if window_points == 0:
+        return None
+    windows = WindowOptions(window_points=window_points)
+    windows.validate()
+    return windows
+
+
+def _windowed_main(args: argparse.Namespace, problem, options, windows) -> int:
+    """Plan window by window, streaming the samples to ``--trajectory`` as they come."""
+    from tqdm import tqdm
+
+    from ..core.planner import problem_grid
+    from ..core.windows import plan_in_windows, Progress, WindowFailed
+    from .plotting import plot_trajectory, Thinned
+    from .writers import open_writer
+
+    names = list(problem.limits.axis_names) or [f'axis{i}' for i in range(problem.path.dof)]
+    points = problem_grid(problem, options).size
+    progress = Progress(grid_points=points)
+    writer = open_writer(args.trajectory, names) if args.trajectory else None
+    thinned = Thinned() if args.plot else None
+    failure = None
+    bar = tqdm(total=points - 1, unit='pt', desc='tlp_plan', delay=2.0, leave=False,
+               file=sys.stderr)
+    try:
+        for chunk in plan_in_windows(problem, options, windows):
+            progress.add(chunk)
+            bar.update(chunk.commit - chunk.first)
+            if writer is not None:
+                writer.write(chunk.trajectory)
+            if thinned is not None:
+                thinned.add(chunk.trajectory)
+    except WindowFailed as error:
+        failure = error
+    except BaseException:
+        if writer is not None:
+            writer.discard()
+        raise
+    finally:
+        bar.close()
+    summary = {'feasible': failure is None, 'method': options.method, 'name': problem.name,
+               'grid_points': points, 'windows': progress.windows,
+               'motion_time': progress.motion_time if failure is None else None,
+               'planning_time': progress.planning_time,
+               'first_output_time': progress.first_output_time,
+               'samples': progress.samples, 'peak_memory': peak_memory(),
+               'utilisation': progress.verification.as_dict() if progress.verification
+               else {}, 'joint_names': names}
+    if failure is not None:
+        if writer is not None:
+            writer.discard()
+        summary['message'] = f'infeasible: {failure}'
+    else:
+        if writer is not None:
+            writer.close()
+        summary['message'] = (f'planned in {progress.windows} windows of at most '
+                              f'{windows.window_points} grid points')
+    print(_summary_text(summary))
+    if summary['feasible']:
+        print(f'windows        {progress.windows}, first output after '
+              f'{progress.first_output_time * 1e3:.1f} ms, peak memory '
+              f"{summary['peak_memory']:.0f} MiB")
+    if args.json:
+        with open(args.json, 'w') as handle:
+            json.dump(summary, handle, indent=2)
+    if failure is None and thinned is not None:
+        plot_trajectory(thinned.trajectory(), problem.limits, args.plot, robot=problem.robot,
+                        title=f'{problem.name}: {summary["message"]} (every '
+                        f'{thinned.stride}. sample)')
+    return EXIT_OK if failure is None else EXIT_INFEASIBLE
 
 
 def _service_main(args: argparse.Namespace) -> int:

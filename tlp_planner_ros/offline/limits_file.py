@@ -8,6 +8,9 @@ Two formats for limits are accepted:
       limits: {velocity: [2.0, ...], acceleration: 10.0, jerk: {upper: 40, lower: -30},
                torque: 25.0, feedrate: 100.0}
 
+  ``feedrate_axes`` (axis names or indices) limits the feedrate to some axes, the
+  translational ones of a 5-axis machine: ``feedrate_axes: [x, y, z]``.
+
 * MoveIt's ``joint_limits.yaml``, so an existing file can be reused::
 
       joint_limits:
@@ -68,7 +71,7 @@ def limits_from_mapping(data: Optional[Mapping[str, Any]], joint_names: Sequence
         raise ValueError(f'{field}: expected a mapping of limit kinds, got {data!r}')
     data = dict(data or {})
     dof = len(joint_names)
-    known = set(LIMIT_KINDS) | {'feedrate', 'joint_limits'}
+    known = set(LIMIT_KINDS) | {'feedrate', 'feedrate_axes', 'joint_limits'}
     unknown = set(data) - known
     if unknown:
         raise ValueError(f'{field}: unknown keys {sorted(unknown)}; expected any of '
@@ -85,7 +88,27 @@ def limits_from_mapping(data: Optional[Mapping[str, Any]], joint_names: Sequence
     if moveit is not None:
         _apply_moveit(moveit, joint_names, values, f'{field}.joint_limits')
     feedrate = data.get('feedrate', defaults.feedrate if defaults is not None else None)
-    return Limits(dof=dof, feedrate=feedrate, axis_names=tuple(joint_names), **values)
+    axes = defaults.feedrate_axes if defaults is not None else ()
+    if data.get('feedrate_axes') is not None:
+        axes = feed_axes(f'{field}.feedrate_axes', data['feedrate_axes'], joint_names)
+    return Limits(dof=dof, feedrate=feedrate, axis_names=tuple(joint_names),
+                  feedrate_axes=axes, **values)
+
+
+def feed_axes(field: str, value: Any, names: Sequence[str]) -> tuple[int, ...]:
+    """Return the axis indices of a list of axis names or indices (ValueError naming one)."""
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+        raise ValueError(f'{field}: expected a list of axis names or indices, got {value!r}')
+    axes = []
+    for entry in value:
+        if isinstance(entry, str) and entry in names:
+            axes.append(list(names).index(entry))
+        elif isinstance(entry, int) and not isinstance(entry, bool) and 0 <= entry < len(names):
+            axes.append(entry)
+        else:
+            raise ValueError(f'{field}: {entry!r} is not an axis (expected one of '
+                             f'{list(names)} or an index below {len(names)})')
+    return tuple(axes)
 
 
 def _apply_moveit(moveit: Any, joint_names: Sequence[str], values: dict,

@@ -37,7 +37,7 @@ def plot_trajectory(trajectory: SampledTrajectory, limits: Limits, path: str,
                                                       trajectory.qdd)))
     figure, axes = plt.subplots(1 + len(rows), 1, figsize=(10, 2.5 * (1 + len(rows))),
                                 sharex=True)
-    feedrate = np.linalg.norm(trajectory.qd, axis=1)
+    feedrate = np.linalg.norm(limits.feed(trajectory.qd), axis=1)
     axes[0].plot(t, feedrate, color='tab:blue', label='|qd| (feedrate)')
     if limits.feedrate is not None:
         axes[0].axhline(limits.feedrate, color='k', linestyle='--', label='feedrate limit')
@@ -64,3 +64,48 @@ def plot_trajectory(trajectory: SampledTrajectory, limits: Limits, path: str,
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)
+
+
+class Thinned:
+    """
+    Every k-th sample of a long motion, k doubling as needed: at most ``limit`` kept.
+
+    A plot of a motion planned window by window needs all of it at once; this keeps a
+    bounded subset of the chunks' samples (:meth:`add`) and gives it back as one
+    trajectory (:meth:`trajectory`).
+    """
+
+    def __init__(self, limit: int = 200_000) -> None:
+        """Keep at most ``limit`` samples."""
+        self.limit = int(limit)
+        self.stride = 1
+        self._seen = 0
+        self._parts: list[SampledTrajectory] = []
+        self._kept = 0
+
+    def add(self, trajectory: SampledTrajectory) -> None:
+        """Keep every ``stride``-th sample of the motion from ``trajectory`` (a next chunk)."""
+        first = (-self._seen) % self.stride
+        self._seen += len(trajectory)
+        part = _every(trajectory, first, self.stride)
+        self._parts.append(part)
+        self._kept += len(part)
+        while self._kept > self.limit:
+            self.stride *= 2
+            whole = self.trajectory()
+            self._parts = [_every(whole, 0, 2)]
+            self._kept = len(self._parts[0])
+
+    def trajectory(self) -> SampledTrajectory:
+        """Return the samples kept, as one trajectory."""
+        names = ('t', 'q', 'qd', 'qdd', 'qddd', 's', 'sd', 'sdd', 'sddd')
+        return SampledTrajectory(**{name: np.concatenate([getattr(part, name)
+                                                          for part in self._parts])
+                                    for name in names})
+
+
+def _every(trajectory: SampledTrajectory, first: int, stride: int) -> SampledTrajectory:
+    """Return the samples first, first + stride, ... of ``trajectory``."""
+    names = ('t', 'q', 'qd', 'qdd', 'qddd', 's', 'sd', 'sdd', 'sddd')
+    return SampledTrajectory(**{name: getattr(trajectory, name)[first::stride]
+                                for name in names})

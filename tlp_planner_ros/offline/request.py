@@ -3,8 +3,9 @@ Planning requests from files: a YAML request, or a pre-sampled path in an NPZ fi
 
 YAML request (every key optional except a path: ``waypoints`` or ``case``)::
 
-    case: franka            # a reference case: butterfly or franka (its path and limits;
-                            # robot, waypoints, start, goal, limits, config are then refused)
+    case: franka            # a reference case (its path and limits; robot, waypoints, start,
+                            # goal, limits, config are then refused): butterfly, franka, or a
+                            # long pass of core.cases, mold (1 h), mold-3h, blade, seam
     robot: franka_panda     # or {urdf: PATH, joint_names: [...]}; needed for torque limits
     joint_names: [...]      # names of the axes (default: the robot's, else axis0, axis1, ..)
     waypoints: [[...], ...] # joint positions; the first is where the motion starts
@@ -21,7 +22,8 @@ YAML request (every key optional except a path: ``waypoints`` or ``case``)::
 
 NPZ path: ``s`` (grid, increasing), ``q``, ``dq``, ``ddq``, ``dddq`` (grid x axes,
 derivatives with respect to s), per-axis ``vmax``, ``vmin``, ``amax``, ``amin``, ``jmax``,
-``jmin``, optional ``feedrate_max`` and joint-space ``start_velocity``,
+``jmin``, optional ``feedrate_max`` (with ``feedrate_axes``, the indices of the axes it
+bounds), and joint-space ``start_velocity``,
 ``start_acceleration``, ``goal_velocity``, ``goal_acceleration``. The plan uses exactly the
 given grid.
 """
@@ -35,6 +37,7 @@ from typing import Any, Mapping, Optional
 import numpy as np
 
 from .limits_file import limits_from_mapping
+from .writers import open_writer
 from ..core.limits import Limits
 from ..core.planner import PlannerOptions
 from ..core.problem import BoundaryState, PlanningProblem
@@ -198,10 +201,14 @@ def problem_from_mapping(data: Mapping[str, Any], base: FilePath = FilePath('.')
 def _case(name: str, options: PlannerOptions) -> PlanningProblem:
     """Build a reference case by name."""
     from ..core import cases
-    builders = {'butterfly': cases.butterfly_case, 'franka': cases.franka_case}
+    points = options.grid_points or 1000
+    builders = {'butterfly': lambda: cases.butterfly_case(points),
+                'franka': lambda: cases.franka_case(points),
+                'mold': cases.mold_case, 'mold-3h': lambda: cases.mold_case(lines=2000),
+                'blade': cases.blade_case, 'seam': cases.franka_seam_case}
     if name not in builders:
         raise ValueError(f'case: expected one of {sorted(builders)}, got {name!r}')
-    return builders[name](options.grid_points or 1000)
+    return builders[name]()
 
 
 def _joint_request(data: Mapping[str, Any], base: FilePath, holding: bool = True
@@ -275,7 +282,11 @@ def problem_from_npz(path: FilePath) -> PlanningProblem:
             raise ValueError(f'feedrate_max: expected one positive finite number, got '
                              f'{feedrate.tolist()}')
         feedrate = float(feedrate.item())
-    limits = Limits(dof=sampled.dof, feedrate=feedrate, **bounds)
+    axes = arrays.get('feedrate_axes', np.zeros(0))
+    if axes.ndim != 1 or not np.all(axes == np.round(axes)):
+        raise ValueError(f'feedrate_axes: expected a list of axis indices, got {axes.tolist()}')
+    limits = Limits(dof=sampled.dof, feedrate=feedrate,
+                    feedrate_axes=tuple(int(axis) for axis in axes), **bounds)
     start = BoundaryState(arrays.get('start_velocity'), arrays.get('start_acceleration'))
     goal = BoundaryState(arrays.get('goal_velocity'), arrays.get('goal_acceleration'))
     return PlanningProblem(path=sampled, limits=limits, start=start, goal=goal,
@@ -300,11 +311,5 @@ def _npz_limit(key: str, value: np.ndarray, dof: int, sign: float) -> np.ndarray
 def write_trajectory(path: str, trajectory, joint_names: Optional[list] = None) -> None:
     """Save a sampled trajectory as NPZ (t, q, qd, qdd, qddd, s) or CSV (t, q, qd, qdd)."""
     names = list(joint_names or [f'axis{i}' for i in range(trajectory.dof)])
-    if str(path).endswith('.csv'):
-        header = ','.join(['t'] + [f'{kind}_{name}' for kind in ('q', 'qd', 'qdd')
-                                   for name in names])
-        table = np.column_stack([trajectory.t, trajectory.q, trajectory.qd, trajectory.qdd])
-        np.savetxt(path, table, delimiter=',', header=header, comments='', fmt='%.10g')
-        return
-    np.savez(path, t=trajectory.t, q=trajectory.q, qd=trajectory.qd, qdd=trajectory.qdd,
-             qddd=trajectory.qddd, s=trajectory.s, joint_names=np.array(names))
+    with open_writer(path, names) as writer:
+        writer.write(trajectory)

@@ -37,17 +37,19 @@ class AxisVelocityConstraint(Constraint):
 
 
 class FeedrateConstraint(Constraint):
-    """Tangential feedrate |q'| s-dot <= V, as a bound on a (1b)."""
+    """Tangential feedrate |q'| s-dot <= V, as a bound on a (1b), over some or all axes."""
 
     kind = 'feedrate'
 
-    def __init__(self, feedrate: float) -> None:
-        """Maximum norm of the axis velocity vector."""
+    def __init__(self, feedrate: float, axes: Sequence[int] = ()) -> None:
+        """Maximum norm of the velocity vector of ``axes`` (empty: every axis)."""
         self.feedrate = float(feedrate)
+        self.axes = list(axes)
 
     def velocity_bound(self, path: PathSamples) -> np.ndarray:
         """Bound a by V^2 / |q'|^2."""
-        speed2 = np.einsum('ij,ij->i', path.dq, path.dq)
+        dq = path.dq[:, self.axes] if self.axes else path.dq
+        speed2 = np.einsum('ij,ij->i', dq, dq)
         with np.errstate(divide='ignore'):
             return np.where(speed2 > 0.0, self.feedrate ** 2 / np.where(speed2 > 0, speed2, 1),
                             np.inf)
@@ -103,7 +105,7 @@ def kinematic_constraints(limits: Limits) -> list[Constraint]:
     if limits.bounds('velocity') is not None:
         constraints.append(AxisVelocityConstraint(*limits.bounds('velocity')))
     if limits.feedrate is not None:
-        constraints.append(FeedrateConstraint(limits.feedrate))
+        constraints.append(FeedrateConstraint(limits.feedrate, limits.feedrate_axes))
     if limits.bounds('acceleration') is not None:
         constraints.append(AxisAccelerationConstraint(*limits.bounds('acceleration'), names))
     if limits.bounds('jerk') is not None:

@@ -152,3 +152,28 @@ class Stretch(Path):
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Return q and its time derivatives along s(t), by the path's own way."""
         return self.path.motion(evaluation_points(s, self.domain), sd, sdd, sddd)
+
+
+class AxisSubset(Path):
+    """Some axes of another path (the translational axes of a 5-axis tool path, say)."""
+
+    def __init__(self, path: Path, axes: Sequence[int]) -> None:
+        """View the columns ``axes`` of ``path``."""
+        self.path = path
+        self.axes = np.asarray(axes, dtype=int)
+
+    @property
+    def dof(self) -> int:
+        """Return the number of axes kept."""
+        return int(self.axes.size)
+
+    @property
+    def domain(self) -> tuple[float, float]:
+        """Return the path's domain."""
+        return self.path.domain
+
+    def evaluate(self, s: np.ndarray) -> PathSamples:
+        """Return the kept columns of the path's samples at ``s``."""
+        whole = self.path.evaluate(s)
+        return PathSamples(whole.s, whole.q[:, self.axes], whole.dq[:, self.axes],
+                           whole.ddq[:, self.axes], whole.dddq[:, self.axes])

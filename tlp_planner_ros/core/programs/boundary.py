@@ -235,8 +235,8 @@ def check_joint_states(limits: Limits, start: BoundaryState, goal: BoundaryState
                 raise ValueError(f'{where} {kind} of joint {limits.axis_label(axis)} is '
                                  f'{vector[axis]:.6g}, beyond its limit {limit:.6g}')
         if limits.feedrate is not None and state.velocity is not None:
-            speed = float(np.linalg.norm(_vector(f'{where} velocity', state.velocity,
-                                                 limits.dof)))
+            speed = float(np.linalg.norm(limits.feed(_vector(f'{where} velocity',
+                                                             state.velocity, limits.dof))))
             if speed > limits.feedrate * (1.0 + relative_tolerance):
                 raise ValueError(f'{where} feedrate {speed:.6g} exceeds the feedrate limit '
                                  f'{limits.feedrate:.6g}')

@@ -334,3 +334,19 @@ def panda_limits(robot: Optional[RobotModel] = None) -> Limits:
                             jerk=PANDA_CASE_JERK,
                             torque=np.minimum(PANDA_CASE_TORQUE, robot.effort_limit),
                             axis_names=robot.joint_names)
+
+
+def panda_robot_limits(robot: Optional[RobotModel] = None) -> Limits:
+    """
+    Return the Panda's own limits (the node's defaults), symmetric per joint.
+
+    Velocity and torque: the URDF's. Acceleration and jerk: :data:`PANDA_ACCELERATION` and
+    :data:`PANDA_JERK` (:data:`PANDA_LIMITS_SOURCE`).
+    """
+    robot = robot or RobotModel.franka_panda()
+    if robot.dof != len(PANDA_JERK):
+        raise ValueError(f'robot: expected the 7 Panda arm joints, got {robot.dof} joints')
+    return Limits.symmetric(robot.dof, velocity=robot.velocity_limit,
+                            acceleration=np.array(PANDA_ACCELERATION),
+                            jerk=np.array(PANDA_JERK), torque=robot.effort_limit,
+                            axis_names=robot.joint_names)

@@ -180,10 +180,10 @@ class Plateau:
 
 
 def tangential_limits(limits: Limits) -> tuple[float, float]:
-    """Tangential acceleration and jerk for the transitions: the smallest axis limits."""
+    """Tangential acceleration and jerk for the transitions: the feed axes' smallest limits."""
     values = []
     for kind in ('acceleration', 'jerk'):
-        bounds = limits.bounds(kind)
+        bounds = limits.feed_limits(kind)
         values.append(np.inf if bounds is None else float(min(np.min(bounds[0]),
                                                               np.min(-bounds[1]))))
     return values[0], values[1]
@@ -217,7 +217,8 @@ def remove_oscillations(profile: Profile, path: Path, limits: Limits, tolerance:
     feedrate = limits.feedrate
     acceleration, jerk = tangential_limits(limits)
     grid = profile.s
-    geometry = path.evaluate(grid)
+    feed = limits.feed_path(path)  # the feedrate, arc length and transitions are on these axes
+    geometry = feed.evaluate(grid)
     rho = np.linalg.norm(geometry.dq, axis=1)
     # d|q'|/ds = q'.q'' / |q'|; where the tangent vanishes (an end at rest of a path with
     # q' = 0 there, a reversal) the feedrate's rate rho1 s-dot^2 + rho s-ddot is taken as 0
@@ -248,7 +249,7 @@ def remove_oscillations(profile: Profile, path: Path, limits: Limits, tolerance:
         following = runs[index + 1][0] if index + 1 < len(runs) else grid.size - 1
         replacement = None
         for factor in (1.0, 0.8, 0.6):
-            replacement = _plateau(path, profile, times, grid_feedrate, tangential, feedrate,
+            replacement = _plateau(path, feed, profile, times, grid_feedrate, tangential, feedrate,
                                    jerk * factor, first, last, cursor, following, limits,
                                    check_rate, robot)
             if isinstance(replacement, tuple):
@@ -272,11 +273,17 @@ def _coasts_below(feedrate: float, acceleration: float, limit: float, jerk: floa
     return feedrate + acceleration * abs(acceleration) / (2.0 * jerk) <= limit
 
 
-def _plateau(path: Path, profile: Profile, times: np.ndarray, grid_feedrate: np.ndarray,
+def _plateau(path: Path, feed: Path, profile: Profile, times: np.ndarray,
+             grid_feedrate: np.ndarray,
              tangential: np.ndarray, feedrate: float, jerk: float, first: int, last: int,
              lowest: int, highest: int, limits: Limits, check_rate: float,
              robot: Optional['RobotModel'] = None):
-    """Build and check one replacement; return (entry, exit, piece) or the reason it fails."""
+    """
+    Build and check one replacement; return (entry, exit, piece) or the reason it fails.
+
+    ``feed`` is ``path`` on the feedrate's axes (the cruise's arc length); the checks run on
+    the whole ``path``.
+    """
     entry = first
     while entry > lowest and not _coasts_below(grid_feedrate[entry], tangential[entry],
                                                feedrate, jerk):
@@ -288,10 +295,10 @@ def _plateau(path: Path, profile: Profile, times: np.ndarray, grid_feedrate: np.
     if not (_coasts_below(grid_feedrate[entry], tangential[entry], feedrate, jerk)
             and _coasts_below(grid_feedrate[exit_], -tangential[exit_], feedrate, jerk)):
         return 'no grid point to start the transitions from below the feedrate limit'
-    if not np.all(np.linalg.norm(path.evaluate(profile.s[[entry, exit_]]).dq, axis=1) > 0.0):
+    if not np.all(np.linalg.norm(feed.evaluate(profile.s[[entry, exit_]]).dq, axis=1) > 0.0):
         # arc length does not give s there (ds / dsigma = 1 / |q'|)
         return "the path has no tangent (q' = 0) where the transitions would start"
-    arc = ArcLength(path, profile.s[entry:exit_ + 1])
+    arc = ArcLength(feed, profile.s[entry:exit_ + 1])
     f1, a1 = grid_feedrate[entry], tangential[entry]
     f2, a2 = grid_feedrate[exit_], tangential[exit_]
     d_in, j_in = reach_cruise(f1, a1, feedrate, jerk)
@@ -303,7 +310,7 @@ def _plateau(path: Path, profile: Profile, times: np.ndarray, grid_feedrate: np.
     motion = JerkSegments(durations=np.concatenate([d_in, [cruise / feedrate], d_out[::-1]]),
                           jerks=np.concatenate([j_in, [0.0], j_out[::-1]]),
                           position=0.0, feedrate=f1, acceleration=a1)
-    piece = PlateauPiece(path, arc, motion)
+    piece = PlateauPiece(feed, arc, motion)
     intervals = exit_ - entry
     knots = np.concatenate([[0.0], np.cumsum(motion.durations)])
     caps = np.full(motion.durations.size, CHECKS_PER_INTERVAL)
