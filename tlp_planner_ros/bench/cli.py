@@ -19,6 +19,7 @@ import time
 from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
+from tqdm import tqdm
 
 from . import plots, report, suite
 from .memory import measure_in_subprocess
@@ -158,38 +159,49 @@ def _run_cases(cases: Sequence[suite.Case], settings: Settings, rows: list[dict]
     """
     attempts: dict[tuple, Optional[Attempt]] = {}
     history: dict[str, list[tuple[int, float]]] = {}
-    for case in cases:
-        size = int(case.problem.grid_points)
-        if grid:  # (measurement, when it began) per method
-            measurements = []
-            for name in settings.methods:
-                began = time.perf_counter()
-                measurements.append((_grid_measurement(name, case, settings,
-                                                       history.get(name, [])), began))
-        else:
-            began = time.perf_counter()
-            plan = [(METHODS[name], *_counts(name, settings)) for name in settings.methods]
-            measurements = [(item, began) for item in suite.measure_together(plan, case)]
-        for name, (measurement, began) in zip(settings.methods, measurements):
-            item = suite.row(measurement)
-            if grid and item['feasible'] and item['planning_time_median']:
-                history.setdefault(name, []).append((size, item['planning_time_median']))
-            rows.append(item)
-            attempts[(case.case, case.seed, repr(sorted(case.params.items())), name)] = \
-                measurement.attempt
-            if item['skipped']:
-                status = f'skipped ({item["message"]})'
-            elif item['error']:
-                status = f'ERROR {item["error"]}'
-            elif item['feasible']:
-                status = (f'T = {item["motion_time"]:.4f} s, planning median '
-                          f'{1e3 * item["planning_time_median"]:.1f} ms')
-            else:
-                status = f'infeasible: {item["message"][:100]}'
-            params = {k: v for k, v in case.params.items() if k != 'window'}
-            log(f'  {case.case:<21} seed={case.seed!s:<4} {name:<13} {params} {status} '
-                f'[{time.perf_counter() - began:.1f} s]')
+    with tqdm(total=len(cases), unit='case', delay=2.0, leave=False,
+              disable=None) as bar:
+        for case in cases:
+            _run_case(case, settings, rows, log, grid, attempts, history)
+            bar.update()
     return attempts
+
+
+def _run_case(case: suite.Case, settings: Settings, rows: list[dict],
+              log: Callable[[str], None], grid: bool,
+              attempts: dict[tuple, Optional[Attempt]],
+              history: dict[str, list[tuple[int, float]]]) -> None:
+    """Measure every method on ``case`` (see :func:`_run_cases`)."""
+    size = int(case.problem.grid_points)
+    if grid:  # (measurement, when it began) per method
+        measurements = []
+        for name in settings.methods:
+            began = time.perf_counter()
+            measurements.append((_grid_measurement(name, case, settings,
+                                                   history.get(name, [])), began))
+    else:
+        began = time.perf_counter()
+        plan = [(METHODS[name], *_counts(name, settings)) for name in settings.methods]
+        measurements = [(item, began) for item in suite.measure_together(plan, case)]
+    for name, (measurement, began) in zip(settings.methods, measurements):
+        item = suite.row(measurement)
+        if grid and item['feasible'] and item['planning_time_median']:
+            history.setdefault(name, []).append((size, item['planning_time_median']))
+        rows.append(item)
+        attempts[(case.case, case.seed, repr(sorted(case.params.items())), name)] = \
+            measurement.attempt
+        if item['skipped']:
+            status = f'skipped ({item["message"]})'
+        elif item['error']:
+            status = f'ERROR {item["error"]}'
+        elif item['feasible']:
+            status = (f'T = {item["motion_time"]:.4f} s, planning median '
+                      f'{1e3 * item["planning_time_median"]:.1f} ms')
+        else:
+            status = f'infeasible: {item["message"][:100]}'
+        params = {k: v for k, v in case.params.items() if k != 'window'}
+        log(f'  {case.case:<21} seed={case.seed!s:<4} {name:<13} {params} {status} '
+            f'[{time.perf_counter() - began:.1f} s]')
 
 
 def _grid_measurement(name: str, case: suite.Case, settings: Settings,
@@ -405,7 +417,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         settings.seeds = list(range(args.seeds))
     if args.repeats is not None:
         settings.repeats = args.repeats
-    result = run_benchmark(settings, log=lambda text: print(text, flush=True),
+    result = run_benchmark(settings, log=lambda text: tqdm.write(text, file=sys.stdout),
                            plot_dir=plot_dir)
     write_outputs(result, out, results)
     print(f'wrote {out}' + (f' and {results}' if results else ''), flush=True)

@@ -201,7 +201,7 @@ def _windowed_main(args: argparse.Namespace, problem, options, windows) -> int:
     thinned = Thinned() if args.plot else None
     failure = None
     bar = tqdm(total=points - 1, unit='pt', desc='tlp_plan', delay=2.0, leave=False,
-               file=sys.stderr)
+               file=sys.stderr, disable=None)
     try:
         for chunk in plan_in_windows(problem, options, windows):
             progress.add(chunk)
