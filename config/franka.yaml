@@ -46,6 +46,8 @@ tlp_planner:
     replan_blend_attempts: 4            # an infeasible replan is retried with the blend doubled
     max_planning_time: 10.0             # s: a plan (service, idle topic request) still running after this long stops with TIMEOUT (0: no limit)
     max_trajectory_points: 600000       # a request whose trajectory would have more points (10 min at 1 kHz) is refused before sampling
+    chunk_waypoints: 500                # a joint path on the topic with more waypoints is planned in windows, published in chunks (0: never)
+    chunk_window_points: 2000           # grid points per window of such a path
     # Where the arm is: the plan in force while one executes, else the latest JointState if
     # fresh, else the end of the last trajectory.
     start_tolerance: 0.01               # rad: an idle topic request's first point must be this close to the arm, per joint

@@ -492,7 +492,8 @@ def test_grid_too_large_for_memory_rejected(no_solve, problem_points, option_poi
     """Refuse grid_points above the maximum (from the problem or the options) up front."""
     problem = replace(butterfly_case(), grid_points=problem_points)
     with pytest.raises(ValueError, match=r'^grid_points: \d+ is too large \(at most '
-                       rf'{MAX_GRID_POINTS}; the programs would need about [\d.]+ GB\)'):
+                       rf'{MAX_GRID_POINTS}; the programs would need about [\d.]+ GB; '
+                       r'plan it in windows\)'):
         plan(problem, PlannerOptions(grid_points=option_points))
     assert not no_solve
 

@@ -122,3 +122,41 @@ def test_merged_checks_of_pieces_are_the_check_of_the_whole(raster):
         assert getattr(together, kind) == getattr(whole, kind)
         assert together.peaks[kind].time == whole.peaks[kind].time
     assert together.feedrate_max == whole.feedrate_max
+
+
+def test_the_first_window_is_short_and_the_next_ones_double(raster):
+    """first_points, then twice as many each window up to window_points: early first output."""
+    chunks = list(plan_in_windows(raster, windows=WindowOptions(window_points=800,
+                                                                first_points=100)))
+    spans = [chunk.last - chunk.first + 1 for chunk in chunks]
+    assert spans[:3] == [100, 200, 400], spans
+    assert max(spans[:-1]) <= 800 and len(chunks) >= 4  # the last one takes the rest
+    with pytest.raises(ValueError, match='first_points'):
+        WindowOptions(first_points=8).validate()
+
+
+def test_an_arm_path_in_windows_plans_what_one_window_plans():
+    """A Franka seam (torque, jerk, moving handovers): the motion time of one window."""
+    from tlp_planner_ros.core.cases import franka_seam_case
+    problem = franka_seam_case(1500)
+    chunks = list(plan_in_windows(problem, windows=WindowOptions(window_points=1000)))
+    one = plan(problem)
+    assert len(chunks) >= 2 and one.feasible, one.message
+    assert chunks[-1].trajectory.duration == pytest.approx(one.motion_time, rel=1e-3)
+    check = merged([chunk.verification for chunk in chunks])
+    for kind in ('velocity', 'acceleration', 'jerk', 'torque'):
+        assert getattr(check, kind) <= 1.0 + 2e-3, (kind, getattr(check, kind))
+
+
+def test_a_window_hands_over_a_state_within_the_joint_limits():
+    """The commit steps back to a node whose velocity is within the limits exactly."""
+    from dataclasses import replace
+    from tlp_planner_ros.core.cases import random_spline_case
+    problem = replace(random_spline_case(1), grid_points=3000)
+    chunks = list(plan_in_windows(problem, windows=WindowOptions(window_points=1000)))
+    upper, lower = problem.limits.bounds('velocity')
+    assert len(chunks) >= 3
+    for before, after in zip(chunks[:-1], chunks[1:]):
+        assert before.commit_time > 0.0 and before.commit == after.first
+        start = after.result.trajectory.qd[0]  # the state handed over, exactly
+        assert np.all(start <= upper) and np.all(start >= lower), start

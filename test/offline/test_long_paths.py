@@ -98,3 +98,19 @@ def test_tlp_plan_plans_a_long_path_window_by_window(capsys, tmp_path, monkeypat
         assert t.size == summary['samples'] and t[-1] == pytest.approx(summary['motion_time'])
         np.testing.assert_allclose(np.diff(t)[:-1], 1e-3, rtol=1e-6)  # one global 1 kHz grid
         assert np.all(np.abs(np.diff(archive['q'], axis=0)).max(axis=0) < 0.1)  # no jump
+
+
+def test_a_request_sizes_a_long_pass(tmp_path):
+    """case: {name: mold, lines: N} (blade: turns, seam: poses); other keys are refused."""
+    problem, _ = request_module.problem_from_mapping(
+        {'case': {'name': 'mold', 'lines': 3}}, tmp_path)
+    assert problem.path.lines == 3
+    problem, _ = request_module.problem_from_mapping(
+        {'case': {'name': 'blade', 'turns': 0.5}}, tmp_path)
+    assert problem.path.domain[1] > 0.0
+    with pytest.raises(ValueError, match='mold takes'):
+        request_module.problem_from_mapping({'case': {'name': 'mold', 'turns': 3}}, tmp_path)
+    with pytest.raises(ValueError, match='case.lines'):
+        request_module.problem_from_mapping({'case': {'name': 'mold', 'lines': 0}}, tmp_path)
+    with pytest.raises(ValueError, match='case.name'):
+        request_module.problem_from_mapping({'case': {'name': 'franka', 'lines': 3}}, tmp_path)

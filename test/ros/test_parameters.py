@@ -11,9 +11,9 @@ from tlp_planner_ros.core.problem import PlanningProblem
 from tlp_planner_ros.core.robot.ik import IKOptions
 from tlp_planner_ros.core.robot.model import find_panda_urdf, PANDA_ARM_JOINTS, RobotModel
 from tlp_planner_ros.online.requests import Blend
-from tlp_planner_ros.ros.parameters import (build_config, check_values, defaults, load_table,
-                                            main, markdown_table, README_BEGIN, README_END,
-                                            TABLE, with_markdown_table)
+from tlp_planner_ros.ros.parameters import (build_config, check_values, defaults, INTERFACES,
+                                            load_table, main, markdown_table, README_BEGIN,
+                                            README_END, TABLE, with_markdown_table)
 import yaml
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -173,7 +173,10 @@ def test_the_markdown_command_prints_the_table(capsys):
     assert main(['--markdown']) == 0
     lines = capsys.readouterr().out.strip().splitlines()
     assert lines[0] == '| Parameter | Default | Description |'
-    assert [line.split('`')[1] for line in lines[2:]] == list(TABLE)
+    names = [line.split('`')[1] for line in lines[2:-1]]
+    assert names == [name for name in TABLE if name not in INTERFACES]
+    # the names of the service and topics share the last row
+    assert all(f'`{name}`' in lines[-1] for name in INTERFACES)
     assert '| `ilm_steps` | `10` | ILM steps M of Algorithm 1 (1..1000) |' in lines
 
 

@@ -158,14 +158,15 @@ class PlannerOptions:
         return self.method == 'tlp' and self.between_grid_points
 
 
-def _check_grid_points(points: Any) -> int:
-    """Validate a grid size."""
+def _check_grid_points(points: Any, most: int = MAX_GRID_POINTS) -> int:
+    """Validate a grid size (at most ``most``: one plan's, or a path's planned in windows)."""
     points = whole('grid_points', points, 0)
     if points < MIN_GRID_POINTS:
         raise ValueError(f'grid_points: expected at least {MIN_GRID_POINTS}, got {points}')
-    if points > MAX_GRID_POINTS:
-        raise ValueError(f'grid_points: {points} is too large (at most {MAX_GRID_POINTS}; '
-                         f'the programs would need about {points * 6e-6:.1f} GB)')
+    if points > most:
+        needs = (f'the programs would need about {points * 6e-6:.1f} GB; plan it in windows'
+                 if most == MAX_GRID_POINTS else 'the grid alone would be too large')
+        raise ValueError(f'grid_points: {points} is too large (at most {most}; {needs})')
     return points
 
 
@@ -254,11 +255,17 @@ def build_constraints(problem: PlanningProblem) -> list[Constraint]:
     return constraints
 
 
-def problem_grid(problem: PlanningProblem, options: PlannerOptions) -> np.ndarray:
-    """Return the grid to plan on: the problem's own, or ``grid_points`` of the path's default."""
+def problem_grid(problem: PlanningProblem, options: PlannerOptions,
+                 most: int = MAX_GRID_POINTS) -> np.ndarray:
+    """
+    Return the grid to plan on: the problem's own, or ``grid_points`` of the path's default.
+
+    ``most`` bounds its size: :data:`MAX_GRID_POINTS` for one plan, more for a path planned
+    in windows (:data:`.windows.MAX_PATH_POINTS`), each of which is one plan.
+    """
     if problem.grid is not None and options.grid_points is None:
         grid = np.asarray(problem.grid, dtype=float)
-        _check_grid_points(grid.size)
+        _check_grid_points(grid.size, most)
         if grid.ndim != 1 or not np.all(np.isfinite(grid)):
             raise ValueError('grid: expected a 1-D array of finite parameter values')
         if np.any(np.diff(grid) <= 0.0):
@@ -270,7 +277,7 @@ def problem_grid(problem: PlanningProblem, options: PlannerOptions) -> np.ndarra
             raise ValueError(f'grid: must span the path domain [{start}, {end}], got '
                              f'[{grid[0]}, {grid[-1]}]')
         return grid
-    points = _check_grid_points(options.grid_points or problem.grid_points)
+    points = _check_grid_points(options.grid_points or problem.grid_points, most)
     return problem.path.default_grid(points)
 
 

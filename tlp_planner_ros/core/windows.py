@@ -10,11 +10,15 @@ whole pipeline (:func:`.planner.plan`: the same three programs, the same checks)
    a state from which the stop is feasible by construction, so window k + 1 always has a
    feasible candidate, the rest of window k.
 2. Only the part of window k up to its commit point c < j is kept; [c, j] is the overlap,
-   planned again by window k + 1, which linearises there at window k's own profile
-   (``PlanningProblem.reference``). The overlap is at least :attr:`WindowOptions.safety`
-   times the arc length needed to stop from the path's top speed with the smallest axis
-   acceleration and jerk (:func:`stopping_distance`), so the end at rest does not reach
-   back into the committed part.
+   planned again by window k + 1, which linearises at window k's own profile on the first
+   :data:`REFERENCE_SHARE` of it (``PlanningProblem.reference``). c is chosen on window
+   k's plan: the last grid node from which the arc to j is at least
+   :attr:`WindowOptions.safety` times the distance needed to stop from the fastest speed
+   the plan has after c (:func:`stopping_distance`, with the tangential acceleration and
+   jerk limits of the path's directions there), so the end at rest does not reach back
+   into the kept part; a window too short for that is widened and planned again. The
+   commit steps back to a node whose state is within the joint limits exactly
+   (:func:`_handover`).
 3. The committed part is sampled on the global sample grid (multiples of 1 / rate from
    the motion's start) and verified; its :class:`Chunk` goes to the caller, and nothing
    of the window stays. Position, velocity and acceleration are continuous across windows
@@ -34,6 +38,7 @@ from .limits import Limits
 from .paths.base import Stretch
 from .planner import plan, PlannerOptions, PlanResult, problem_grid
 from .problem import BoundaryState, PlanningProblem
+from .programs.boundary import check_joint_states
 from .stopping import StopCondition
 from .timing.profile import sample_times
 from .timing.timeline import sample_at, Timeline
@@ -42,19 +47,33 @@ from .validation import number, whole
 from .verify import merged, Verification, verify
 
 
+#: The largest path grid planned in windows (its array: 160 MB; each window is one plan,
+#: bounded by :data:`.planner.MAX_GRID_POINTS`). A three-hour mould pass has 1.05e6.
+MAX_PATH_POINTS = 20_000_000
+
+#: The next window linearises at this window's profile on this share of the overlap, the
+#: stretch next to its start (a moving state is only met by a tangent at itself); beyond
+#: it this window brakes for its own end, and a linearisation there would hold the next
+#: window to that braking (the Franka seam: +14.9 % motion time on the whole overlap).
+REFERENCE_SHARE = 0.25
+
+
 @dataclass(frozen=True)
 class WindowOptions:
     """
     How a long path is cut into windows.
 
-    ``window_points``: grid points per window (0: the whole path in one window). A window
-    is widened to three times its overlap where the overlap needs more.
-    ``overlap_points``: grid points of the overlap; None: from the limits, the grid points
-    covering ``safety`` times :func:`stopping_distance` of path (arc length), at least
-    ``min_overlap`` of the window (all of a window's fourth without acceleration limits).
+    ``window_points``: grid points per window (0: the whole path in one window); a
+    window too short for its own stop is doubled. ``first_points``: grid points of the
+    first window; each next one doubles, up to ``window_points``, so that the first samples
+    come out early (250 grid points plan in about a tenth of a second, 2000 in one).
+    ``overlap_points``: a fixed overlap in grid points; None: from the plan (see the module
+    docstring), ``safety`` times the stopping distance, at least ``min_overlap`` of the
+    window (a fourth of it without acceleration limits).
     """
 
     window_points: int = 2000
+    first_points: int = 250
     overlap_points: Optional[int] = None
     safety: float = 2.0
     min_overlap: float = 0.05
@@ -65,6 +84,7 @@ class WindowOptions:
         if self.window_points and self.window_points < 16:
             raise ValueError(f'window_points: expected 0 or at least 16, got '
                              f'{self.window_points}')
+        whole('first_points', self.first_points, 16)
         if self.overlap_points is not None:
             whole('overlap_points', self.overlap_points, 1)
         number('safety', self.safety, 1.0)
@@ -79,8 +99,10 @@ class Chunk:
     ``first`` and ``last`` are the window's grid points, ``commit`` where its kept part
     ends (``last`` for the last window); ``planning_time`` is the window's whole pipeline
     and its sampling. ``result`` is the window's plan (its trajectory covers the whole
-    window, overlap included), for callers that need its details; a consumer that only
-    streams samples drops it.
+    window, overlap included, ending at rest), for callers that need its details, such as
+    the node, which publishes it whole so that the arm stops if no next chunk comes; a
+    consumer that only writes the samples drops it. ``start_time`` is the window's start in
+    the motion, ``commit_time`` the commit's time in the window.
     """
 
     index: int
@@ -91,6 +113,8 @@ class Chunk:
     verification: Verification
     planning_time: float
     result: PlanResult
+    start_time: float = 0.0
+    commit_time: float = 0.0
 
     @property
     def final(self) -> bool:
@@ -143,27 +167,44 @@ class WindowFailed(Exception):
         self.result = result
 
 
-def stopping_distance(limits: Limits) -> Optional[float]:
+def stopping_distance(limits: Limits, speed: Optional[np.ndarray] = None,
+                      direction: Optional[np.ndarray] = None) -> Optional[np.ndarray]:
     """
-    Return the arc length needed to stop from the top speed, or None without the limits.
+    Return the arc length needed to stop from ``speed``, or None without the limits.
 
-    The top speed is the feedrate limit, else the norm of the axis velocity limits; the
-    deceleration and its jerk are the smallest axis limits (along any direction the
-    tangential limit is at least the smallest axis one): v^2 / (2 A) + v A / (2 J). With
+    ``speed`` (feed axes, arc length per second; any shape) defaults to the top speed: the
+    feedrate limit, else the norm of the axis velocity limits. The deceleration and its jerk
+    are the tangential limits along the unit ``direction`` rows (feed axes), min_i A_i / |u_i|
+    at the worst row, or without directions the smallest axis limits (along any direction
+    the tangential limit is at least that): v^2 / (2 A) + v A / (2 J). With
     ``Limits.feedrate_axes`` all of it is on those axes, and so is the arc length.
     """
     velocity = limits.feed_limits('velocity')
-    acceleration = limits.feed_limits('acceleration')
-    if acceleration is None or (velocity is None and limits.feedrate is None):
+    if limits.feed_limits('acceleration') is None:
         return None
-    top = limits.feedrate if limits.feedrate is not None else float(
-        np.linalg.norm(np.maximum(velocity[0], -velocity[1])))
-    decelerate = float(np.min(np.minimum(acceleration[0], -acceleration[1])))
-    jerk = limits.feed_limits('jerk')
-    distance = top * top / (2.0 * decelerate)
-    if jerk is not None:
-        distance += top * decelerate / (2.0 * float(np.min(np.minimum(jerk[0], -jerk[1]))))
+    if speed is None:
+        if velocity is None and limits.feedrate is None:
+            return None
+        speed = limits.feedrate if limits.feedrate is not None else float(
+            np.linalg.norm(np.maximum(velocity[0], -velocity[1])))
+    speed = np.asarray(speed, dtype=float)
+    decelerate = _tangential(limits, 'acceleration', direction)
+    distance = speed * speed / (2.0 * decelerate)
+    if limits.feed_limits('jerk') is not None:
+        distance = distance + speed * decelerate / (
+            2.0 * _tangential(limits, 'jerk', direction))
     return distance
+
+
+def _tangential(limits: Limits, kind: str, direction: Optional[np.ndarray]) -> float:
+    """Return the smallest tangential ``kind`` limit along the rows of ``direction``."""
+    upper, lower = limits.feed_limits(kind)
+    axis = np.minimum(upper, -lower)
+    if direction is None:
+        return float(np.min(axis))
+    with np.errstate(divide='ignore'):
+        along = np.min(axis[None, :] / np.abs(np.atleast_2d(direction)), axis=1)
+    return float(max(np.min(along), np.min(axis)))
 
 
 def plan_in_windows(problem: PlanningProblem, options: PlannerOptions = PlannerOptions(),
@@ -177,89 +218,126 @@ def plan_in_windows(problem: PlanningProblem, options: PlannerOptions = PlannerO
     ValueError for invalid input, PlanningStopped as :func:`.planner.plan` does.
     """
     windows.validate()
-    grid = problem_grid(problem, options)
+    grid = problem_grid(problem, options, MAX_PATH_POINTS)
     count = grid.size
-    size = count if windows.window_points == 0 else windows.window_points
-    rest = BoundaryState()
     start, first, t0, index = problem.start, 0, 0.0, 0
     reference: Optional[np.ndarray] = None
-    distance = stopping_distance(problem.limits)
     while True:
         started = time.perf_counter()
+        size = count if windows.window_points == 0 else min(
+            windows.window_points, windows.first_points << min(index, 30))
         last = min(first + size - 1, count - 1)
-        final = last == count - 1
-        commit = last
-        if not final:
-            commit, last = _commit_point(problem, grid, first, last, size, windows,
-                                         distance, count)
-            final = last == count - 1 and commit == last
-        stretch = Stretch(problem.path, float(grid[first]), float(grid[last]))
-        known = None
-        if reference is not None:
-            known = np.full(last - first + 1, np.nan)
-            known[:reference.size] = reference[:known.size]
-        window = replace(problem, path=stretch, start=start,
-                         goal=problem.goal if last == count - 1 else rest,
-                         grid=grid[first:last + 1], grid_points=last - first + 1,
-                         reference=known)
-        result = plan(window, replace(options, grid_points=None), stop)
-        if not result.feasible:
-            raise WindowFailed(index, first, last, result)
+        if count - 1 - last < size // 4:  # no short last window: take the rest now
+            last = count - 1
+        while True:
+            stretch, result = _plan_window(problem, options, grid, first, last, start,
+                                           reference, stop, index)
+            commit = count - 1 if last == count - 1 else _commit_point(
+                problem, grid, first, last, result, windows)
+            if commit is not None:
+                break
+            last = min(first + 2 * (last - first), count - 1)  # too short for its stop
+        final = commit == count - 1
         timeline = result.timeline
-        t_commit = timeline.duration if final else _time_at(timeline, float(grid[commit]))
+        if not final:
+            commit, t_commit, handed = _handover(problem, timeline, stretch, grid, first, commit)
+        else:
+            t_commit = timeline.duration
         trajectory = _committed_samples(timeline, stretch, t0, t_commit, options.sample_rate,
                                         final)
         chunk = Chunk(index=index, first=first, commit=commit, last=last,
                       trajectory=trajectory,
                       verification=verify(trajectory, problem.limits, problem.robot),
-                      planning_time=time.perf_counter() - started, result=result)
+                      planning_time=time.perf_counter() - started, result=result,
+                      start_time=t0, commit_time=t_commit)
         if not final:
-            start = _state_at(timeline, stretch, t_commit)
+            start = handed
             reference = _profile_at(result, grid[commit:last + 1])
+            if reference is not None:
+                reference = reference[:max(2, int(np.ceil(REFERENCE_SHARE * reference.size)))]
         yield chunk
         if final:
             return
         first, t0, index = commit, t0 + t_commit, index + 1
 
 
-def _commit_point(problem: PlanningProblem, grid: np.ndarray, first: int, last: int,
-                  size: int, windows: WindowOptions, distance: Optional[float],
-                  count: int) -> tuple[int, int]:
+def _handover(problem: PlanningProblem, timeline: Timeline, stretch: Stretch,
+              grid: np.ndarray, first: int, commit: int
+              ) -> tuple[int, float, BoundaryState]:
     """
-    Return (commit, last) of a window: its overlap covers the stopping distance.
+    Return (commit, its time, its state): the last node from ``commit`` back within limits.
 
-    Without a distance (no acceleration limits) the overlap is a fourth of the window. A
-    window whose overlap would be more than a third of it is widened; a window that would
-    leave less than its overlap to the path's end takes the rest of the path instead.
+    A plan meets its limits at the grid nodes to the solvers' tolerance (about 1e-6 of a
+    limit where it rides one); the next window's start must be within the joint limits
+    exactly, so the commit steps back to the nearest node whose state is.
+    """
+    for node in range(commit, first, -1):
+        t_node = _time_at(timeline, float(grid[node]))
+        state = _state_at(timeline, stretch, t_node)
+        try:
+            check_joint_states(problem.limits, state, BoundaryState(), relative_tolerance=0.0)
+        except ValueError:
+            continue
+        return node, t_node, state
+    raise ValueError(f'windows: no grid node from {first + 1} to {commit} has a state within '
+                     'the joint limits to hand over to the next window')
+
+
+def _plan_window(problem: PlanningProblem, options: PlannerOptions, grid: np.ndarray,
+                 first: int, last: int, start: BoundaryState,
+                 reference: Optional[np.ndarray], stop: Optional[StopCondition],
+                 index: int) -> tuple[Stretch, PlanResult]:
+    """Plan grid points [first, last] from ``start``, at rest at ``last`` unless the end."""
+    count = grid.size
+    stretch = Stretch(problem.path, float(grid[first]), float(grid[last]))
+    known = None
+    if reference is not None:
+        known = np.full(last - first + 1, np.nan)
+        known[:min(reference.size, known.size)] = reference[:known.size]
+    window = replace(problem, path=stretch, start=start,
+                     goal=problem.goal if last == count - 1 else BoundaryState(),
+                     grid=grid[first:last + 1], grid_points=last - first + 1,
+                     reference=known)
+    result = plan(window, replace(options, grid_points=None), stop)
+    if not result.feasible:
+        raise WindowFailed(index, first, last, result)
+    return stretch, result
+
+
+def _commit_point(problem: PlanningProblem, grid: np.ndarray, first: int, last: int,
+                  result: PlanResult, windows: WindowOptions) -> Optional[int]:
+    """
+    Return where a window's kept part ends, from its own plan; None if it is too short.
+
+    The commit c is the last grid point such that the arc from c to the window's end is at
+    least ``safety`` times the distance needed to stop from the fastest speed the plan has
+    there (:func:`stopping_distance`): the stop at the end then does not reach back before
+    c. With no such c in the window's first three quarters the window is too short for its
+    own stop (it is widened). Without acceleration limits, or without the profile at the
+    grid points, the overlap is a fourth of the window.
     """
     span = last - first
+    least = max(int(np.ceil(windows.min_overlap * span)), 1)
     if windows.overlap_points is not None:
-        overlap = windows.overlap_points
-    elif distance is None:
-        overlap = span // 4
-    else:
-        overlap = _points_covering(problem, grid, last, windows.safety * distance, first)
-    overlap = max(overlap, int(np.ceil(windows.min_overlap * span)), 1)
-    if 3 * overlap > span:
-        last = min(first + 3 * overlap, count - 1)
-    if count - 1 - last < overlap:
-        return count - 1, count - 1
-    return last - overlap, last
-
-
-def _points_covering(problem: PlanningProblem, grid: np.ndarray, last: int, length: float,
-                     first: int) -> int:
-    """Return how many grid points back from ``last`` cover ``length`` of arc (axis norm)."""
-    low = first
-    while True:
-        q = problem.limits.feed(problem.path.evaluate(grid[low:last + 1]).q)
-        arc = np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1)[::-1])
-        reached = np.flatnonzero(arc >= length)
-        if reached.size:
-            return int(reached[0]) + 1
-        if low == 0:
-            return last
-        low = max(0, low - (last - low))
+        overlap = max(windows.overlap_points, least)
+        return last - overlap if 4 * overlap <= 3 * span else None
+    points = grid[first:last + 1]
+    a = _profile_at(result, points)
+    if a is None or stopping_distance(problem.limits, 0.0) is None:
+        return last - max(span // 4, least)
+    geometry = problem.path.evaluate(points)
+    q, dq = problem.limits.feed(geometry.q), problem.limits.feed(geometry.dq)
+    norm = np.linalg.norm(dq, axis=1)
+    speed = np.sqrt(np.maximum(a, 0.0)) * norm
+    fastest = np.maximum.accumulate(speed[::-1])[::-1]  # over [c, last]
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))])
+    moving = norm > 0.0
+    direction = dq[moving] / norm[moving, None] if np.any(moving) else None
+    needed = windows.safety * stopping_distance(problem.limits, fastest, direction)
+    valid = np.flatnonzero((arc[-1] - arc >= needed) & (np.arange(span + 1) <= span - least))
+    if not valid.size or 4 * (span - int(valid[-1])) > 3 * span:
+        return None
+    return first + int(valid[-1])
 
 
 def _time_at(timeline: Timeline, s: float) -> float:

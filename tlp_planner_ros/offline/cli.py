@@ -173,9 +173,9 @@ def peak_memory() -> float:
 def _windows(problem, options, window_points: Optional[int]):
     """Return the WindowOptions to plan with, or None for one window (a short path)."""
     from ..core.planner import problem_grid
-    from ..core.windows import WindowOptions
+    from ..core.windows import MAX_PATH_POINTS, WindowOptions
     if window_points is None:
-        if problem_grid(problem, options).size <= AUTO_WINDOW_POINTS:
+        if problem_grid(problem, options, MAX_PATH_POINTS).size <= AUTO_WINDOW_POINTS:
             return None
         return WindowOptions()
     if window_points == 0:
@@ -186,16 +186,16 @@ def _windows(problem, options, window_points: Optional[int]):
 
 
 def _windowed_main(args: argparse.Namespace, problem, options, windows) -> int:
-    """Plan window by window, streaming the samples to ``--trajectory`` as they come."""
+    """Plan window by window, writing the samples to ``--trajectory`` as they come."""
     from tqdm import tqdm
 
     from ..core.planner import problem_grid
-    from ..core.windows import plan_in_windows, Progress, WindowFailed
+    from ..core.windows import MAX_PATH_POINTS, plan_in_windows, Progress, WindowFailed
     from .plotting import plot_trajectory, Thinned
     from .writers import open_writer
 
     names = list(problem.limits.axis_names) or [f'axis{i}' for i in range(problem.path.dof)]
-    points = problem_grid(problem, options).size
+    points = problem_grid(problem, options, MAX_PATH_POINTS).size
     progress = Progress(grid_points=points)
     writer = open_writer(args.trajectory, names) if args.trajectory else None
     thinned = Thinned() if args.plot else None

@@ -5,7 +5,8 @@ YAML request (every key optional except a path: ``waypoints`` or ``case``)::
 
     case: franka            # a reference case (its path and limits; robot, waypoints, start,
                             # goal, limits, config are then refused): butterfly, franka, or a
-                            # long pass of core.cases, mold (1 h), mold-3h, blade, seam
+                            # long pass of core.cases, mold (1 h), mold-3h, blade, seam;
+                            # {name: mold, lines: N} (blade: turns, seam: poses) sizes one
     robot: franka_panda     # or {urdf: PATH, joint_names: [...]}; needed for torque limits
     joint_names: [...]      # names of the axes (default: the robot's, else axis0, axis1, ..)
     waypoints: [[...], ...] # joint positions; the first is where the motion starts
@@ -41,7 +42,7 @@ from .writers import open_writer
 from ..core.limits import Limits
 from ..core.planner import PlannerOptions
 from ..core.problem import BoundaryState, PlanningProblem
-from ..core.validation import numbers
+from ..core.validation import number, numbers, whole
 
 REQUEST_KEYS = {'case', 'robot', 'joint_names', 'waypoints', 'start', 'goal', 'limits',
                 'config', 'grid_points', 'method', 'ilm_steps', 'sample_rate',
@@ -190,7 +191,7 @@ def problem_from_mapping(data: Mapping[str, Any], base: FilePath = FilePath('.')
         if ignored:
             raise ValueError(f'request: keys {ignored} do not apply to a reference case '
                              f'(case: {data["case"]} has its own path, robot and limits)')
-        problem = _case(str(data['case']), options)
+        problem = _case(data['case'], options)
     else:
         problem = _joint_request(data, base, holding)
     if data.get('name'):
@@ -198,17 +199,32 @@ def problem_from_mapping(data: Mapping[str, Any], base: FilePath = FilePath('.')
     return problem, options
 
 
-def _case(name: str, options: PlannerOptions) -> PlanningProblem:
-    """Build a reference case by name."""
+def _case(case: Any, options: PlannerOptions) -> PlanningProblem:
+    """Build a reference case: a name, or {name: NAME, SIZE: value} for a long pass's size."""
     from ..core import cases
     points = options.grid_points or 1000
     builders = {'butterfly': lambda: cases.butterfly_case(points),
                 'franka': lambda: cases.franka_case(points),
                 'mold': cases.mold_case, 'mold-3h': lambda: cases.mold_case(lines=2000),
                 'blade': cases.blade_case, 'seam': cases.franka_seam_case}
-    if name not in builders:
-        raise ValueError(f'case: expected one of {sorted(builders)}, got {name!r}')
-    return builders[name]()
+    sizes = {'mold': ('lines', cases.mold_case), 'blade': ('turns', cases.blade_case),
+             'seam': ('poses', cases.franka_seam_case)}
+    if isinstance(case, Mapping):
+        name = case.get('name')
+        if name not in sizes:
+            raise ValueError(f'case.name: expected one of {sorted(sizes)} with a size, got '
+                             f'{name!r}')
+        key, builder = sizes[name]
+        unknown = set(case) - {'name', key}
+        if unknown or key not in case:
+            raise ValueError(f'case: {name} takes {{name: {name}, {key}: N}}, got '
+                             f'{dict(case)}')
+        if name == 'blade':
+            return builder(number(f'case.{key}', case[key], 0.1))
+        return builder(whole(f'case.{key}', case[key], 2 if name == 'seam' else 1))
+    if case not in builders:
+        raise ValueError(f'case: expected one of {sorted(builders)}, got {case!r}')
+    return builders[case]()
 
 
 def _joint_request(data: Mapping[str, Any], base: FilePath, holding: bool = True

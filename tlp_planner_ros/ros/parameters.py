@@ -33,8 +33,10 @@ from ..core.planner import PlannerOptions
 from ..core.robot.ik import IKOptions
 from ..core.robot.model import PANDA_ARM_JOINTS, RobotModel
 from ..core.validation import axis_vector, flag, JOINT, number, whole
+from ..core.windows import WindowOptions
 from ..offline.limits_file import limits_from_mapping
 from ..offline.request import read_yaml
+from ..online.chunks import ChunkOptions
 from ..online.requests import Blend
 
 #: The table, shipped with the package beside this module.
@@ -304,6 +306,7 @@ class NodeConfig:
     start_from_arm: bool
     joint_state_timeout: float
     stream_commands: bool
+    chunks: ChunkOptions
     end_effector_frame: str
     end_effector_id: int
     base_frame: str
@@ -467,7 +470,11 @@ def build_config(values: Mapping[str, Any], robot: RobotModel) -> NodeConfig:
         max_planning_time=checked['max_planning_time'],
         start_tolerance=checked['start_tolerance'], start_from_arm=checked['start_from_arm'],
         joint_state_timeout=checked['joint_state_timeout'],
-        stream_commands=checked['stream_commands'], end_effector_frame=frame,
+        stream_commands=checked['stream_commands'],
+        chunks=ChunkOptions(min_waypoints=checked['chunk_waypoints'],
+                            windows=WindowOptions(window_points=checked['chunk_window_points']),
+                            ahead_ns=2 * int(round(checked['replan_lead_time'] * 1e9))),
+        end_effector_frame=frame,
         end_effector_id=frame_id, base_frame=base, base_placement=placement, ik=ik,
         topics={name: checked[name] for name in INTERFACES}, notes=tuple(notes))
 
@@ -484,9 +491,16 @@ def _shown(value: Any) -> str:
 
 
 def markdown_table() -> str:
-    """Format the README's parameter table (name, default, description) from the table."""
+    """
+    Format the README's parameter table (name, default, description) from the table.
+
+    The names of the service and topics (:data:`INTERFACES`, read-only) share one row: their
+    defaults are the names in the README's table of topics.
+    """
     lines = ['| Parameter | Default | Description |', '|---|---|---|']
     for spec in TABLE.values():
+        if spec.name in INTERFACES:
+            continue
         extra = []
         if spec.read_only:
             extra.append('read-only')
@@ -499,6 +513,10 @@ def markdown_table() -> str:
             extra.append(f'other robots: {_shown(spec.other_robots)}')
         note = f' ({"; ".join(extra)})' if extra else ''
         lines.append(f'| `{spec.name}` | `{_shown(spec.default)}` | {spec.description}{note} |')
+    names = ', '.join(f'`{name}`' for name in INTERFACES)
+    defaults = ', '.join(f'`{TABLE[name].default}`' for name in INTERFACES)
+    lines.append(f'| {names} | {defaults} | the names of the service and topics (read-only; '
+                 "'' turns joint_states off) |")
     return '\n'.join(lines)
 
 

@@ -171,6 +171,18 @@ max_trajectory_points:
   description: 'largest trajectory a request may produce, in points at interpolation_rate
     (600000: 10 min at 1 kHz); a longer one is refused before it is sampled'
   validation: {bounds: [2, 100000000]}
+chunk_waypoints:
+  type: int
+  default_value: {from: online.chunks.ChunkOptions.min_waypoints}
+  description: 'a joint path on the topic with more waypoints than this is planned window by
+    window and published in chunks, each spliced onto the one before (0: never)'
+  validation: {bounds: [0, 1000000]}
+chunk_window_points:
+  type: int
+  default_value: {from: core.windows.WindowOptions.window_points}
+  description: 'grid points per window of a long path published in chunks (at least 2 per waypoint in all;
+    the first window is smaller, for an early first chunk)'
+  validation: {bounds: [16, 200000]}
 start_tolerance:
   type: double
   default_value: 0.01

@@ -92,7 +92,8 @@ def too_long(error: TooManySamples, config: NodeConfig,
     verb = 'makes' if len(slow) == 1 else 'make'
     cause = (f'{" and ".join(slow)} {verb} the motion that slow; raise the scaling, or split '
              'the path' if slow else 'the limits make the motion that slow; split the path, '
-             'or raise max_trajectory_points if the controller takes it')
+             'send it on the joint_path topic (long paths are published in chunks), or raise '
+             'max_trajectory_points if the controller takes it')
     return (f'the trajectory would last {error.duration:.4g} s: {error.samples} points at '
             f'{error.rate:g} Hz, more than max_trajectory_points '
             f'({config.max_trajectory_points}); {cause}')

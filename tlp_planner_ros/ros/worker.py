@@ -12,6 +12,11 @@ when it continues the motion in force (:func:`.online.replanning.continued`) wit
 (:func:`.online.replanning.jump`), and then becomes the motion in force. Every outcome is
 one JSON line on ~/status, with the request's header; bad input is reported there, never
 raised, and the motion in force goes on.
+
+An idle joint path with more than ``chunk_waypoints`` waypoints is published in chunks
+(:mod:`.online.chunks`): planned window by window, each window published before its
+splice instant and spliced onto the chunk before it as a replan is, with one status line
+per chunk. A newer request stops the chunks; the chunk in force ends at rest.
 """
 
 from __future__ import annotations
@@ -33,6 +38,8 @@ from .planning import (deadline, end_effector, plan_cartesian, request_settings,
 from ..core.planner import TooManySamples
 from ..core.problem import BoundaryState
 from ..core.stopping import PlanningStopped, StopCondition
+from ..core.windows import plan_in_windows, WindowFailed
+from ..online.chunks import chunk_plan, long_path_problem, next_splice, publish_at
 from ..online.replanning import (arm_state, ArmState, continued, idle_waypoints, jump, MAX_JUMP,
                                  plan_while_moving, SPLICE_MARGIN_NS)
 from ..online.requests import ik_waypoints, plan_waypoints, Planned, Settings
@@ -148,6 +155,10 @@ class TopicWorker:
         now_ns = self._now_ns()
         arm = arm_state(self._motion, self._joint_state(), now_ns, config.joint_state_timeout)
         limit = deadline(config, started)
+        if (request.source == 'joint_path' and not arm.moving
+                and config.chunks.applies(len(request.msg.points))):
+            self._publish_in_chunks(request, config, arm, started)
+            return
         try:
             planned, names, columns, notes = self._plan(request, config, arm, now_ns, limit)
         except TooManySamples as error:
@@ -169,6 +180,65 @@ class TopicWorker:
                          started=started, arm=arm)
             return
         self._publish(request, planned, names, columns, arm, started, notes)
+
+    def _publish_in_chunks(self, request: TopicRequest, config: NodeConfig, arm: ArmState,
+                           started: float) -> None:
+        """Plan a long idle joint path window by window and publish each chunk in time."""
+        model_names = self._robot.joint_names
+        try:
+            path = parse_joint_path(request.msg, model_names, config.max_waypoints)
+            waypoints, notes = idle_waypoints(path.waypoints, arm, config.start_tolerance,
+                                              config.start_from_arm, model_names)
+            labels = [f'joint_path.points[{i}]' for i in range(path.waypoints.shape[0])]
+            if waypoints.shape[0] > path.waypoints.shape[0]:
+                labels = ['where the arm is'] + labels
+            settings = request_settings(config)
+            problem, points, more = long_path_problem(self._robot, waypoints, path.goal,
+                                                      settings, config.chunks, labels)
+        except ValueError as error:
+            self._status(request, False, 'INVALID_REQUEST', f'invalid request: {error}',
+                         started=started, arm=arm)
+            return
+        notes = list(path.notes) + notes + more
+        chunks = plan_in_windows(problem, settings.on_grid(), config.chunks.windows,
+                                 StopCondition(cancelled=self._superseded(request)))
+        previous = None
+        try:
+            for chunk in chunks:
+                splice = None if previous is None else next_splice(self._motion, previous)
+                if splice is not None and not self._wait_until(
+                        publish_at(splice, config.chunks), request):
+                    self._status(request, False, SUPERSEDED,
+                                 f'superseded by request {self._generation} after '
+                                 f'{chunk.index} chunk(s); the last one ends at rest',
+                                 started=started, arm=arm)
+                    return
+                planned = chunk_plan(chunk, points, splice)
+                if not self._publish(request, planned, path.names, path.columns, arm, started,
+                                     notes, chunk=(chunk.index, chunk.final)):
+                    return
+                previous = chunk
+        except WindowFailed as failure:
+            self._status(request, False, 'INFEASIBLE',
+                         f'{failure}; the chunk in force ends at rest', started=started,
+                         arm=arm)
+        except PlanningStopped as stopped:
+            self._status(request, False, SUPERSEDED,
+                         f'superseded by request {self._generation}: {stopped.reason}',
+                         started=started, arm=arm)
+        except ValueError as error:
+            self._status(request, False, 'INVALID_REQUEST', f'invalid request: {error}',
+                         started=started, arm=arm)
+
+    def _wait_until(self, t_ns: int, request: TopicRequest) -> bool:
+        """Wait until the clock reaches ``t_ns``; False when a newer request comes first."""
+        with self._condition:
+            while not self._stopping and request.generation == self._generation:
+                remaining = (t_ns - self._now_ns()) * 1e-9
+                if remaining <= 0.0:
+                    return True
+                self._condition.wait(timeout=min(remaining, 0.1))
+        return False
 
     def _stopped(self, request: TopicRequest, stopped: PlanningStopped, config: NodeConfig,
                  started: float, limit: Optional[float], arm: ArmState) -> None:
@@ -265,13 +335,14 @@ class TopicWorker:
 
     def _publish(self, request: TopicRequest, planned: Planned, names: Sequence[str],
                  columns: Sequence[int], arm: ArmState, started: float,
-                 notes: list[str]) -> None:
+                 notes: list[str], chunk: Optional[tuple[int, bool]] = None) -> bool:
         """
         Publish a plan unless it is stale, late or would command a step; it becomes the motion.
 
         The message continues the motion in force, and before anything goes out the step
         between what the arm follows and the new message is checked: one larger than
-        :data:`.online.replanning.MAX_JUMP` is refused.
+        :data:`.online.replanning.MAX_JUMP` is refused. ``chunk`` (index, final) marks a
+        chunk of a long path. Returns True when the plan went out.
         """
         splice = planned.splice
         published = msg = None
@@ -299,33 +370,39 @@ class TopicWorker:
         if stale:
             self._status(request, False, SUPERSEDED,
                          f'superseded by request {self._generation}: plan dropped',
-                         planned=planned, started=started, arm=arm)
+                         planned=planned, started=started, arm=arm, chunk=chunk)
         elif late is not None:
             self._status(request, False, LATE,
                          f'planning took {time.perf_counter() - started:.3f} s and missed the '
                          f'splice instant by {late:.3f} s; not published (raise '
                          'replan_lead_time or lower replan_grid_points)',
-                         planned=planned, started=started, arm=arm)
+                         planned=planned, started=started, arm=arm, chunk=chunk)
         elif msg is None:
             self._status(request, False, 'INTERNAL_ERROR',
                          f'the plan would command a step of {step:.3g} from where the arm is '
                          f'(more than {MAX_JUMP:g}); not published, the motion in force goes on',
-                         planned=planned, started=started, arm=arm)
+                         planned=planned, started=started, arm=arm, chunk=chunk)
         else:
             message = planned.result.message
-            if splice is not None:
+            if chunk is not None:
+                message = (f'chunk {chunk[0]}{" (the last)" if chunk[1] else ""} of a long '
+                           f'path: {message}')
+            elif splice is not None:
                 message += (f', spliced {(splice.t_ns - request.received_ns) * 1e-9:.3f} s '
                             f'after the request ({planned.dropped} waypoint(s) already passed '
                             'skipped)')
             message += ''.join(f'; note: {note}' for note in notes)
             self._status(request, True, 'SUCCESS', message, planned=planned, started=started,
-                         motion=published, points=len(msg.points), arm=arm, step=step)
+                         motion=published, points=len(msg.points), arm=arm, step=step,
+                         chunk=chunk)
             self._logger.info(f'{request.source}: {message}')
+        return msg is not None and not stale and late is None
 
     def _status(self, request: TopicRequest, success: bool, code: str, message: str,
                 planned: Optional[Planned] = None, started: Optional[float] = None,
                 motion: Optional[Motion] = None, points: int = 0,
-                arm: Optional[ArmState] = None, step: Optional[float] = None) -> None:
+                arm: Optional[ArmState] = None, step: Optional[float] = None,
+                chunk: Optional[tuple[int, bool]] = None) -> None:
         """Publish one JSON status line (and log failures)."""
         result = planned.result if planned is not None else None
         splice = planned.splice if planned is not None else None
@@ -355,6 +432,8 @@ class TopicWorker:
             'points': points,
             'step': step,
             'skipped_waypoints': planned.dropped if splice is not None else None,
+            'chunk': chunk[0] if chunk is not None else None,
+            'final_chunk': chunk[1] if chunk is not None else None,
         }
         if not success and code != SUPERSEDED:
             self._logger.warning(f'{request.source} (request {request.generation}): '

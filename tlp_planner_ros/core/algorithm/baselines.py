@@ -15,7 +15,7 @@ from .profiles import profile_of
 from .results import ProfileResult
 from .runner import Runner
 from .safeguards import second_kept_moving
-from .seeds import Seeds, solve_second
+from .seeds import Seeds, solve_second, with_moving_ends_bounded
 from ..programs.grid import GridModel, ParameterBoundary
 from ..programs.third_order import third_order_lp
 from ..solvers import SolverOptions
@@ -49,7 +49,12 @@ def solve_lp_baseline(model: GridModel, boundary: ParameterBoundary,
     """Solve the LP of reference [2], program (12): f a^(-1/2) replaced by f a-bar^(-1/2)."""
     runner = Runner(model, options, stop)
     seeds = Seeds(model, boundary, options, 'substitution', stop)
-    lp, result = solve_second(runner, seeds, boundary, '(6)')
+    lp, result, fixed = with_moving_ends_bounded(runner, seeds, boundary,
+                                                 *solve_second(runner, seeds, boundary, '(6)'))
+    if fixed is not None:
+        if not result.optimal:
+            return runner.fail('lp', *fixed)
+        runner.first_failure = fixed
     if not result.optimal:
         return runner.fail('lp', 'second-order program (6)', lp, result)
     a_bar = result.x[:model.points]

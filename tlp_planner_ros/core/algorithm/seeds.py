@@ -301,6 +301,27 @@ def solve_second(runner: Runner, seeds: Seeds, boundary: ParameterBoundary, name
     return lp, runner.run(name, lp, **seeds.second_order_seeds(lp))
 
 
+def with_moving_ends_bounded(runner: Runner, seeds: Seeds, boundary: ParameterBoundary,
+                             lp6: LinearProgram, bar: LpSolution
+                             ) -> tuple[LinearProgram, LpSolution, Optional[tuple]]:
+    """
+    Return (6) solved with its moving ends bounded where it failed with them fixed.
+
+    (6) holds b constant on an interval and its rows at both ends, the third-order programs
+    b linear and their rows at the nodes: a moving end on a limit (a replan from a jerk- and
+    torque-saturated state, a window's start) can meet every third-order row and miss those
+    of (6). (6) only gives the linearisation point, so it is then solved with the moving
+    ends bounded, and the third-order program decides. Returns (lp, solution, fixed): fixed
+    is the failed (name, lp, solution) of the fixed ends, the failure to report if the plan
+    fails later, or None when (6) planned as it was or had no moving end.
+    """
+    if bar.optimal or not (boundary.a_start > 0.0 or boundary.a_goal > 0.0):
+        return lp6, bar, None
+    fixed = ('second-order program (6)', lp6, bar)
+    lp6 = second_order_lp(runner.model, boundary, seeds.midpoint_rows, moving_ends_fixed=False)
+    return lp6, runner.run('(6) with its moving ends bounded', lp6), fixed
+
+
 def third_guess(model: GridModel, second: LpSolution) -> np.ndarray:
     """Return a point (a, b at grid points) from a second-order solution, to seed working sets."""
     points = model.points

@@ -34,7 +34,7 @@ from .profiles import nearly_stops, profile_of, split_third
 from .results import ProfileResult
 from .runner import Runner
 from .safeguards import relinearised, without_stops
-from .seeds import Later, Seeds, solve_second, worker
+from .seeds import Later, Seeds, solve_second, with_moving_ends_bounded, worker
 from ..constraints.between import BetweenGridPoints
 from ..programs.grid import GridModel, ParameterBoundary
 from ..programs.program import LinearProgram
@@ -102,22 +102,16 @@ def _triple(runner: Runner, seeds: Seeds, boundary: ParameterBoundary, lp6: Line
     Solve (6) (``lp6``, as ``how`` says), (7) and what follows, and return the result.
 
     The result is None where (7) is infeasible (ILM follows); the objectives are those so
-    far. (6) holds b constant on an interval and its rows at both ends, the third-order
-    programs b linear and their rows at the nodes: a moving end on a limit (a replan from
-    a jerk- and torque-saturated state) can meet every third-order row and miss those of
-    (6). (6) only gives the linearisation point, so it is then solved with the moving ends
-    bounded instead, and (7) decides; the first (6) is the failure reported if the plan
-    fails later.
+    far. A (6) that fails with moving ends is solved with them bounded
+    (:func:`.seeds.with_moving_ends_bounded`), and (7) decides.
     """
     model = runner.model
-    bar = runner.run('(6)', lp6, **how)
-    if not bar.optimal and (boundary.a_start > 0.0 or boundary.a_goal > 0.0):
-        fixed = (lp6, bar)
-        lp6 = second_order_lp(model, boundary, seeds.midpoint_rows, moving_ends_fixed=False)
-        bar = runner.run('(6) with its moving ends bounded', lp6)
+    lp6, bar, fixed = with_moving_ends_bounded(runner, seeds, boundary, lp6,
+                                               runner.run('(6)', lp6, **how))
+    if fixed is not None:
         if not bar.optimal:  # no profile even slower at the ends: infeasible for sure
-            return runner.fail('tlp', 'second-order program (6)', *fixed), {}
-        runner.first_failure = ('second-order program (6)', *fixed)
+            return runner.fail('tlp', *fixed), {}
+        runner.first_failure = fixed
     if not bar.optimal:
         return runner.fail('tlp', 'second-order program (6)', lp6, bar), {}
     objectives = {'J_bar': bar.objective}

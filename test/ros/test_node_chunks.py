@@ -1,0 +1,98 @@
+"""Long joint paths through the topic: planned in windows, published in spliced chunks."""
+
+import json
+
+from conftest import arrays, hermite, joint_path, PAPER_PARAMETERS, stamp_ns
+import numpy as np
+import pytest
+from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory
+
+Q0 = np.array([-1.0, -0.1, 0.4, -1.3, -0.3, 1.2, 0.3])
+Q1 = np.array([0.6, -0.2, -0.2, -1.6, 0.3, 1.6, 0.6])
+
+# a slow arm (0.4 rad/s) on a long, wavy path: several seconds of motion, several windows
+OVERRIDES = {**PAPER_PARAMETERS, 'limits.velocity': 0.4, 'chunk_waypoints': 100,
+             'chunk_window_points': 400, 'replan_lead_time': 0.5}
+
+
+def _long_path(count: int = 600) -> np.ndarray:
+    """Return ``count`` waypoints from Q0 to Q1 with two waves on three joints."""
+    u = np.linspace(0.0, 1.0, count)[:, None]
+    wave = np.zeros(7)
+    wave[[0, 2, 4]] = (0.25, -0.2, 0.3)
+    return Q0 + (Q1 - Q0) * u + wave * np.sin(4.0 * np.pi * u)
+
+
+def _statuses(collector):
+    """Return the JSON status lines received so far."""
+    return [json.loads(msg.data) for msg in collector.messages]
+
+
+@pytest.fixture
+def chunker(harness_factory):
+    """Start a node that publishes paths of more than 100 waypoints; collect its outputs."""
+    harness = harness_factory(OVERRIDES)
+    trajectories = harness.subscribe(JointTrajectory, 'trajectory')
+    statuses = harness.subscribe(String, 'status')
+    harness.wait_matched(lambda: harness.node.count_subscribers(harness.name('status')))
+    harness.wait_matched(lambda: harness.node.count_subscribers(harness.name('trajectory')))
+    return harness, trajectories, statuses
+
+
+def _assert_continuous(before, after) -> None:
+    """Assert that the new message starts, at its stamp, where the old one is then."""
+    t_ns = stamp_ns(after)
+    old = hermite(before, t_ns)
+    data = arrays(after)
+    for was, now in zip(old, (data['q'][0], data['qd'][0], data['qdd'][0])):
+        np.testing.assert_allclose(now, was, atol=1e-6)
+
+
+def test_a_long_path_goes_out_in_chunks_each_continuing_the_one_before(chunker):
+    """Chunks 0..n: the first from where the arm is, each spliced, the last ends at Q1."""
+    harness, trajectories, statuses = chunker
+    waypoints = _long_path()
+    harness.publish(JointTrajectory, 'joint_path', joint_path(waypoints))
+    statuses.wait_for(lambda messages: any(json.loads(m.data).get('final_chunk')
+                                           or not json.loads(m.data)['success']
+                                           for m in messages), timeout=120.0)
+    lines = _statuses(statuses)
+    assert all(line['success'] for line in lines), lines[-1]
+    assert [line['chunk'] for line in lines] == list(range(len(lines)))
+    assert len(lines) >= 3 and lines[-1]['final_chunk']
+    messages = trajectories.messages
+    assert len(messages) == len(lines)
+    first = arrays(messages[0])
+    np.testing.assert_allclose(first['q'][0], Q0, atol=1e-12)
+    assert not np.any(first['qd'][0]) and not np.any(first['qdd'][0])
+    for before, after in zip(messages[:-1], messages[1:]):
+        _assert_continuous(before, after)
+        # each chunk but the last ends at rest on the path: the arm stops if none follows
+        np.testing.assert_allclose(arrays(before)['qd'][-1], 0.0, atol=1e-9)
+    last = arrays(messages[-1])
+    np.testing.assert_allclose(last['q'][-1], Q1, atol=1e-6)
+    # a message holds about a window, not the motion: bounded output per message
+    assert max(len(m.points) for m in messages) < 0.8 * sum(len(m.points) for m in messages)
+
+
+def test_a_newer_request_stops_the_chunks_and_is_spliced_onto_it(chunker):
+    """After the first chunk a new goal: the chunks end, the replan continues the motion."""
+    harness, trajectories, statuses = chunker
+    harness.publish(JointTrajectory, 'joint_path', joint_path(_long_path()))
+    first = trajectories.wait_for(lambda messages: len(messages) >= 1)[0]
+    goal = Q0 + np.array([0.2, 0.0, 0.1, 0.0, 0.0, 0.1, 0.0])
+    harness.publish(JointTrajectory, 'joint_path', joint_path([Q0, goal]))
+    statuses.wait_for(lambda messages: sum(1 for m in messages
+                                           if json.loads(m.data)['request'] == 2) >= 1,
+                      timeout=120.0)
+    lines = _statuses(statuses)
+    chunks = [line for line in lines if line['request'] == 1]
+    replan = [line for line in lines if line['request'] == 2]
+    assert chunks[-1]['code'] == 'SUPERSEDED', chunks[-1]
+    assert replan[0]['success'], replan[0]
+    assert replan[0]['start_from'] == 'trajectory'  # spliced onto the chunk in force
+    messages = trajectories.messages
+    _assert_continuous(messages[-2], messages[-1])
+    np.testing.assert_allclose(arrays(messages[-1])['q'][-1], goal, atol=1e-6)
+    assert stamp_ns(messages[-1]) > stamp_ns(first)

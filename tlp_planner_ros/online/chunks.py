@@ -1,0 +1,106 @@
+"""
+Long joint paths for the node: planned window by window, published chunk by chunk.
+
+ROS-free; times are integers in nanoseconds of the node's clock. A joint path with many
+waypoints is planned by :func:`.core.windows.plan_in_windows`; the node publishes each
+window's plan as it comes (:func:`chunk_plan`):
+
+- chunk 0 starts where the arm is, as any idle plan;
+- chunk k + 1 is spliced onto chunk k at chunk k's commit point, exactly as a replan is
+  spliced onto the motion in force (:func:`.replanning.continued`: the old points up to the
+  splice, then the new plan), and the step there is checked the same way;
+- each chunk is its window's whole plan, overlap included, so it ends at rest: if no next
+  chunk comes (a newer request, a failure, a chunk late for its splice), the arm stops
+  there, on the path.
+
+A chunk goes out ``ahead`` before its splice instant (:func:`publish_at`), not as soon as
+it is planned, so that each message holds one window of points and the next window is
+planned while the arm moves.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional, Sequence
+
+import numpy as np
+
+from .requests import Planned, Settings, through_states, waypoint_labels
+from .splice import Motion, SplicePoint
+from ..core.constraints.torque import check_holding_torque
+from ..core.paths.spline import drop_repeats
+from ..core.problem import BoundaryState, PlanningProblem
+from ..core.windows import Chunk, WindowOptions
+
+
+@dataclass(frozen=True)
+class ChunkOptions:
+    """
+    When the node publishes a joint path in chunks, and how.
+
+    A path with more than ``min_waypoints`` waypoints (0: never) is planned in ``windows``
+    on at least ``points_per_waypoint`` grid points per waypoint; a chunk is published
+    ``ahead_ns`` before its splice instant.
+    """
+
+    min_waypoints: int = 500
+    points_per_waypoint: int = 2
+    windows: WindowOptions = WindowOptions()
+    ahead_ns: int = 1_000_000_000
+
+    def applies(self, waypoints: int) -> bool:
+        """Return True when a path of ``waypoints`` waypoints is published in chunks."""
+        return 0 < self.min_waypoints < waypoints
+
+
+def long_path_problem(robot, waypoints: np.ndarray, goal: BoundaryState, settings: Settings,
+                      options: ChunkOptions, labels: Optional[Sequence[str]] = None
+                      ) -> tuple[PlanningProblem, np.ndarray, list[str]]:
+    """
+    Return the problem of a long path from rest at ``waypoints[0]``, its waypoints, notes.
+
+    As :func:`.requests.plan_waypoints` builds it (repeats dropped, a quintic spline, every
+    waypoint checked for its holding torque), on the larger of the settings' grid and
+    ``points_per_waypoint`` per waypoint.
+    """
+    notes: list[str] = []
+    names = waypoint_labels(labels, len(waypoints))
+    points, repeated = drop_repeats(waypoints)
+    if repeated:
+        notes.append(f'removed {len(repeated)} repeated waypoint(s), each equal to the one '
+                     'before it')
+    path = through_states(points, BoundaryState(), goal, notes)
+    check_holding_torque(robot, settings.limits, waypoints, names, settings.torque_source)
+    count = max(settings.grid_points, options.points_per_waypoint * len(points))
+    grid = path.default_grid(count)
+    problem = PlanningProblem(path=path, limits=settings.limits, robot=robot, goal=goal,
+                              grid=grid, grid_points=int(grid.size), name='long path')
+    return problem, points, notes
+
+
+def next_splice(motion: Motion, chunk: Chunk) -> SplicePoint:
+    """
+    Return where the chunk after ``chunk`` starts: ``chunk``'s commit point on the motion.
+
+    ``chunk`` must be the last segment of ``motion`` (the chunk published last).
+    """
+    segment = motion.segments[-1]
+    t_ns = segment.start_ns + int(round(chunk.commit_time * 1e9))
+    q, qd, qdd = segment.result.state_at(chunk.commit_time)
+    s = float(segment.result.timeline.state(np.array([chunk.commit_time]))[0][0])
+    node = int(np.argmin(np.abs(np.asarray(segment.grid) - s)))
+    return SplicePoint(t_ns=t_ns, segment=segment, segment_index=len(motion.segments) - 1,
+                       node=node, s=s, q=q[0], qd=qd[0], qdd=qdd[0])
+
+
+def chunk_plan(chunk: Chunk, waypoints: np.ndarray, splice: Optional[SplicePoint]) -> Planned:
+    """Return ``chunk``'s window plan as a :class:`Planned` to publish, spliced at ``splice``."""
+    result = chunk.result
+    grid = result.grid if result.grid is not None else np.asarray(result.profile.s)
+    return Planned(result=result, grid=grid, waypoints=waypoints, splice=splice,
+                   total_time=chunk.planning_time)
+
+
+def publish_at(splice: SplicePoint, options: ChunkOptions) -> int:
+    """Return the clock time at which the chunk starting at ``splice`` is published."""
+    return splice.t_ns - options.ahead_ns
