@@ -13,14 +13,18 @@ window's plan as it comes (:func:`chunk_plan`):
   chunk comes (a newer request, a failure, a chunk late for its splice), the arm stops
   there, on the path.
 
-A chunk goes out ``ahead`` before its splice instant (:func:`publish_at`), not as soon as
-it is planned, so that each message holds one window of points and the next window is
-planned while the arm moves.
+A chunk goes out ``ahead_ns`` before its splice instant (:func:`publish_at`), not as soon
+as it is planned, so that each message holds one window of points. The windows are
+planned ahead of the arm (:class:`ChunkQueue`): the motion starts once planning has shown
+itself at least twice as fast as the motion (or every window is planned, or
+``ahead_windows`` are), so that a plan slower than real time delays the start instead of
+leaving a chunk late for its splice.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections import deque
+from dataclasses import dataclass, field
 from typing import Optional, Sequence
 
 import numpy as np
@@ -40,13 +44,17 @@ class ChunkOptions:
 
     A path with more than ``min_waypoints`` waypoints (0: never) is planned in ``windows``
     on at least ``points_per_waypoint`` grid points per waypoint; a chunk is published
-    ``ahead_ns`` before its splice instant.
+    ``ahead_ns`` before its splice instant. At most ``ahead_windows`` windows are planned
+    ahead of the arm; the motion starts when planning time over motion time is at most
+    ``start_rate`` (see :class:`ChunkQueue`).
     """
 
     min_waypoints: int = 500
     points_per_waypoint: int = 2
     windows: WindowOptions = WindowOptions()
     ahead_ns: int = 1_000_000_000
+    ahead_windows: int = 8
+    start_rate: float = 0.5
 
     def applies(self, waypoints: int) -> bool:
         """Return True when a path of ``waypoints`` waypoints is published in chunks."""
@@ -104,3 +112,40 @@ def chunk_plan(chunk: Chunk, waypoints: np.ndarray, splice: Optional[SplicePoint
 def publish_at(splice: SplicePoint, options: ChunkOptions) -> int:
     """Return the clock time at which the chunk starting at ``splice`` is published."""
     return splice.t_ns - options.ahead_ns
+
+
+@dataclass
+class ChunkQueue:
+    """
+    The windows planned and not yet published, and whether to plan another now.
+
+    Before the motion starts, windows are planned until planning has taken at most
+    ``start_rate`` of the motion time planned (measured on the windows so far), every window
+    is planned, or ``ahead_windows`` wait. Once it moves, another window is planned only
+    while the next chunk is not due within one and a half window plans.
+    """
+
+    options: ChunkOptions
+    pending: deque = field(default_factory=deque)
+    planning_time: float = 0.0
+    motion_time: float = 0.0
+    last_planning_time: float = 0.0
+    finished: bool = False
+    started: bool = False
+
+    def add(self, chunk: Chunk) -> None:
+        """Queue a planned window."""
+        self.pending.append(chunk)
+        self.planning_time += chunk.planning_time
+        self.motion_time += chunk.commit_time
+        self.last_planning_time = chunk.planning_time
+
+    def plan_next(self, now_ns: int, due_ns: Optional[int]) -> bool:
+        """Return True to plan another window now (``due_ns``: when the next chunk is due)."""
+        if self.finished or len(self.pending) >= self.options.ahead_windows:
+            return False
+        if not self.pending:
+            return True
+        if not self.started:
+            return self.planning_time > self.options.start_rate * self.motion_time
+        return due_ns is not None and due_ns - now_ns > 1.5e9 * self.last_planning_time

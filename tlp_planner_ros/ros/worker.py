@@ -39,7 +39,8 @@ from ..core.planner import TooManySamples
 from ..core.problem import BoundaryState
 from ..core.stopping import PlanningStopped, StopCondition
 from ..core.windows import plan_in_windows, WindowFailed
-from ..online.chunks import chunk_plan, long_path_problem, next_splice, publish_at
+from ..online.chunks import (chunk_plan, ChunkQueue, long_path_problem, next_splice,
+                             publish_at)
 from ..online.replanning import (arm_state, ArmState, continued, idle_waypoints, jump, MAX_JUMP,
                                  plan_while_moving, SPLICE_MARGIN_NS)
 from ..online.requests import ik_waypoints, plan_waypoints, Planned, Settings
@@ -202,17 +203,28 @@ class TopicWorker:
         notes = list(path.notes) + notes + more
         chunks = plan_in_windows(problem, settings.on_grid(), config.chunks.windows,
                                  StopCondition(cancelled=self._superseded(request)))
-        previous = None
+        queue, windows, previous = ChunkQueue(config.chunks), iter(chunks), None
         try:
-            for chunk in chunks:
+            while True:
+                due = None if previous is None else publish_at(
+                    next_splice(self._motion, previous), config.chunks)
+                if queue.plan_next(self._now_ns(), due):
+                    try:
+                        queue.add(next(windows))
+                    except StopIteration:
+                        queue.finished = True
+                    continue
+                if not queue.pending:
+                    return
+                chunk = queue.pending.popleft()
                 splice = None if previous is None else next_splice(self._motion, previous)
-                if splice is not None and not self._wait_until(
-                        publish_at(splice, config.chunks), request):
+                if splice is not None and not self._wait_until(due, request):
                     self._status(request, False, SUPERSEDED,
                                  f'superseded by request {self._generation} after '
                                  f'{chunk.index} chunk(s); the last one ends at rest',
                                  started=started, arm=arm)
                     return
+                queue.started = True
                 planned = chunk_plan(chunk, points, splice)
                 if not self._publish(request, planned, path.names, path.columns, arm, started,
                                      notes, chunk=(chunk.index, chunk.final)):

@@ -110,7 +110,9 @@ class Seeds:
         fine_node = model.coarse_nodes(factor)
         runner = Runner(coarse, options, stop)
         lp = second_order_lp(coarse, boundary, self.midpoint_rows)
-        bar = runner.run('coarse (6)', lp, _velocity_guess(coarse))
+        lp, bar, _ = with_moving_ends_bounded(runner, self, boundary, lp,
+                                              runner.run('coarse (6)', lp,
+                                                         _velocity_guess(coarse)))
         if not bar.optimal:
             return
         points = coarse.points
@@ -319,7 +321,8 @@ def with_moving_ends_bounded(runner: Runner, seeds: Seeds, boundary: ParameterBo
         return lp6, bar, None
     fixed = ('second-order program (6)', lp6, bar)
     lp6 = second_order_lp(runner.model, boundary, seeds.midpoint_rows, moving_ends_fixed=False)
-    return lp6, runner.run('(6) with its moving ends bounded', lp6), fixed
+    how = seeds.second_order_seeds(lp6) if runner.model is seeds.model else {}
+    return lp6, runner.run('(6) with its moving ends bounded', lp6, **how), fixed
 
 
 def third_guess(model: GridModel, second: LpSolution) -> np.ndarray:

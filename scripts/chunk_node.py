@@ -1,0 +1,79 @@
+#!/usr/bin/env python3
+"""
+A long joint path through the node's topic: the time to the first chunk and the steps.
+
+    . scripts/env.sh && python scripts/chunk_node.py [--waypoints 3000] [--runs 3]
+
+Starts the ``tlp_planner`` node in this process at its defaults (the Panda's own limits),
+sends a joint path of ``--waypoints`` waypoints (the IK of the Franka seam of
+``core.cases``, the joint path of a gluing seam 0.5 mm per pose) on ``~/joint_path`` and
+records every message on ``~/trajectory`` and ``~/status``. Prints one JSON document per
+run: the time from the request to the first chunk, the chunks, the points of the largest
+message, the largest step where a controller switches from one chunk to the next
+(position, velocity, acceleration; quintic Hermite, as joint_trajectory_controller), the
+motion time and the wall time to the last chunk.
+"""
+
+import argparse
+import json
+import os
+import sys
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.join(ROOT, 'test', 'ros'))
+
+from conftest import hermite, joint_path, point_ns, stamp_ns  # noqa: E402,I100
+import numpy as np  # noqa: E402
+
+
+def _step(before, after) -> float:
+    """Return the largest step where a controller switches from ``before`` to ``after``."""
+    at = stamp_ns(after)
+    old, new = hermite(before, at), hermite(after, at)
+    return max(float(np.max(np.abs(o - n))) for o, n in zip(old, new))
+
+
+def main() -> None:
+    """Send the long path ``--runs`` times (one node each); print the figures."""
+    from conftest import Harness
+    from std_msgs.msg import String
+    from trajectory_msgs.msg import JointTrajectory
+    from tlp_planner_ros.core.cases import franka_seam_case
+
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--waypoints', type=int, default=3000)
+    parser.add_argument('--runs', type=int, default=3)
+    args = parser.parse_args()
+    seam = franka_seam_case(args.waypoints - 1)
+    waypoints = np.asarray(seam.path.waypoints)
+    for run in range(args.runs):
+        harness = Harness()
+        try:
+            trajectories = harness.subscribe(JointTrajectory, 'trajectory')
+            statuses = harness.subscribe(String, 'status')
+            harness.wait_matched(lambda: harness.node.count_subscribers(harness.name('status')))
+            sent = time.monotonic()
+            harness.publish(JointTrajectory, 'joint_path', joint_path(waypoints))
+            statuses.wait_for(lambda messages: any(
+                json.loads(m.data).get('final_chunk') or not json.loads(m.data)['success']
+                for m in messages), timeout=600.0)
+            lines = [json.loads(m.data) for m in statuses.messages]
+            messages = list(trajectories.messages)
+            steps = [_step(a, b) for a, b in zip(messages[:-1], messages[1:])]
+            end = (point_ns(messages[-1])[-1] - stamp_ns(messages[0])) * 1e-9
+            print(json.dumps({
+                'run': run, 'waypoints': len(waypoints), 'chunks': len(messages),
+                'codes': [line['code'] for line in lines],
+                'first_chunk_after': trajectories.times[0] - sent,
+                'last_chunk_after': trajectories.times[-1] - sent,
+                'largest_message_points': max(len(m.points) for m in messages),
+                'largest_step': max(steps) if steps else 0.0,
+                'motion_time': end,
+                'last_message': lines[-1]['message'][:160]}), flush=True)
+        finally:
+            harness.close()
+
+
+if __name__ == '__main__':
+    main()
