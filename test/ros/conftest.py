@@ -9,6 +9,7 @@ helper node for clients, publishers and subscriptions. Every wait has a timeout.
 from __future__ import annotations
 
 import itertools
+import json
 import os
 from pathlib import Path
 import threading
@@ -251,3 +252,26 @@ def hermite(msg, t_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     qd = c1 + 2 * c2 * x + 3 * c3 * x ** 2 + 4 * c4 * x ** 3 + 5 * c5 * x ** 4
     qdd = 2 * c2 + 6 * c3 * x + 12 * c4 * x ** 2 + 20 * c5 * x ** 3
     return q, qd, qdd
+
+
+def status_lines(collector: Collector) -> list[dict]:
+    """Return the JSON status lines received so far."""
+    return [json.loads(msg.data) for msg in collector.messages]
+
+
+def wait_status(statuses: Collector, count: int) -> list[dict]:
+    """Wait for ``count`` status lines; return them parsed."""
+    statuses.wait_for(lambda messages: len(messages) >= count)
+    return status_lines(statuses)
+
+
+def start_with_outputs(harness_factory, overrides: Optional[dict] = None):
+    """Start a node; return it with collectors of its trajectory and status topics."""
+    from std_msgs.msg import String
+    from trajectory_msgs.msg import JointTrajectory
+    harness = harness_factory(overrides)
+    trajectories = harness.subscribe(JointTrajectory, 'trajectory')
+    statuses = harness.subscribe(String, 'status')
+    harness.wait_matched(lambda: harness.node.count_subscribers(harness.name('status')))
+    harness.wait_matched(lambda: harness.node.count_subscribers(harness.name('trajectory')))
+    return harness, trajectories, statuses

@@ -1,13 +1,12 @@
 """Every published trajectory starts where the arm is: near the end, idle, later splices."""
 
-import json
 import time
 
-from conftest import arrays, hermite, joint_path, PAPER_PARAMETERS, stamp_ns, TIMEOUT
+from conftest import (arrays, hermite, joint_path, PAPER_PARAMETERS, stamp_ns,
+                      start_with_outputs, TIMEOUT, wait_status)
 import numpy as np
 import pytest
 from sensor_msgs.msg import JointState
-from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 Q0 = np.array([-1.0, -0.1, 0.4, -1.3, -0.3, 1.2, 0.3])
@@ -30,27 +29,6 @@ HARD_PATH = np.array([[-0.5986, -0.8131, -0.8703, -1.6867, 0.8255, 1.8066, 1.050
 HARD_GOAL = np.array([-0.7127, -0.7379, -0.381, -1.9139, 0.1082, 2.0097, 0.6451])
 
 
-def _statuses(collector):
-    """Return the JSON status lines received so far."""
-    return [json.loads(msg.data) for msg in collector.messages]
-
-
-def _wait_status(statuses, count):
-    """Wait for ``count`` status lines; return them parsed."""
-    statuses.wait_for(lambda messages: len(messages) >= count)
-    return _statuses(statuses)
-
-
-def _start(harness_factory, overrides):
-    """Start a node; return it with collectors of its trajectory and status topics."""
-    harness = harness_factory(overrides)
-    trajectories = harness.subscribe(JointTrajectory, 'trajectory')
-    statuses = harness.subscribe(String, 'status')
-    harness.wait_matched(lambda: harness.node.count_subscribers(harness.name('status')))
-    harness.wait_matched(lambda: harness.node.count_subscribers(harness.name('trajectory')))
-    return harness, trajectories, statuses
-
-
 def _sleep_until(node, t_ns):
     """Wait until the node's clock reaches ``t_ns``."""
     while node.get_clock().now().nanoseconds < t_ns:
@@ -70,20 +48,20 @@ def _first_motion(harness, trajectories, statuses, waypoints):
     """Publish a joint path from idle, wait for it; return the node's motion."""
     harness.publish(JointTrajectory, 'joint_path', joint_path(waypoints))
     trajectories.wait_for(lambda m: len(m) >= 1)
-    assert _wait_status(statuses, 1)[0]['code'] == 'SUCCESS'
+    assert wait_status(statuses, 1)[0]['code'] == 'SUCCESS'
     return harness.node.motion
 
 
 @pytest.mark.parametrize('first', ['stale', 'exact'])
 def test_a_request_near_the_end_starts_at_the_end_of_the_motion(harness_factory, first):
     """0.25 s before the end (inside the lead time): no jump, the new plan starts at the end."""
-    harness, trajectories, statuses = _start(harness_factory, SLOW)
+    harness, trajectories, statuses = start_with_outputs(harness_factory, SLOW)
     node = harness.node
     motion = _first_motion(harness, trajectories, statuses, [Q0, Q1])
     _sleep_until(node, motion.end_ns - 250_000_000)
     start = Q1 + 0.7 * JOINT1 if first == 'stale' else Q1
     harness.publish(JointTrajectory, 'joint_path', joint_path([start, Q3]))
-    status = _wait_status(statuses, 2)[1]
+    status = wait_status(statuses, 2)[1]
     assert status['code'] == 'SUCCESS', status
     assert status['start_from'] == 'trajectory' and status['step'] <= 1e-6, status
     second = trajectories.wait_for(lambda m: len(m) >= 2)[1]
@@ -102,13 +80,13 @@ def test_a_request_near_the_end_starts_at_the_end_of_the_motion(harness_factory,
 def test_an_idle_request_far_from_the_arm_is_refused_naming_the_joint(harness_factory):
     """Idle at Q1: a first point 0.7 rad off on joint 1 is refused; start_from_arm goes there."""
     from rclpy.parameter import Parameter
-    harness, trajectories, statuses = _start(harness_factory, SLOW)
+    harness, trajectories, statuses = start_with_outputs(harness_factory, SLOW)
     node = harness.node
     motion = _first_motion(harness, trajectories, statuses, [Q0, Q1])
     _sleep_until(node, motion.end_ns + 100_000_000)
     far = Q1 + 0.7 * JOINT1
     harness.publish(JointTrajectory, 'joint_path', joint_path([far, Q3]))
-    status = _wait_status(statuses, 2)[1]
+    status = wait_status(statuses, 2)[1]
     assert status['code'] == 'INVALID_REQUEST', status
     assert 'joint_path.points[0]: panda_joint1 is 0.7 rad from where the arm is' in \
         status['message'], status
@@ -117,14 +95,14 @@ def test_an_idle_request_far_from_the_arm_is_refused_naming_the_joint(harness_fa
     assert trajectories.count() == 1
     # within the tolerance the plan starts exactly where the arm is
     harness.publish(JointTrajectory, 'joint_path', joint_path([Q1 + 0.005 * JOINT1, Q3]))
-    assert _wait_status(statuses, 3)[2]['code'] == 'SUCCESS'
+    assert wait_status(statuses, 3)[2]['code'] == 'SUCCESS'
     third = trajectories.wait_for(lambda m: len(m) >= 2)[1]
     np.testing.assert_allclose(arrays(third)['q'][0], Q1, atol=1e-12)
     # start_from_arm: from the arm (now at Q3) through every given point
     _sleep_until(node, node.motion.end_ns + 100_000_000)
     assert node.set_parameters([Parameter('start_from_arm', value=True)])[0].successful
     harness.publish(JointTrajectory, 'joint_path', joint_path([far, Q1]))
-    status = _wait_status(statuses, 4)[3]
+    status = wait_status(statuses, 4)[3]
     assert status['code'] == 'SUCCESS', status
     assert 'start_from_arm' in status['message']
     data = arrays(trajectories.wait_for(lambda m: len(m) >= 3)[2])
@@ -137,7 +115,7 @@ def test_an_idle_request_far_from_the_arm_is_refused_naming_the_joint(harness_fa
 def test_an_idle_arm_is_where_a_fresh_joint_state_says(harness_factory):
     """With no trajectory yet, a fresh JointState is where the arm is."""
     from tlp_planner_ros.ros.node import REQUEST_QOS
-    harness, trajectories, statuses = _start(harness_factory, SLOW)
+    harness, trajectories, statuses = start_with_outputs(harness_factory, SLOW)
     publisher = harness.helper.create_publisher(JointState, 'joint_states', REQUEST_QOS)
     deadline = time.monotonic() + TIMEOUT
     while publisher.get_subscription_count() < 1:
@@ -150,10 +128,10 @@ def test_an_idle_arm_is_where_a_fresh_joint_state_says(harness_factory):
         assert time.monotonic() < deadline, 'the JointState never arrived'
         time.sleep(0.01)
     harness.publish(JointTrajectory, 'joint_path', joint_path([Q0 + 0.05 * JOINT1, Q1]))
-    status = _wait_status(statuses, 1)[0]
+    status = wait_status(statuses, 1)[0]
     assert status['code'] == 'INVALID_REQUEST' and 'the latest JointState' in status['message']
     harness.publish(JointTrajectory, 'joint_path', joint_path([Q0, Q1]))
-    status = _wait_status(statuses, 2)[1]
+    status = wait_status(statuses, 2)[1]
     assert status['code'] == 'SUCCESS' and status['start_from'] == 'joint_states', status
     np.testing.assert_allclose(arrays(trajectories.wait_for(lambda m: m)[0])['q'][0], Q0,
                                atol=1e-12)
@@ -161,13 +139,13 @@ def test_an_idle_arm_is_where_a_fresh_joint_state_says(harness_factory):
 
 def test_a_replan_infeasible_at_its_splice_is_spliced_later(harness_factory):
     """No plan can leave the old motion at the first splice points: a later one, said so."""
-    harness, trajectories, statuses = _start(harness_factory, PAPER_PARAMETERS)
+    harness, trajectories, statuses = start_with_outputs(harness_factory, PAPER_PARAMETERS)
     node = harness.node
     motion = _first_motion(harness, trajectories, statuses, HARD_PATH)
     _sleep_until(node, motion.stamp_ns + 200_000_000)
     sent_ns = node.get_clock().now().nanoseconds
     harness.publish(JointTrajectory, 'joint_path', joint_path([HARD_PATH[0], HARD_GOAL]))
-    status = _wait_status(statuses, 2)[1]
+    status = wait_status(statuses, 2)[1]
     assert status['code'] == 'SUCCESS', status
     # on the old motion or at its end, whichever is the first with a plan
     assert '(earlier splice points after the request: 0.5' in status['message'], status
@@ -180,7 +158,7 @@ def test_a_replan_infeasible_at_its_splice_is_spliced_later(harness_factory):
 
 def test_status_lines_echo_the_request_header(harness_factory):
     """Each status line carries the message's header; superseded messages are counted."""
-    harness, trajectories, statuses = _start(harness_factory, {'grid_points': 2500})
+    harness, trajectories, statuses = start_with_outputs(harness_factory, {'grid_points': 2500})
     msgs = []
     for index in range(3):
         msg = joint_path([Q0, Q1 if index % 2 == 0 else Q3])
@@ -189,7 +167,7 @@ def test_status_lines_echo_the_request_header(harness_factory):
         msgs.append(msg)
     for msg in msgs:
         harness.publish(JointTrajectory, 'joint_path', msg)
-    lines = _wait_status(statuses, 3)
+    lines = wait_status(statuses, 3)
     by_frame = {line['frame_id']: line for line in lines}
     assert set(by_frame) == {'sender_0', 'sender_1', 'sender_2'}, lines
     for index in range(3):

@@ -2,10 +2,10 @@
 
 import json
 
-from conftest import arrays, hermite, joint_path, PAPER_PARAMETERS, stamp_ns
+from conftest import (arrays, hermite, joint_path, PAPER_PARAMETERS, stamp_ns,
+                      start_with_outputs, status_lines)
 import numpy as np
 import pytest
-from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 Q0 = np.array([-1.0, -0.1, 0.4, -1.3, -0.3, 1.2, 0.3])
@@ -24,20 +24,10 @@ def _long_path(count: int = 600) -> np.ndarray:
     return Q0 + (Q1 - Q0) * u + wave * np.sin(4.0 * np.pi * u)
 
 
-def _statuses(collector):
-    """Return the JSON status lines received so far."""
-    return [json.loads(msg.data) for msg in collector.messages]
-
-
 @pytest.fixture
 def chunker(harness_factory):
-    """Start a node that publishes paths of more than 100 waypoints; collect its outputs."""
-    harness = harness_factory(OVERRIDES)
-    trajectories = harness.subscribe(JointTrajectory, 'trajectory')
-    statuses = harness.subscribe(String, 'status')
-    harness.wait_matched(lambda: harness.node.count_subscribers(harness.name('status')))
-    harness.wait_matched(lambda: harness.node.count_subscribers(harness.name('trajectory')))
-    return harness, trajectories, statuses
+    """Start a node that publishes paths of more than 100 waypoints in chunks."""
+    return start_with_outputs(harness_factory, OVERRIDES)
 
 
 def _assert_continuous(before, after) -> None:
@@ -57,7 +47,7 @@ def test_a_long_path_goes_out_in_chunks_each_continuing_the_one_before(chunker):
     statuses.wait_for(lambda messages: any(json.loads(m.data).get('final_chunk')
                                            or not json.loads(m.data)['success']
                                            for m in messages), timeout=120.0)
-    lines = _statuses(statuses)
+    lines = status_lines(statuses)
     assert all(line['success'] for line in lines), lines[-1]
     assert [line['chunk'] for line in lines] == list(range(len(lines)))
     assert len(lines) >= 3 and lines[-1]['final_chunk']
@@ -86,7 +76,7 @@ def test_a_newer_request_stops_the_chunks_and_is_spliced_onto_it(chunker):
     statuses.wait_for(lambda messages: sum(1 for m in messages
                                            if json.loads(m.data)['request'] == 2) >= 1,
                       timeout=120.0)
-    lines = _statuses(statuses)
+    lines = status_lines(statuses)
     chunks = [line for line in lines if line['request'] == 1]
     replan = [line for line in lines if line['request'] == 2]
     assert chunks[-1]['code'] == 'SUPERSEDED', chunks[-1]

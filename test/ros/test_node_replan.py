@@ -1,11 +1,11 @@
 """Topic-driven replanning from the moving state, superseding, concurrency (issue 4)."""
 
-import json
 import threading
 import time
 
 from conftest import (arrays, FRANKA_WAYPOINTS, hermite, joint_path, joint_request,
-                      PAPER_PARAMETERS, point_ns, stamp_ns, TIMEOUT)
+                      PAPER_PARAMETERS, point_ns, stamp_ns, start_with_outputs, status_lines,
+                      TIMEOUT, wait_status)
 import numpy as np
 import pytest
 from std_msgs.msg import String
@@ -25,20 +25,10 @@ OVERRIDES = {**PAPER_PARAMETERS, 'grid_points': 200, 'replan_grid_points': 180,
              'limits.velocity': 0.4, 'replan_lead_time': LEAD_TIME, 'replan_blend_time': 0.2}
 
 
-def _statuses(collector):
-    """Return the JSON status lines received so far."""
-    return [json.loads(msg.data) for msg in collector.messages]
-
-
 @pytest.fixture
 def replanner(harness_factory):
     """Start a node with slow limits; collect its trajectory and status topics."""
-    harness = harness_factory(OVERRIDES)
-    trajectories = harness.subscribe(JointTrajectory, 'trajectory')
-    statuses = harness.subscribe(String, 'status')
-    harness.wait_matched(lambda: harness.node.count_subscribers(harness.name('status')))
-    harness.wait_matched(lambda: harness.node.count_subscribers(harness.name('trajectory')))
-    return harness, trajectories, statuses
+    return start_with_outputs(harness_factory, OVERRIDES)
 
 
 def _publish_and_wait_for_planning(harness, msg) -> None:
@@ -50,19 +40,13 @@ def _publish_and_wait_for_planning(harness, msg) -> None:
         time.sleep(0.002)
 
 
-def _wait_status(statuses, count):
-    """Wait for ``count`` status lines; return them parsed."""
-    statuses.wait_for(lambda messages: len(messages) >= count)
-    return _statuses(statuses)
-
-
 def test_replan_mid_trajectory_is_continuous_at_the_splice(replanner):
     """A new path while moving: the published trajectory continues the old one exactly."""
     harness, trajectories, statuses = replanner
     node = harness.node
     harness.publish(JointTrajectory, 'joint_path', joint_path([Q0, Q1]))
     first = trajectories.wait_for(lambda m: len(m) >= 1)[0]
-    status = _wait_status(statuses, 1)[0]
+    status = wait_status(statuses, 1)[0]
     assert status['success'] and status['splice_ns'] is None, status
     first_motion = node.motion
     data = arrays(first)
@@ -77,7 +61,7 @@ def test_replan_mid_trajectory_is_continuous_at_the_splice(replanner):
     sent_ns = node.get_clock().now().nanoseconds
     harness.publish(JointTrajectory, 'joint_path', joint_path([Q0, Q2]))
     second = trajectories.wait_for(lambda m: len(m) >= 2)[1]
-    status = _wait_status(statuses, 2)[1]
+    status = wait_status(statuses, 2)[1]
     assert status['success'], status
     assert status['grid_points'] == 180  # replan_grid_points, not grid_points (200)
     splice = status['splice_ns']
@@ -120,9 +104,9 @@ def test_replan_mid_trajectory_is_continuous_at_the_splice(replanner):
     goals = [Q2 + np.array([-0.1 * i, 0.0, 0.05 * i, 0.0, 0.1, 0.0, -0.1]) for i in (1, 2, 3)]
     for goal in goals:
         harness.publish(JointTrajectory, 'joint_path', joint_path([Q0, goal]))
-    lines = _wait_status(statuses, 5)
+    lines = wait_status(statuses, 5)
     time.sleep(0.5)  # nothing else may arrive
-    lines = _statuses(statuses)
+    lines = status_lines(statuses)
     assert len(lines) == 5, lines
     codes = {line['request']: line['code'] for line in lines[2:]}
     assert sorted(codes.values()) == ['SUCCESS', 'SUPERSEDED', 'SUPERSEDED'], codes
@@ -147,7 +131,7 @@ def test_service_answers_while_a_topic_replan_runs(harness_factory):
     still_planning = node.planning_request is not None
     assert response.success, response.message
     assert response.grid_points == 100
-    lines = _wait_status(statuses, 1)
+    lines = wait_status(statuses, 1)
     topic_time = time.monotonic() - started
     assert still_planning and statuses.times[0] - started > service_time, \
         (service_time, topic_time)
@@ -163,7 +147,7 @@ def test_a_newer_request_stops_the_plan_in_progress(harness_factory):
     _publish_and_wait_for_planning(harness, joint_path(FRANKA_WAYPOINTS))
     time.sleep(0.05)  # well inside the first plan (about a second at 2500 points)
     harness.publish(JointTrajectory, 'joint_path', joint_path(FRANKA_WAYPOINTS[:3]))
-    lines = sorted(_wait_status(statuses, 2), key=lambda line: line['request'])
+    lines = sorted(wait_status(statuses, 2), key=lambda line: line['request'])
     first, second = lines
     assert first['code'] == 'SUPERSEDED', first
     assert 'planning stopped (cancelled)' in first['message'], first
@@ -181,7 +165,7 @@ def test_a_topic_plan_past_max_planning_time_stops_with_timeout(harness_factory)
     trajectories = harness.subscribe(JointTrajectory, 'trajectory')
     harness.wait_matched(lambda: harness.node.count_subscribers(harness.name('status')))
     harness.publish(JointTrajectory, 'joint_path', joint_path(FRANKA_WAYPOINTS))
-    line = _wait_status(statuses, 1)[0]
+    line = wait_status(statuses, 1)[0]
     assert line['code'] == 'TIMEOUT' and 'max_planning_time is 0.02 s' in line['message'], line
     time.sleep(0.2)
     assert trajectories.count() == 0
@@ -235,14 +219,14 @@ def test_a_replan_not_ready_in_time_is_spliced_later_up_to_the_end(replanner):
     node = harness.node
     harness.publish(JointTrajectory, 'joint_path', joint_path([Q0, Q1]))
     trajectories.wait_for(lambda m: len(m) >= 1)
-    _wait_status(statuses, 1)
+    wait_status(statuses, 1)
     motion = node.motion
     # a replan on 6000 points takes seconds: every splice point before the end passes
     assert node.set_parameters([Parameter('replan_lead_time', value=0.001),
                                 Parameter('replan_grid_points', value=6000),
                                 Parameter('max_planning_time', value=0.0)])[0].successful
     harness.publish(JointTrajectory, 'joint_path', joint_path([Q0, Q2]))
-    status = _wait_status(statuses, 2)[1]
+    status = wait_status(statuses, 2)[1]
     assert status['code'] == 'SUCCESS', status
     assert 'at the end of the trajectory in execution' in status['message'], status
     assert 'not ready in time' in status['message'], status
@@ -268,12 +252,12 @@ def test_a_replan_missing_the_end_of_a_moving_motion_is_late(harness_factory):
     harness.publish(JointTrajectory, 'joint_path',
                     joint_path([Q0, Q1], goal=(0.05 * tangent, np.zeros(7))))
     trajectories.wait_for(lambda m: len(m) >= 1)
-    assert _wait_status(statuses, 1)[0]['code'] == 'SUCCESS'
+    assert wait_status(statuses, 1)[0]['code'] == 'SUCCESS'
     motion = node.motion
     assert node.set_parameters([Parameter('replan_lead_time', value=0.001),
                                 Parameter('replan_grid_points', value=8000)])[0].successful
     harness.publish(JointTrajectory, 'joint_path', joint_path([Q0, Q2]))
-    status = _wait_status(statuses, 2)[1]
+    status = wait_status(statuses, 2)[1]
     assert status['code'] == 'LATE', status
     assert 'replan_lead_time' in status['message']
     assert node.motion is motion

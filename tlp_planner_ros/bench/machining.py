@@ -37,6 +37,8 @@ CASES = {
 SHORT = {'mold': {'name': 'mold', 'lines': 12}, 'blade': {'name': 'blade', 'turns': 4},
          'seam': {'name': 'seam', 'poses': 3000}}
 METHODS = ('tlp', 'lp')
+# passes the LP baseline plans in one window (they fit in one: at most 200 000 grid points)
+ONE_WINDOW_LP = ('blade', 'seam')
 # the paper's Table I: the LP baseline's motion time over TLP's, as a saving
 PAPER_SAVING = {'mold': 0.328, 'blade': 0.126}
 
@@ -164,7 +166,11 @@ def run(names: Sequence[str], directory: str, log=print, plot: Optional[str] = N
     jobs = [(name, method) for name in names for method in METHODS]
     with tqdm(total=len(jobs) + len(SHORT), unit='run', delay=2.0, disable=None) as bar:
         for name, method in jobs:
-            row = run_plan(CASES[name][0], method, directory, keep_trajectory=keep)
+            # the LP baseline has no ILM: from a window's moving start its (6) is often
+            # infeasible, so it plans in one window where the pass fits in one
+            one = method == 'lp' and name in ONE_WINDOW_LP
+            row = run_plan(CASES[name][0], method, directory, keep_trajectory=keep,
+                           window_points=0 if one else None)
             row['pass'] = name
             rows.append(row)
             log(f'{name:<8} {method:<4} ' + (

@@ -429,6 +429,10 @@ def _plan_on(problem: PlanningProblem, options: PlannerOptions,
                                     options=options.solver,
                                     reference=None if reference is None else reference * scale,
                                     stop=stop, between=between)
+    elif options.method == 'lp':
+        outcome = ALGORITHMS['lp'](scaled_model, scaled_boundary, options=options.solver,
+                                   stop=stop,
+                                   reference=None if reference is None else reference * scale)
     else:
         outcome = ALGORITHMS[options.method](scaled_model, scaled_boundary,
                                              options=options.solver, stop=stop)

@@ -17,8 +17,8 @@ whole pipeline (:func:`.planner.plan`: the same three programs, the same checks)
    the plan has after c (:func:`stopping_distance`, with the tangential acceleration and
    jerk limits of the path's directions there), so the end at rest does not reach back
    into the kept part; a window too short for that is widened and planned again. The
-   commit steps back to a node whose state is within the joint limits exactly
-   (:func:`_handover`).
+   commit steps back to a node whose state is within the joint limits (to half the
+   tolerance the planner allows a start state; :func:`_handover`).
 3. The committed part is sampled on the global sample grid (multiples of 1 / rate from
    the motion's start) and verified; its :class:`Chunk` goes to the caller, and nothing
    of the window stays. Position, velocity and acceleration are continuous across windows
@@ -38,7 +38,7 @@ from .limits import Limits
 from .paths.base import Stretch
 from .planner import plan, PlannerOptions, PlanResult, problem_grid
 from .problem import BoundaryState, PlanningProblem
-from .programs.boundary import check_joint_states
+from .programs.boundary import check_joint_states, LIMIT_TOLERANCE
 from .stopping import StopCondition
 from .timing.profile import sample_times
 from .timing.timeline import sample_at, Timeline
@@ -269,13 +269,15 @@ def _handover(problem: PlanningProblem, timeline: Timeline, stretch: Stretch,
 
     A plan meets its limits at the grid nodes to the solvers' tolerance (about 1e-6 of a
     limit where it rides one); the next window's start must be within the joint limits
-    exactly, so the commit steps back to the nearest node whose state is.
+    to half the tolerance that the planner allows a start state (LIMIT_TOLERANCE), so the
+    commit steps back to the nearest node whose state is.
     """
     for node in range(commit, first, -1):
         t_node = _time_at(timeline, float(grid[node]))
         state = _state_at(timeline, stretch, t_node)
         try:
-            check_joint_states(problem.limits, state, BoundaryState(), relative_tolerance=0.0)
+            check_joint_states(problem.limits, state, BoundaryState(),
+                               relative_tolerance=0.5 * LIMIT_TOLERANCE)
         except ValueError:
             continue
         return node, t_node, state

@@ -11,11 +11,13 @@ from __future__ import annotations
 
 from typing import Optional
 
+import numpy as np
+
 from .profiles import profile_of
 from .results import ProfileResult
 from .runner import Runner
 from .safeguards import second_kept_moving
-from .seeds import Seeds, solve_second, with_moving_ends_bounded
+from .seeds import Seeds, solve_second, with_moving_ends_bounded, with_reference
 from ..programs.grid import GridModel, ParameterBoundary
 from ..programs.third_order import third_order_lp
 from ..solvers import SolverOptions
@@ -45,8 +47,14 @@ def solve_second_order(model: GridModel, boundary: ParameterBoundary,
 
 def solve_lp_baseline(model: GridModel, boundary: ParameterBoundary,
                       options: SolverOptions = SolverOptions(),
-                      stop: Optional[StopCondition] = None) -> ProfileResult:
-    """Solve the LP of reference [2], program (12): f a^(-1/2) replaced by f a-bar^(-1/2)."""
+                      stop: Optional[StopCondition] = None,
+                      reference: Optional[np.ndarray] = None) -> ProfileResult:
+    """
+    Solve the LP of reference [2], program (12): f a^(-1/2) replaced by f a-bar^(-1/2).
+
+    ``reference`` (NaN where unknown) replaces a-bar where it is known, as it replaces
+    TLP's linearisation point (a window's start, met only at its own profile).
+    """
     runner = Runner(model, options, stop)
     seeds = Seeds(model, boundary, options, 'substitution', stop)
     lp, result, fixed = with_moving_ends_bounded(runner, seeds, boundary,
@@ -57,7 +65,7 @@ def solve_lp_baseline(model: GridModel, boundary: ParameterBoundary,
         runner.first_failure = fixed
     if not result.optimal:
         return runner.fail('lp', 'second-order program (6)', lp, result)
-    a_bar = result.x[:model.points]
+    a_bar = with_reference(result.x[:model.points], reference)
     lp = third_order_lp(model, boundary, a_bar, mode='substitution')
     result12 = runner.run('(12)', lp, *seeds.for_third(result, lp),
                           interior=seeds.third_order_interior())

@@ -325,6 +325,14 @@ def with_moving_ends_bounded(runner: Runner, seeds: Seeds, boundary: ParameterBo
     return lp6, runner.run('(6) with its moving ends bounded', lp6, **how), fixed
 
 
+def with_reference(lam: np.ndarray, reference: Optional[np.ndarray]) -> np.ndarray:
+    """Return ``lam`` with the known values of ``reference`` (positive ones) in its place."""
+    if reference is None:
+        return lam
+    known = np.isfinite(reference) & (reference > 0.0)
+    return np.where(known, reference, lam)
+
+
 def third_guess(model: GridModel, second: LpSolution) -> np.ndarray:
     """Return a point (a, b at grid points) from a second-order solution, to seed working sets."""
     points = model.points

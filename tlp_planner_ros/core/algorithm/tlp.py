@@ -34,7 +34,8 @@ from .profiles import nearly_stops, profile_of, split_third
 from .results import ProfileResult
 from .runner import Runner
 from .safeguards import relinearised, without_stops
-from .seeds import Later, Seeds, solve_second, with_moving_ends_bounded, worker
+from .seeds import (Later, Seeds, solve_second, with_moving_ends_bounded, with_reference,
+                    worker)
 from ..constraints.between import BetweenGridPoints
 from ..programs.grid import GridModel, ParameterBoundary
 from ..programs.program import LinearProgram
@@ -115,7 +116,7 @@ def _triple(runner: Runner, seeds: Seeds, boundary: ParameterBoundary, lp6: Line
     if not bar.optimal:
         return runner.fail('tlp', 'second-order program (6)', lp6, bar), {}
     objectives = {'J_bar': bar.objective}
-    lam7 = _with_reference(bar.x[:model.points], reference)
+    lam7 = with_reference(bar.x[:model.points], reference)
     if template is not None:
         template.result()
     lp7 = third_order_lp(model, boundary, lam7)
@@ -218,7 +219,7 @@ def _incremental(runner: Runner, boundary: ParameterBoundary, ilm_steps: int,
         scaled = boundary.scaled(step / ilm_steps)
         lam = boundary_linearisation(model, previous, scaled)
         if step == ilm_steps:
-            lam = _with_reference(lam, reference)
+            lam = with_reference(lam, reference)
         lp11 = third_order_lp(model, scaled, lam)
         # step 1 has another shape than the programs at rest (no rest-end models): seed its
         # working set with the rows binding at the profile at rest (36 rounds -> a few)
@@ -271,11 +272,3 @@ def boundary_linearisation(model: GridModel, previous: np.ndarray,
         ahead[:stop] = np.maximum(ahead[:stop], np.minimum(predicted[:stop], cap))
         lam[order] = ahead
     return lam
-
-
-def _with_reference(lam: np.ndarray, reference: Optional[np.ndarray]) -> np.ndarray:
-    """Return ``lam`` with the known values of ``reference`` (positive ones) in its place."""
-    if reference is None:
-        return lam
-    known = np.isfinite(reference) & (reference > 0.0)
-    return np.where(known, reference, lam)
