@@ -4,9 +4,11 @@ A long joint path through the node's topic: the time to the first chunk and the 
 
     . scripts/env.sh && python scripts/chunk_node.py [--waypoints 3000] [--runs 3]
 
-Starts the ``tlp_planner`` node in this process at its defaults (the Panda's own limits),
-sends a joint path of ``--waypoints`` waypoints (the IK of the Franka seam of
-``core.cases``, the joint path of a gluing seam 0.5 mm per pose) on ``~/joint_path`` and
+Starts the ``tlp_planner`` node in this process at its defaults (the Panda's own limits;
+``--paper``: the paper's Franka limits),
+sends a joint path of ``--waypoints`` waypoints on ``~/joint_path`` (``--path seam``: the
+IK of the Franka seam of ``core.cases``, a gluing seam 0.5 mm per pose; ``--path wave``:
+10.7 rad of joint travel with six waves on three joints) and
 records every message on ``~/trajectory`` and ``~/status``. Prints one JSON document per
 run: the time from the request to the first chunk, the chunks, the points of the largest
 message, the largest step where a controller switches from one chunk to the next
@@ -23,15 +25,35 @@ import time
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, 'test', 'ros'))
 
-from conftest import hermite, joint_path, point_ns, stamp_ns  # noqa: E402,I100
+from conftest import hermite, joint_path, PAPER_PARAMETERS, point_ns, stamp_ns  # noqa: E402,I100
 import numpy as np  # noqa: E402
 
 
 def _step(before, after) -> float:
-    """Return the largest step where a controller switches from ``before`` to ``after``."""
+    """
+    Return the largest step where a controller switches from ``before`` to ``after``.
+
+    After its last point a controller holds a trajectory's last point.
+    """
     at = stamp_ns(after)
-    old, new = hermite(before, at), hermite(after, at)
+    if at >= point_ns(before)[-1]:
+        last = before.points[-1]
+        old = (np.array(last.positions), np.array(last.velocities),
+               np.array(last.accelerations))
+    else:
+        old = hermite(before, at)
+    new = hermite(after, at)
     return max(float(np.max(np.abs(o - n))) for o, n in zip(old, new))
+
+
+def _wave(count: int) -> np.ndarray:
+    """Return ``count`` waypoints from Q0 to Q1 with six waves on three joints."""
+    q0 = np.array([-1.0, -0.1, 0.4, -1.3, -0.3, 1.2, 0.3])
+    q1 = np.array([0.6, -0.2, -0.2, -1.6, 0.3, 1.6, 0.6])
+    u = np.linspace(0.0, 1.0, count)[:, None]
+    wave = np.zeros(7)
+    wave[[0, 2, 4]] = (0.25, -0.2, 0.3)
+    return q0 + (q1 - q0) * u + wave * np.sin(12.0 * np.pi * u)
 
 
 def main() -> None:
@@ -44,11 +66,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--waypoints', type=int, default=3000)
     parser.add_argument('--runs', type=int, default=3)
+    parser.add_argument('--path', choices=('seam', 'wave'), default='wave')
+    parser.add_argument('--paper', action='store_true',
+                        help="the paper's Franka limits (config/examples/paper_franka.yaml)")
     args = parser.parse_args()
-    seam = franka_seam_case(args.waypoints - 1)
-    waypoints = np.asarray(seam.path.waypoints)
+    if args.path == 'seam':
+        waypoints = np.asarray(franka_seam_case(args.waypoints - 1).path.waypoints)
+    else:
+        waypoints = _wave(args.waypoints)
     for run in range(args.runs):
-        harness = Harness()
+        harness = Harness(PAPER_PARAMETERS if args.paper else None)
         try:
             trajectories = harness.subscribe(JointTrajectory, 'trajectory')
             statuses = harness.subscribe(String, 'status')
@@ -63,7 +90,8 @@ def main() -> None:
             steps = [_step(a, b) for a, b in zip(messages[:-1], messages[1:])]
             end = (point_ns(messages[-1])[-1] - stamp_ns(messages[0])) * 1e-9
             print(json.dumps({
-                'run': run, 'waypoints': len(waypoints), 'chunks': len(messages),
+                'run': run, 'path': args.path, 'waypoints': len(waypoints),
+                'chunks': len(messages),
                 'codes': [line['code'] for line in lines],
                 'first_chunk_after': trajectories.times[0] - sent,
                 'last_chunk_after': trajectories.times[-1] - sent,

@@ -5,7 +5,7 @@ import pytest
 
 from tlp_planner_ros.core.limits import Limits
 from tlp_planner_ros.core.paths.raster import HeightField, RasterPath, Wave
-from tlp_planner_ros.core.planner import plan
+from tlp_planner_ros.core.planner import plan, PlanResult
 from tlp_planner_ros.core.problem import PlanningProblem
 from tlp_planner_ros.core.programs.boundary import tangential_state
 from tlp_planner_ros.core.timing.timeline import sample_at
@@ -160,3 +160,35 @@ def test_a_window_hands_over_a_state_within_the_joint_limits():
         assert before.commit_time > 0.0 and before.commit == after.first
         start = after.result.trajectory.qd[0]  # the state handed over, exactly
         assert np.all(start <= upper) and np.all(start >= lower), start
+
+
+def test_a_window_without_a_plan_from_the_moving_state_starts_from_rest(raster, monkeypatch):
+    """The window before stops at its end, as planned (a stop chunk); the path goes on."""
+    from tlp_planner_ros.core import windows as windows_module
+    original = windows_module._plan_window
+    failed = []
+
+    def no_plan_from_window_3(problem, options, grid, first, last, start, reference, stop,
+                              index):
+        if index == 3 and start.velocity is not None and not failed:
+            failed.append(first)
+            raise WindowFailed(index, first, last, PlanResult(
+                feasible=False, message='no plan (test)', method='tlp', grid_points=0))
+        return original(problem, options, grid, first, last, start, reference, stop, index)
+
+    monkeypatch.setattr(windows_module, '_plan_window', no_plan_from_window_3)
+    chunks = list(plan_in_windows(raster, windows=WindowOptions(window_points=500)))
+    stops = [chunk for chunk in chunks if chunk.stop]
+    assert failed and len(stops) == 1 and not stops[0].final and chunks[-1].final
+    before, stop_chunk, after = chunks[2], stops[0], chunks[stops[0].index + 1]
+    assert stop_chunk.first == before.commit and after.first == stop_chunk.last
+    np.testing.assert_allclose(stop_chunk.trajectory.qd[-1], 0.0, atol=1e-2)
+    t = np.concatenate([chunk.trajectory.t for chunk in chunks])
+    assert np.all(np.diff(t) > 0.0) and np.diff(t).max() <= 1e-3 + 1e-9
+    q = np.vstack([chunk.trajectory.q for chunk in chunks])
+    assert np.abs(np.diff(q, axis=0)).max() < 0.1  # no jump where the motion stops
+    check = merged([chunk.verification for chunk in chunks])
+    for kind in ('acceleration', 'jerk'):
+        assert getattr(check, kind) <= 1.0 + 2e-3, (kind, getattr(check, kind))
+    one = plan(raster)
+    assert chunks[-1].trajectory.duration > one.motion_time  # the stop costs time

@@ -2,12 +2,15 @@
 
 from types import SimpleNamespace
 
+import numpy as np
+
 from tlp_planner_ros.online.chunks import ChunkOptions, ChunkQueue
 
 
 def _chunk(planning: float, motion: float):
     """Return a planned window: its planning time and the motion time it commits."""
-    return SimpleNamespace(planning_time=planning, commit_time=motion)
+    return SimpleNamespace(planning_time=planning, commit_time=motion, stop=False,
+                           trajectory=SimpleNamespace(t=np.array([0.0, motion])))
 
 
 def test_the_motion_starts_once_planning_is_twice_as_fast_as_the_motion():

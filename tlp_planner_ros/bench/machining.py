@@ -112,8 +112,12 @@ def feedrate_plot(path: str, lines: int = 12, window_points: int = 2000) -> dict
 
 def markdown(report: dict[str, Any]) -> str:
     """Return the report as Markdown tables."""
+    machine = report['machine']
+    if isinstance(machine, dict):
+        machine = (f'{machine.get("cpu")}, {machine.get("cores")} cores, Python '
+                   f'{machine.get("python")}, commit {machine.get("commit")}')
     out = ['# Machining benchmark', '',
-           f'{report["date"]}, {report["machine"]}; `python -m tlp_planner_ros.bench.'
+           f'{report["date"]}, {machine}; `python -m tlp_planner_ros.bench.'
            'machining`. Each run is a fresh `tlp_plan` process writing its trajectory (NPZ, '
            '1 kHz) as it goes. *x real time*: motion time over the wall time of the process. '
            '*Utilisation*: the largest value / limit on the samples.', '',
@@ -136,8 +140,8 @@ def markdown(report: dict[str, Any]) -> str:
             '|---|---|---|---|---|']
     for name, saving in report['savings'].items():
         paper = PAPER_SAVING.get(name.split('-')[0])
-        out.append(f'| {name} | {saving["tlp"]:.1f} | {saving["lp"]:.1f} | '
-                   f'{saving["saved"]:.1%} | {"" if paper is None else f"{paper:.1%}"} |')
+        out.append(f'| {name} | {saving["tlp"]:.3f} | {saving["lp"]:.3f} | '
+                   f'{saving["saved"]:.3%} | {"" if paper is None else f"{paper:.1%}"} |')
     out += ['', 'Windows against one window (TLP-ILM, passes that fit in one):', '',
             '| Pass | Grid points | Windows | Motion time, windows [s] | one window [s] | '
             'difference | utilisation difference |', '|---|---|---|---|---|---|---|']
@@ -145,6 +149,7 @@ def markdown(report: dict[str, Any]) -> str:
         out.append(f'| {row["pass"]} | {row["grid_points"]} | {row["windows"]} | '
                    f'{row["windowed"]:.4f} | {row["one_window"]:.4f} | '
                    f'{row["difference"]:+.3%} | {row["utilisation_difference"]:.1e} |')
+    out += [''] + list(report.get('notes', [])) if report.get('notes') else []
     if report.get('plot'):
         out += ['', f'![feedrate along the mould pass]({os.path.basename(report["plot"])})']
     return '\n'.join(out) + '\n'

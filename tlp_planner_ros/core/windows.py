@@ -102,7 +102,9 @@ class Chunk:
     window, overlap included, ending at rest), for callers that need its details, such as
     the node, which publishes it whole so that the arm stops if no next chunk comes; a
     consumer that only writes the samples drops it. ``start_time`` is the window's start in
-    the motion, ``commit_time`` the commit's time in the window.
+    the motion, ``commit_time`` the commit's time in the window. A ``stop`` chunk is the rest
+    of the window before, from its commit to its end at rest: where the next window has no
+    plan from the moving state, the motion stops there and goes on from rest.
     """
 
     index: int
@@ -115,11 +117,12 @@ class Chunk:
     result: PlanResult
     start_time: float = 0.0
     commit_time: float = 0.0
+    stop: bool = False
 
     @property
     def final(self) -> bool:
         """Return True for the last window (it commits to its end)."""
-        return self.commit == self.last
+        return self.commit == self.last and not self.stop
 
 
 @dataclass
@@ -222,6 +225,7 @@ def plan_in_windows(problem: PlanningProblem, options: PlannerOptions = PlannerO
     count = grid.size
     start, first, t0, index = problem.start, 0, 0.0, 0
     reference: Optional[np.ndarray] = None
+    kept: Optional[tuple] = None  # the window before: where it stops, should the next fail
     while True:
         started = time.perf_counter()
         size = count if windows.window_points == 0 else min(
@@ -230,8 +234,23 @@ def plan_in_windows(problem: PlanningProblem, options: PlannerOptions = PlannerO
         if count - 1 - last < size // 4:  # no short last window: take the rest now
             last = count - 1
         while True:
-            stretch, result = _plan_window(problem, options, grid, first, last, start,
-                                           reference, stop, index)
+            try:
+                stretch, result = _plan_window(problem, options, grid, first, last, start,
+                                               reference, stop, index)
+            except WindowFailed:
+                if kept is None:
+                    raise
+                # no plan from the moving state: the window before stops at its end, as
+                # planned, and the next one starts there from rest
+                stop_chunk = _stop_chunk(problem, kept, index, options.sample_rate)
+                yield stop_chunk
+                t0 += stop_chunk.commit_time - kept[3]  # the window's end less its commit
+                first, index = stop_chunk.last, index + 1
+                start, reference, kept = BoundaryState(), None, None
+                last = min(first + size - 1, count - 1)
+                if count - 1 - last < size // 4:
+                    last = count - 1
+                continue
             commit = count - 1 if last == count - 1 else _commit_point(
                 problem, grid, first, last, result, windows)
             if commit is not None:
@@ -252,6 +271,7 @@ def plan_in_windows(problem: PlanningProblem, options: PlannerOptions = PlannerO
                       start_time=t0, commit_time=t_commit)
         if not final:
             start = handed
+            kept = (stretch, timeline, t0, t_commit, result, commit, last)
             reference = _profile_at(result, grid[commit:last + 1])
             if reference is not None:
                 reference = reference[:max(2, int(np.ceil(REFERENCE_SHARE * reference.size)))]
@@ -259,6 +279,17 @@ def plan_in_windows(problem: PlanningProblem, options: PlannerOptions = PlannerO
         if final:
             return
         first, t0, index = commit, t0 + t_commit, index + 1
+
+
+def _stop_chunk(problem: PlanningProblem, kept: tuple, index: int, rate: float) -> Chunk:
+    """Return the rest of the window ``kept`` (from its commit to its end at rest) as a chunk."""
+    stretch, timeline, t0, t_commit, result, commit, last = kept
+    trajectory = _committed_samples(timeline, stretch, t0, timeline.duration, rate, False,
+                                    begin=t_commit)
+    return Chunk(index=index, first=commit, commit=last, last=last, trajectory=trajectory,
+                 verification=verify(trajectory, problem.limits, problem.robot),
+                 planning_time=0.0, result=result, start_time=t0,
+                 commit_time=timeline.duration, stop=True)
 
 
 def _handover(problem: PlanningProblem, timeline: Timeline, stretch: Stretch,
@@ -357,13 +388,13 @@ def _time_at(timeline: Timeline, s: float) -> float:
 
 
 def _committed_samples(timeline: Timeline, stretch: Stretch, t0: float, duration: float,
-                       rate: float, final: bool) -> SampledTrajectory:
-    """Sample [0, duration) of a window (its end too if ``final``) on the global grid."""
+                       rate: float, final: bool, begin: float = 0.0) -> SampledTrajectory:
+    """Sample [begin, duration) of a window (its end too if ``final``) on the global grid."""
     period = 1.0 / rate
-    first = int(np.ceil(t0 * rate - 1e-9))
+    first = int(np.ceil((t0 + begin) * rate - 1e-9))
     local = first * period - t0 + np.arange(int(np.ceil((t0 + duration) * rate)) - first + 1) \
         * period
-    local = local[(local >= -1e-12) & (local < duration - 1e-9)]
+    local = local[(local >= begin - 1e-12) & (local < duration - 1e-9)]
     if final:
         local = np.concatenate([local, [duration]]) if local.size else sample_times(
             duration, rate)

@@ -42,8 +42,10 @@ EXIT_INVALID = 2
 EXIT_INTERNAL = 4
 EXIT_UNREACHABLE = 3
 
-#: Paths with more grid points are planned window by window unless --window-points says.
-AUTO_WINDOW_POINTS = 4000
+#: Paths with more grid points are planned window by window unless --window-points says:
+#: one window of 10 000 points peaks near 250 MiB, and below it one window is as fast or
+#: faster (the Franka seam, 6 000 points: 6.8 s in one window, 14.2 s in windows).
+AUTO_WINDOW_POINTS = 10_000
 
 
 def _parser() -> argparse.ArgumentParser:

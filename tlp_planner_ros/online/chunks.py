@@ -137,8 +137,10 @@ class ChunkQueue:
         """Queue a planned window."""
         self.pending.append(chunk)
         self.planning_time += chunk.planning_time
-        self.motion_time += chunk.commit_time
-        self.last_planning_time = chunk.planning_time
+        times = chunk.trajectory.t
+        self.motion_time += float(times[-1] - times[0]) if len(times) > 1 else 0.0
+        if not chunk.stop:
+            self.last_planning_time = chunk.planning_time
 
     def plan_next(self, now_ns: int, due_ns: Optional[int]) -> bool:
         """Return True to plan another window now (``due_ns``: when the next chunk is due)."""

@@ -204,6 +204,7 @@ class TopicWorker:
         chunks = plan_in_windows(problem, settings.on_grid(), config.chunks.windows,
                                  StopCondition(cancelled=self._superseded(request)))
         queue, windows, previous = ChunkQueue(config.chunks), iter(chunks), None
+        stops: list[str] = []
         try:
             while True:
                 due = None if previous is None else publish_at(
@@ -217,6 +218,13 @@ class TopicWorker:
                 if not queue.pending:
                     return
                 chunk = queue.pending.popleft()
+                if chunk.stop:  # the chunk in force ends at rest: the next starts there
+                    stops.append(f'chunk {chunk.index - 1} ends at rest: the window after it '
+                                 'had no plan from the moving state, the path goes on from '
+                                 'there')
+                    self._logger.warning(f'{request.source}: {stops[-1]}')
+                    previous = chunk
+                    continue
                 splice = None if previous is None else next_splice(self._motion, previous)
                 if splice is not None and not self._wait_until(due, request):
                     self._status(request, False, SUPERSEDED,
@@ -227,9 +235,9 @@ class TopicWorker:
                 queue.started = True
                 planned = chunk_plan(chunk, points, splice)
                 if not self._publish(request, planned, path.names, path.columns, arm, started,
-                                     notes, chunk=(chunk.index, chunk.final)):
+                                     notes + stops, chunk=(chunk.index, chunk.final)):
                     return
-                previous = chunk
+                previous, stops = chunk, []
         except WindowFailed as failure:
             self._status(request, False, 'INFEASIBLE',
                          f'{failure}; the chunk in force ends at rest', started=started,
