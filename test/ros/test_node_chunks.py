@@ -4,6 +4,7 @@ import json
 
 from conftest import (arrays, hermite, joint_path, PAPER_PARAMETERS, stamp_ns,
                       start_with_outputs, status_lines)
+from nav_msgs.msg import Path
 import numpy as np
 import pytest
 from trajectory_msgs.msg import JointTrajectory
@@ -86,3 +87,43 @@ def test_a_newer_request_stops_the_chunks_and_is_spliced_onto_it(chunker):
     _assert_continuous(messages[-2], messages[-1])
     np.testing.assert_allclose(arrays(messages[-1])['q'][-1], goal, atol=1e-6)
     assert stamp_ns(messages[-1]) > stamp_ns(first)
+
+
+def test_a_long_cartesian_seam_goes_out_in_chunks_from_the_joint_state(harness_factory):
+    """300 poses 0.5 mm apart: IK from the JointState, then chunks, the last at the seam's end."""
+    import time
+
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+
+    from test_node_cartesian import _path
+    from tlp_planner_ros.core.cases import SEAM_READY, seam_poses
+    from tlp_planner_ros.core.robot.ik import forward_kinematics
+    from tlp_planner_ros.ros.node import REQUEST_QOS
+    harness, trajectories, statuses = start_with_outputs(harness_factory, OVERRIDES)
+    node = harness.node
+    assert node.set_parameters([Parameter('joint_state_timeout', value=600.0)])[0].successful
+    publisher = harness.helper.create_publisher(JointState, f'{harness.namespace}/joint_states',
+                                                REQUEST_QOS)
+    state = JointState(name=[f'panda_joint{i}' for i in range(1, 8)],
+                       position=SEAM_READY.tolist())
+    deadline = time.monotonic() + 30.0
+    while node._joint_state is None:
+        assert time.monotonic() < deadline, 'no joint state received'
+        publisher.publish(state)
+        time.sleep(0.05)
+    poses = seam_poses(300)
+    harness.publish(Path, 'cartesian_path', _path(poses))
+    statuses.wait_for(lambda messages: any(json.loads(m.data).get('final_chunk')
+                                           or not json.loads(m.data)['success']
+                                           for m in messages), timeout=120.0)
+    lines = status_lines(statuses)
+    assert all(line['success'] for line in lines), lines[-1]
+    assert len(lines) >= 2 and lines[-1]['final_chunk']
+    messages = trajectories.messages
+    np.testing.assert_allclose(arrays(messages[0])['q'][0], SEAM_READY, atol=1e-12)
+    for before, after in zip(messages[:-1], messages[1:]):
+        _assert_continuous(before, after)
+    frame = node.robot.frame_id('panda_hand_tcp')
+    end = forward_kinematics(node.robot, frame, arrays(messages[-1])['q'][-1])
+    assert np.linalg.norm(end.actInv(poses[-1]).translation) < 1e-5

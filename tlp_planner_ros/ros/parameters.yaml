@@ -174,8 +174,8 @@ max_trajectory_points:
 chunk_waypoints:
   type: int
   default_value: {from: online.chunks.ChunkOptions.min_waypoints}
-  description: 'a joint path on the topic with more waypoints than this is planned window by
-    window and published in chunks, each spliced onto the one before (0: never)'
+  description: 'an idle topic request with more waypoints or poses than this is planned window
+    by window and published in chunks, each spliced onto the one before (0: never)'
   validation: {bounds: [0, 1000000]}
 chunk_window_points:
   type: int

@@ -13,7 +13,7 @@ when it continues the motion in force (:func:`.online.replanning.continued`) wit
 one JSON line on ~/status, with the request's header; bad input is reported there, never
 raised, and the motion in force goes on.
 
-An idle joint path with more than ``chunk_waypoints`` waypoints is published in chunks
+An idle path with more than ``chunk_waypoints`` waypoints or poses is published in chunks
 (:mod:`.online.chunks`): planned window by window, each window published before its
 splice instant and spliced onto the chunk before it as a replan is, with one status line
 per chunk. A newer request stops the chunks; the chunk in force ends at rest.
@@ -156,8 +156,7 @@ class TopicWorker:
         now_ns = self._now_ns()
         arm = arm_state(self._motion, self._joint_state(), now_ns, config.joint_state_timeout)
         limit = deadline(config, started)
-        if (request.source == 'joint_path' and not arm.moving
-                and config.chunks.applies(len(request.msg.points))):
+        if not arm.moving and config.chunks.applies(_request_points(request)):
             self._publish_in_chunks(request, config, arm, started)
             return
         try:
@@ -184,23 +183,27 @@ class TopicWorker:
 
     def _publish_in_chunks(self, request: TopicRequest, config: NodeConfig, arm: ArmState,
                            started: float) -> None:
-        """Plan a long idle joint path window by window and publish each chunk in time."""
-        model_names = self._robot.joint_names
+        """
+        Plan a long idle path window by window and publish each chunk in time.
+
+        A Cartesian path's poses become joint waypoints by IK from the arm first (all of
+        them: the IK of 3 000 poses takes about 1.4 s), then it is planned as a joint path.
+        """
         try:
-            path = parse_joint_path(request.msg, model_names, config.max_waypoints)
-            waypoints, notes = idle_waypoints(path.waypoints, arm, config.start_tolerance,
-                                              config.start_from_arm, model_names)
-            labels = [f'joint_path.points[{i}]' for i in range(path.waypoints.shape[0])]
-            if waypoints.shape[0] > path.waypoints.shape[0]:
-                labels = ['where the arm is'] + labels
+            if request.source == 'joint_path':
+                waypoints, goal, names, columns, labels, notes = self._long_joint_path(
+                    request.msg, config, arm)
+            else:
+                waypoints, goal, names, columns, labels, notes = self._long_cartesian_path(
+                    request.msg, config, arm)
             settings = request_settings(config)
-            problem, points, more = long_path_problem(self._robot, waypoints, path.goal,
-                                                      settings, config.chunks, labels)
+            problem, points, more = long_path_problem(self._robot, waypoints, goal, settings,
+                                                      config.chunks, labels)
         except ValueError as error:
             self._status(request, False, 'INVALID_REQUEST', f'invalid request: {error}',
                          started=started, arm=arm)
             return
-        notes = list(path.notes) + notes + more
+        notes = notes + more
         chunks = plan_in_windows(problem, settings.on_grid(), config.chunks.windows,
                                  StopCondition(cancelled=self._superseded(request)))
         queue, windows, previous = ChunkQueue(config.chunks), iter(chunks), None
@@ -234,7 +237,7 @@ class TopicWorker:
                     return
                 queue.started = True
                 planned = chunk_plan(chunk, points, splice)
-                if not self._publish(request, planned, path.names, path.columns, arm, started,
+                if not self._publish(request, planned, names, columns, arm, started,
                                      notes + stops, chunk=(chunk.index, chunk.final)):
                     return
                 previous, stops = chunk, []
@@ -249,6 +252,30 @@ class TopicWorker:
         except ValueError as error:
             self._status(request, False, 'INVALID_REQUEST', f'invalid request: {error}',
                          started=started, arm=arm)
+
+    def _long_joint_path(self, msg: JointTrajectory, config: NodeConfig, arm: ArmState):
+        """Return (waypoints, goal, names, columns, labels, notes) of a long joint path."""
+        model_names = self._robot.joint_names
+        path = parse_joint_path(msg, model_names, config.max_waypoints)
+        waypoints, notes = idle_waypoints(path.waypoints, arm, config.start_tolerance,
+                                          config.start_from_arm, model_names)
+        labels = [f'joint_path.points[{i}]' for i in range(path.waypoints.shape[0])]
+        if waypoints.shape[0] > path.waypoints.shape[0]:
+            labels = ['where the arm is'] + labels
+        return (waypoints, path.goal, path.names, path.columns, labels,
+                list(path.notes) + notes)
+
+    def _long_cartesian_path(self, msg: Any, config: NodeConfig, arm: ArmState):
+        """Return (waypoints, goal, names, columns, labels, notes) of a long Cartesian path."""
+        frame = end_effector(config)
+        poses = parse_poses(msg, config.base_frame, config.max_waypoints)
+        if arm.q is None:
+            raise ValueError(_no_start_position(config, arm))
+        waypoints = ik_waypoints(self._robot, frame, poses, arm.q, config.ik,
+                                 config.base_placement)
+        names = tuple(self._robot.joint_names)
+        labels = ['start_state'] + [f'cartesian_path.poses[{i}]' for i in range(len(poses))]
+        return waypoints, BoundaryState(), names, tuple(range(len(names))), labels, []
 
     def _wait_until(self, t_ns: int, request: TopicRequest) -> bool:
         """Wait until the clock reaches ``t_ns``; False when a newer request comes first."""
@@ -338,12 +365,7 @@ class TopicWorker:
                                         cancelled, limit, labels)
             return planned, arm.motion.joint_names, arm.motion.columns, list(planned.notes)
         if arm.q is None:
-            topic = config.topics['joint_states_topic']
-            old = (f"the latest JointState on '{topic}' is {arm.age:.3g} s old "
-                   f'(joint_state_timeout is {config.joint_state_timeout:g} s)'
-                   if arm.age is not None else f"no JointState was received on '{topic}'")
-            raise ValueError(f'cartesian_path: no start position: {old} and no trajectory '
-                             'was published')
+            raise ValueError(_no_start_position(config, arm))
         planned = plan_cartesian(self._robot, config, msg, settings, arm.q, BoundaryState(),
                                  BoundaryState(), StopCondition(deadline=limit,
                                                                 cancelled=cancelled))
@@ -459,6 +481,20 @@ class TopicWorker:
             self._logger.warning(f'{request.source} (request {request.generation}): '
                                  f'{code}: {message}')
         self._publish_status(String(data=status_json(**fields)))
+
+
+def _no_start_position(config: NodeConfig, arm: ArmState) -> str:
+    """Say why an idle Cartesian request has no start position."""
+    topic = config.topics['joint_states_topic']
+    old = (f"the latest JointState on '{topic}' is {arm.age:.3g} s old "
+           f'(joint_state_timeout is {config.joint_state_timeout:g} s)'
+           if arm.age is not None else f"no JointState was received on '{topic}'")
+    return f'cartesian_path: no start position: {old} and no trajectory was published'
+
+
+def _request_points(request: TopicRequest) -> int:
+    """Return the waypoints or poses of a topic request."""
+    return len(request.msg.points if request.source == 'joint_path' else request.msg.poses)
 
 
 def _lead_ns(config: NodeConfig) -> int:
