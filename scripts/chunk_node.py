@@ -25,25 +25,9 @@ import time
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, 'test', 'ros'))
 
-from conftest import hermite, joint_path, PAPER_PARAMETERS, point_ns, stamp_ns  # noqa: E402,I100
+from conftest import (joint_path, PAPER_PARAMETERS, point_ns, stamp_ns,  # noqa: E402,I100
+                      switch_step, wait_last_chunk)
 import numpy as np  # noqa: E402
-
-
-def _step(before, after) -> float:
-    """
-    Return the largest step where a controller switches from ``before`` to ``after``.
-
-    After its last point a controller holds a trajectory's last point.
-    """
-    at = stamp_ns(after)
-    if at >= point_ns(before)[-1]:
-        last = before.points[-1]
-        old = (np.array(last.positions), np.array(last.velocities),
-               np.array(last.accelerations))
-    else:
-        old = hermite(before, at)
-    new = hermite(after, at)
-    return max(float(np.max(np.abs(o - n))) for o, n in zip(old, new))
 
 
 def _wave(count: int) -> np.ndarray:
@@ -82,12 +66,9 @@ def main() -> None:
             harness.wait_matched(lambda: harness.node.count_subscribers(harness.name('status')))
             sent = time.monotonic()
             harness.publish(JointTrajectory, 'joint_path', joint_path(waypoints))
-            statuses.wait_for(lambda messages: any(
-                json.loads(m.data).get('final_chunk') or not json.loads(m.data)['success']
-                for m in messages), timeout=600.0)
-            lines = [json.loads(m.data) for m in statuses.messages]
+            lines = wait_last_chunk(statuses, timeout=600.0)
             messages = list(trajectories.messages)
-            steps = [_step(a, b) for a, b in zip(messages[:-1], messages[1:])]
+            steps = [switch_step(a, b) for a, b in zip(messages[:-1], messages[1:])]
             end = (point_ns(messages[-1])[-1] - stamp_ns(messages[0])) * 1e-9
             print(json.dumps({
                 'run': run, 'path': args.path, 'waypoints': len(waypoints),

@@ -26,7 +26,7 @@ import time
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, 'test', 'ros'))
 
-from conftest import hermite, joint_path, joint_request, point_ns, stamp_ns  # noqa: E402,I100
+from conftest import joint_path, joint_request, switch_step  # noqa: E402,I100
 import numpy as np  # noqa: E402
 from tlp_planner_ros.core.robot.model import panda_limits, RobotModel  # noqa: E402
 import yaml  # noqa: E402
@@ -57,23 +57,6 @@ def _parameters() -> dict:
     with open(path) as handle:
         limits = yaml.safe_load(handle)['tlp_planner']['ros__parameters']['limits']
     return {f'limits.{kind}': value for kind, value in limits.items()}
-
-
-def _step(before, after) -> float:
-    """
-    Return the largest step where a controller switches from ``before`` to ``after``.
-
-    After its last point a controller holds a trajectory's last point.
-    """
-    at = stamp_ns(after)
-    if at >= point_ns(before)[-1]:
-        last = before.points[-1]
-        old = (np.array(last.positions), np.array(last.velocities),
-               np.array(last.accelerations))
-    else:
-        old = hermite(before, at)
-    new = hermite(after, at)
-    return max(float(np.max(np.abs(o - n))) for o, n in zip(old, new))
 
 
 def main() -> None:
@@ -130,7 +113,8 @@ def main() -> None:
             thread.join(timeout=60.0)
         time.sleep(2.0)
         published = list(trajectories.messages)
-        steps = [_step(before, after) for before, after in zip(published[:-1], published[1:])]
+        steps = [switch_step(before, after)
+                 for before, after in zip(published[:-1], published[1:])]
         codes: dict[str, int] = {}
         for msg in statuses.messages:
             code = json.loads(msg.data)['code']

@@ -275,3 +275,30 @@ def start_with_outputs(harness_factory, overrides: Optional[dict] = None):
     harness.wait_matched(lambda: harness.node.count_subscribers(harness.name('status')))
     harness.wait_matched(lambda: harness.node.count_subscribers(harness.name('trajectory')))
     return harness, trajectories, statuses
+
+
+def switch_step(before, after) -> float:
+    """
+    Return the largest step where a controller switches from ``before`` to ``after``.
+
+    At ``after``'s stamp both messages are interpolated (:func:`hermite`: position,
+    velocity, acceleration); after its last point a controller holds a trajectory's last
+    point.
+    """
+    at = stamp_ns(after)
+    if at >= point_ns(before)[-1]:
+        last = before.points[-1]
+        old = (np.array(last.positions), np.array(last.velocities),
+               np.array(last.accelerations))
+    else:
+        old = hermite(before, at)
+    new = hermite(after, at)
+    return max(float(np.max(np.abs(o - n))) for o, n in zip(old, new))
+
+
+def wait_last_chunk(statuses: Collector, timeout: float = 120.0) -> list[dict]:
+    """Wait for the status of a long path's last chunk (or a failure); return the lines."""
+    statuses.wait_for(lambda messages: any(json.loads(m.data).get('final_chunk')
+                                           or not json.loads(m.data)['success']
+                                           for m in messages), timeout=timeout)
+    return status_lines(statuses)

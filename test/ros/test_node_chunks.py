@@ -3,7 +3,7 @@
 import json
 
 from conftest import (arrays, hermite, joint_path, PAPER_PARAMETERS, stamp_ns,
-                      start_with_outputs, status_lines)
+                      start_with_outputs, status_lines, wait_last_chunk)
 from nav_msgs.msg import Path
 import numpy as np
 import pytest
@@ -45,10 +45,7 @@ def test_a_long_path_goes_out_in_chunks_each_continuing_the_one_before(chunker):
     harness, trajectories, statuses = chunker
     waypoints = _long_path()
     harness.publish(JointTrajectory, 'joint_path', joint_path(waypoints))
-    statuses.wait_for(lambda messages: any(json.loads(m.data).get('final_chunk')
-                                           or not json.loads(m.data)['success']
-                                           for m in messages), timeout=120.0)
-    lines = status_lines(statuses)
+    lines = wait_last_chunk(statuses)
     assert all(line['success'] for line in lines), lines[-1]
     assert [line['chunk'] for line in lines] == list(range(len(lines)))
     assert len(lines) >= 3 and lines[-1]['final_chunk']
@@ -114,10 +111,7 @@ def test_a_long_cartesian_seam_goes_out_in_chunks_from_the_joint_state(harness_f
         time.sleep(0.05)
     poses = seam_poses(300)
     harness.publish(Path, 'cartesian_path', _path(poses))
-    statuses.wait_for(lambda messages: any(json.loads(m.data).get('final_chunk')
-                                           or not json.loads(m.data)['success']
-                                           for m in messages), timeout=120.0)
-    lines = status_lines(statuses)
+    lines = wait_last_chunk(statuses)
     assert all(line['success'] for line in lines), lines[-1]
     assert len(lines) >= 2 and lines[-1]['final_chunk']
     messages = trajectories.messages

@@ -225,31 +225,27 @@ def plan_in_windows(problem: PlanningProblem, options: PlannerOptions = PlannerO
     count = grid.size
     start, first, t0, index = problem.start, 0, 0.0, 0
     reference: Optional[np.ndarray] = None
-    kept: Optional[tuple] = None  # the window before: where it stops, should the next fail
+    previous: Optional[Chunk] = None  # the window before: it stops, should this one fail
     while True:
         started = time.perf_counter()
         size = count if windows.window_points == 0 else min(
             windows.window_points, windows.first_points << min(index, 30))
-        last = min(first + size - 1, count - 1)
-        if count - 1 - last < size // 4:  # no short last window: take the rest now
-            last = count - 1
+        last = _window_end(first, size, count)
         while True:
             try:
-                stretch, result = _plan_window(problem, options, grid, first, last, start,
-                                               reference, stop, index)
+                result = _plan_window(problem, options, grid, first, last, start, reference,
+                                      stop, index)
             except WindowFailed:
-                if kept is None:
+                if previous is None:
                     raise
                 # no plan from the moving state: the window before stops at its end, as
                 # planned, and the next one starts there from rest
-                stop_chunk = _stop_chunk(problem, kept, index, options.sample_rate)
+                stop_chunk = _stop_chunk(problem, previous, index, options.sample_rate)
                 yield stop_chunk
-                t0 += stop_chunk.commit_time - kept[3]  # the window's end less its commit
+                t0 += stop_chunk.commit_time - previous.commit_time
                 first, index = stop_chunk.last, index + 1
-                start, reference, kept = BoundaryState(), None, None
-                last = min(first + size - 1, count - 1)
-                if count - 1 - last < size // 4:
-                    last = count - 1
+                start, reference, previous = BoundaryState(), None, None
+                last = _window_end(first, size, count)
                 continue
             commit = count - 1 if last == count - 1 else _commit_point(
                 problem, grid, first, last, result, windows)
@@ -259,19 +255,18 @@ def plan_in_windows(problem: PlanningProblem, options: PlannerOptions = PlannerO
         final = commit == count - 1
         timeline = result.timeline
         if not final:
-            commit, t_commit, handed = _handover(problem, timeline, stretch, grid, first, commit)
+            commit, t_commit, handed = _handover(problem, result, grid, first, commit)
         else:
             t_commit = timeline.duration
-        trajectory = _committed_samples(timeline, stretch, t0, t_commit, options.sample_rate,
-                                        final)
+        trajectory = _committed_samples(timeline, result.path, t0, t_commit,
+                                        options.sample_rate, final)
         chunk = Chunk(index=index, first=first, commit=commit, last=last,
                       trajectory=trajectory,
                       verification=verify(trajectory, problem.limits, problem.robot),
                       planning_time=time.perf_counter() - started, result=result,
                       start_time=t0, commit_time=t_commit)
         if not final:
-            start = handed
-            kept = (stretch, timeline, t0, t_commit, result, commit, last)
+            start, previous = handed, chunk
             reference = _profile_at(result, grid[commit:last + 1])
             if reference is not None:
                 reference = reference[:max(2, int(np.ceil(REFERENCE_SHARE * reference.size)))]
@@ -281,20 +276,27 @@ def plan_in_windows(problem: PlanningProblem, options: PlannerOptions = PlannerO
         first, t0, index = commit, t0 + t_commit, index + 1
 
 
-def _stop_chunk(problem: PlanningProblem, kept: tuple, index: int, rate: float) -> Chunk:
-    """Return the rest of the window ``kept`` (from its commit to its end at rest) as a chunk."""
-    stretch, timeline, t0, t_commit, result, commit, last = kept
-    trajectory = _committed_samples(timeline, stretch, t0, timeline.duration, rate, False,
-                                    begin=t_commit)
-    return Chunk(index=index, first=commit, commit=last, last=last, trajectory=trajectory,
+def _window_end(first: int, size: int, count: int) -> int:
+    """Return the last grid point of a window of ``size`` from ``first``; no short last one."""
+    last = min(first + size - 1, count - 1)
+    return count - 1 if count - 1 - last < size // 4 else last
+
+
+def _stop_chunk(problem: PlanningProblem, before: Chunk, index: int, rate: float) -> Chunk:
+    """Return the rest of the window of ``before``, from its commit to its end at rest."""
+    result = before.result
+    duration = result.timeline.duration
+    trajectory = _committed_samples(result.timeline, result.path, before.start_time, duration,
+                                    rate, False, begin=before.commit_time)
+    return Chunk(index=index, first=before.commit, commit=before.last, last=before.last,
+                 trajectory=trajectory,
                  verification=verify(trajectory, problem.limits, problem.robot),
-                 planning_time=0.0, result=result, start_time=t0,
-                 commit_time=timeline.duration, stop=True)
+                 planning_time=0.0, result=result, start_time=before.start_time,
+                 commit_time=duration, stop=True)
 
 
-def _handover(problem: PlanningProblem, timeline: Timeline, stretch: Stretch,
-              grid: np.ndarray, first: int, commit: int
-              ) -> tuple[int, float, BoundaryState]:
+def _handover(problem: PlanningProblem, result: PlanResult, grid: np.ndarray, first: int,
+              commit: int) -> tuple[int, float, BoundaryState]:
     """
     Return (commit, its time, its state): the last node from ``commit`` back within limits.
 
@@ -304,8 +306,9 @@ def _handover(problem: PlanningProblem, timeline: Timeline, stretch: Stretch,
     commit steps back to the nearest node whose state is.
     """
     for node in range(commit, first, -1):
-        t_node = _time_at(timeline, float(grid[node]))
-        state = _state_at(timeline, stretch, t_node)
+        t_node = _time_at(result.timeline, float(grid[node]))
+        _, velocity, acceleration = result.state_at(t_node)
+        state = BoundaryState(velocity=velocity, acceleration=acceleration)
         try:
             check_joint_states(problem.limits, state, BoundaryState(),
                                relative_tolerance=0.5 * LIMIT_TOLERANCE)
@@ -319,8 +322,12 @@ def _handover(problem: PlanningProblem, timeline: Timeline, stretch: Stretch,
 def _plan_window(problem: PlanningProblem, options: PlannerOptions, grid: np.ndarray,
                  first: int, last: int, start: BoundaryState,
                  reference: Optional[np.ndarray], stop: Optional[StopCondition],
-                 index: int) -> tuple[Stretch, PlanResult]:
-    """Plan grid points [first, last] from ``start``, at rest at ``last`` unless the end."""
+                 index: int) -> PlanResult:
+    """
+    Plan grid points [first, last] from ``start``, at rest at ``last`` unless the end.
+
+    The result's path is the window's stretch of the path (its parameter is the path's).
+    """
     count = grid.size
     stretch = Stretch(problem.path, float(grid[first]), float(grid[last]))
     known = None
@@ -334,7 +341,7 @@ def _plan_window(problem: PlanningProblem, options: PlannerOptions, grid: np.nda
     result = plan(window, replace(options, grid_points=None), stop)
     if not result.feasible:
         raise WindowFailed(index, first, last, result)
-    return stretch, result
+    return result
 
 
 def _commit_point(problem: PlanningProblem, grid: np.ndarray, first: int, last: int,
@@ -401,15 +408,6 @@ def _committed_samples(timeline: Timeline, stretch: Stretch, t0: float, duration
     local = np.clip(local, 0.0, duration)
     samples = sample_at(timeline, stretch, local, at_end=final)
     return replace(samples, t=samples.t + t0)
-
-
-def _state_at(timeline: Timeline, stretch: Stretch, t: float) -> BoundaryState:
-    """Return the joint velocity and acceleration of the motion at time ``t``."""
-    s, sd, sdd, _ = timeline.state(np.array([t]))
-    geometry = stretch.evaluate(np.clip(s, *stretch.domain))
-    velocity = geometry.dq[0] * sd[0]
-    acceleration = geometry.ddq[0] * sd[0] ** 2 + geometry.dq[0] * sdd[0]
-    return BoundaryState(velocity=velocity, acceleration=acceleration)
 
 
 def _profile_at(result: PlanResult, s: np.ndarray) -> Optional[np.ndarray]:

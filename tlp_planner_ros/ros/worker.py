@@ -210,8 +210,9 @@ class TopicWorker:
         stops: list[str] = []
         try:
             while True:
-                due = None if previous is None else publish_at(
-                    next_splice(self._motion, previous), config.chunks)
+                # where the next chunk starts on the motion, and when it goes out
+                splice = None if previous is None else next_splice(self._motion, previous)
+                due = None if splice is None else publish_at(splice, config.chunks)
                 if queue.plan_next(self._now_ns(), due):
                     try:
                         queue.add(next(windows))
@@ -228,7 +229,6 @@ class TopicWorker:
                     self._logger.warning(f'{request.source}: {stops[-1]}')
                     previous = chunk
                     continue
-                splice = None if previous is None else next_splice(self._motion, previous)
                 if splice is not None and not self._wait_until(due, request):
                     self._status(request, False, SUPERSEDED,
                                  f'superseded by request {self._generation} after '
