@@ -28,9 +28,10 @@ def _straight_problem(grid_points: int = 500) -> PlanningProblem:
 @pytest.mark.parametrize('feedrate, acceleration', [
     (95.0, 400.0), (95.0, -400.0), (99.9, 200.0), (100.0, 0.0), (60.0, 0.0), (120.0, -100.0)])
 def test_reach_cruise_lands_exactly_on_the_target(feedrate, acceleration):
-    """The two-phase jerk profile ends at (V, 0) with |jerk| = J."""
+    """The jerk profile ends at (V, 0) with |jerk| = J; (16)'s two phases if A is not reached."""
     durations, jerks = reach_cruise(feedrate, acceleration, FEEDRATE, JERK)
-    assert np.all(durations >= 0.0) and np.allclose(np.abs(jerks), JERK)
+    assert np.all(durations >= 0.0) and durations[1] == 0.0
+    assert np.allclose(np.abs(jerks[[0, 2]]), JERK) and jerks[1] == 0.0
     motion = JerkSegments(durations, jerks, 0.0, feedrate, acceleration)
     _, end_feedrate, end_acceleration = motion.end()
     assert end_feedrate == pytest.approx(FEEDRATE, abs=1e-9)
@@ -40,6 +41,26 @@ def test_reach_cruise_lands_exactly_on_the_target(feedrate, acceleration):
         # approached from below: the feedrate never passes the target on the way
         t = np.linspace(0.0, motion.duration, 2001)
         assert motion.state(t)[1].max() <= FEEDRATE + 1e-9
+
+
+@pytest.mark.parametrize('feedrate, acceleration', [(0.0, 0.0), (10.0, -300.0),
+                                                    (190.0, 100.0), (20.0, 500.0)])
+def test_reach_cruise_holds_the_acceleration_limit(feedrate, acceleration):
+    """Far from the target the profile holds |acceleration| at the limit, then lands on it."""
+    limit = 500.0
+    free = reach_cruise(feedrate, acceleration, FEEDRATE, JERK)
+    free_peak = np.abs(JerkSegments(*free, 0.0, feedrate, acceleration).state(
+        np.linspace(0.0, free[0].sum(), 4001))[2]).max()
+    assert free_peak > limit  # (16)'s two phases would pass the limit
+    durations, jerks = reach_cruise(feedrate, acceleration, FEEDRATE, JERK, limit)
+    assert np.all(durations >= 0.0) and durations[1] > 0.0
+    motion = JerkSegments(durations, jerks, 0.0, feedrate, acceleration)
+    _, end_feedrate, end_acceleration = motion.end()
+    assert end_feedrate == pytest.approx(FEEDRATE, abs=1e-9)
+    assert end_acceleration == pytest.approx(0.0, abs=1e-9)
+    peak = np.abs(motion.state(np.linspace(0.0, motion.duration, 4001))[2]).max()
+    assert peak == pytest.approx(limit, rel=1e-9)
+    assert motion.duration > free[0].sum()  # slower than the profile that passes the limit
 
 
 def test_minimum_plateau_length_covers_the_worst_transitions_of_fig_3():
@@ -77,6 +98,38 @@ def test_plateau_is_run_at_exactly_the_feedrate_limit():
     speed = np.linalg.norm(trajectory.qd, axis=1)
     cruise = speed > FEEDRATE * (1 - 1e-6)
     assert cruise.mean() > 0.5  # most of the motion at exactly V
+
+
+def test_a_plateau_evaluates_the_path_once_to_the_same_motion():
+    """A plateau's joint motion from its own path samples equals the path's chain rule."""
+    smooth = plan(_straight_problem())
+    timeline, path = smooth.timeline, smooth.path
+    piece = next(p for p in timeline.pieces if isinstance(p, oscillation.PlateauPiece))
+    local = np.linspace(0.0, piece.duration, 501)
+    state, joints = piece.motion(local, path)
+    expected = path.motion(*piece.state(local))
+    for got, want in zip(joints, expected):
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(piece.parameter(local), state[0], rtol=0.0, atol=1e-12)
+    t = np.linspace(0.0, timeline.duration, 3001)
+    np.testing.assert_allclose(timeline.parameter(t), timeline.state(t)[0], rtol=0.0,
+                               atol=1e-12)
+    shuffled = np.random.default_rng(0).permutation(t)  # masks instead of slices
+    np.testing.assert_allclose(timeline.state(shuffled)[0], timeline.parameter(t)[
+        np.argsort(np.argsort(shuffled))], rtol=0.0, atol=1e-12)
+
+
+def test_one_arc_length_table_serves_every_stretch():
+    """The table over the whole grid gives each stretch's length and inverse as its own."""
+    problem = _straight_problem()
+    grid = problem.path.default_grid(problem.grid_points)
+    whole = oscillation.ArcLength.over(problem.path, grid)
+    own = oscillation.ArcLength.over(problem.path, grid[120:301])
+    view = whole.between(120, 300)
+    assert view.length == pytest.approx(own.length, rel=1e-12)
+    sigma = np.linspace(0.0, own.length, 777)
+    np.testing.assert_allclose(view.parameter(sigma), own.parameter(sigma), rtol=0.0,
+                               atol=1e-9 * (grid[-1] - grid[0]))
 
 
 def test_short_plateaus_are_kept_under_the_papers_minimum_length():
@@ -156,8 +209,10 @@ def test_a_replacement_over_an_acceleration_limit_is_refused():
     result = plan(PlanningProblem(path=path, limits=limits, grid_points=861))
     assert result.feasible, result.message
     assert result.verification.acceleration <= 1.0 + 1e-3, result.verification
-    refused = [p for p in result.plateaus if not p.replaced and 'acceleration' in p.reason]
-    assert len(refused) >= 4
+    # transitions that hold the acceleration below its limit (reach_cruise's middle phase at
+    # TRANSITION_FACTORS of it) replace every plateau longer than L_min within the limits
+    long = [p for p in result.plateaus if p.reason != 'shorter than L_min']
+    assert len(long) == 5 and all(p.replaced for p in long), result.plateaus
 
 
 def test_a_transition_shorter_than_the_check_rate_is_still_checked():
@@ -192,8 +247,10 @@ def test_a_transition_shorter_than_the_check_rate_is_still_checked():
                                   grid_points=533))
     assert result.feasible, result.message
     assert result.verification.acceleration <= 1.0 + 1e-3, result.verification
+    # the short jerk phases of these are over the acceleration limit (one more of them is
+    # within it since the transitions hold the acceleration at 95 % of its limit)
     refused = [p for p in result.plateaus if not p.replaced and 'acceleration' in p.reason]
-    assert len(refused) >= 6
+    assert len(refused) >= 5
 
 
 def test_check_times_cover_every_short_segment():

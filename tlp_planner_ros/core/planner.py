@@ -474,7 +474,7 @@ def _plan_on(problem: PlanningProblem, options: PlannerOptions,
                 and np.isfinite(acceleration)):
             timeline, result.plateaus = remove_oscillations(
                 outcome.profile, problem.path, limits, options.oscillation_tolerance,
-                options.plateau_min_length, robot=problem.robot)
+                options.plateau_min_length, cruise_rate=options.sample_rate, robot=problem.robot)
         else:
             timeline = Timeline.from_profile(outcome.profile)
     except ProfileStops as error:  # a stop rest_interval did not see: no input error

@@ -385,7 +385,7 @@ def _time_at(timeline: Timeline, s: float) -> float:
     low, high = 0.0, timeline.duration
     for _ in range(100):
         middle = 0.5 * (low + high)
-        if timeline.state(np.array([middle]))[0][0] < s:
+        if timeline.parameter(np.array([middle]))[0] < s:
             low = middle
         else:
             high = middle

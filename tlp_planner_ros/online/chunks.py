@@ -95,7 +95,7 @@ def next_splice(motion: Motion, chunk: Chunk) -> SplicePoint:
     segment = motion.segments[-1]
     t_ns = segment.start_ns + int(round(chunk.commit_time * 1e9))
     q, qd, qdd = segment.result.state_at(chunk.commit_time)
-    s = float(segment.result.timeline.state(np.array([chunk.commit_time]))[0][0])
+    s = float(segment.result.timeline.parameter(np.array([chunk.commit_time]))[0])
     node = int(np.argmin(np.abs(np.asarray(segment.grid) - s)))
     return SplicePoint(t_ns=t_ns, segment=segment, segment_index=len(motion.segments) - 1,
                        node=node, s=s, q=q[0], qd=qd[0], qdd=qdd[0])

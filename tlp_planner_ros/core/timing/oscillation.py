@@ -21,17 +21,17 @@ and a plateau is kept as planned if they do not fit.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional, TYPE_CHECKING
+from typing import Optional, Sequence, TYPE_CHECKING, Union
 
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
 from .profile import Profile
 from .profile import sample_times
-from .timeline import Piece, ProfilePiece, sample_at, State, Timeline
+from .timeline import JointMotion, Piece, ProfilePiece, sample_at, State, Timeline
 from ..limits import LIMIT_KINDS, Limits
-from ..paths.base import Path
-from ..verify import verify
+from ..paths.base import chain_rule, Path, PathSamples
+from ..verify import Verification, verify
 
 if TYPE_CHECKING:  # pragma: no cover - for the annotation only (keeps pin optional)
     from ..robot.model import RobotModel
@@ -42,6 +42,14 @@ _SUBDIVISIONS = 8
 CHECKS_PER_INTERVAL = 256
 #: ... and at least this many in every segment (jerk phase of a transition, grid interval)
 SEGMENT_CHECKS = 8
+#: The transitions' acceleration and jerk, as fractions of the tangential limits, tried in
+#: turn: at the full limits the curvature terms put the axis acceleration and jerk 0.1-0.3 %
+#: over them on the mould raster
+TRANSITION_FACTORS = (0.95, 0.8, 0.6)
+#: A replacement may use this much more of a limit than max(1, what the grid profile used),
+#: and exceed the feedrate by this much more than the grid profile did
+RATIO_SLACK = 1e-3
+OVERSHOOT_SLACK = 1e-4
 _GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(3)
 
 
@@ -88,21 +96,31 @@ class JerkSegments:
                 vel[k] + acc[k] * d + j * d * d / 2.0, acc[k] + j * d, j + 0.0 * d)
 
 
-def reach_cruise(feedrate: float, acceleration: float, target: float, jerk: float
-                 ) -> tuple[np.ndarray, np.ndarray]:
+def reach_cruise(feedrate: float, acceleration: float, target: float, jerk: float,
+                 max_acceleration: float = np.inf) -> tuple[np.ndarray, np.ndarray]:
     """
-    Fastest two-phase jerk profile from (feedrate, acceleration) to (target, 0), (16).
+    Fastest jerk profile from (feedrate, acceleration) to (target, 0), (16).
 
-    Returns the phase durations (t1, t2) and jerks (sigma J, -sigma J). The sign sigma is
-    +1 when stopping the acceleration at once would stay below the target, -1 otherwise.
+    Returns the phase durations (t1, t0, t2) and jerks (sigma J, 0, -sigma J). The sign sigma
+    is +1 when stopping the acceleration at once would stay below the target, -1 otherwise.
+    The middle phase holds the acceleration at ``max_acceleration`` (the larger of it and
+    the start's |acceleration|) when (16)'s two phases would pass it, and is empty otherwise:
+    the paper's two phases from a state well below the target reached 1.02 x the
+    acceleration limit, which left most plateaus of the mould raster unreplaced.
     """
     coast = feedrate + acceleration * abs(acceleration) / (2.0 * jerk)
     sign = 1.0 if coast <= target else -1.0
     peak2 = (2.0 * sign * jerk * (target - feedrate) + acceleration ** 2) / 2.0
-    peak = sign * np.sqrt(max(peak2, 0.0))
-    t1 = max((peak - acceleration) / (sign * jerk), 0.0)
-    t2 = max(peak / (sign * jerk), 0.0)
-    return np.array([t1, t2]), np.array([sign * jerk, -sign * jerk])
+    peak = np.sqrt(max(peak2, 0.0))
+    held = 0.0
+    cap = max(float(max_acceleration), abs(acceleration))
+    if peak > cap:
+        # (A^2 - a^2) / 2J + A t0 + A^2 / 2J covers the change sigma (target - feedrate)
+        held = (peak2 - cap ** 2) / (cap * jerk)
+        peak = cap
+    t1 = max((peak - sign * acceleration) / jerk, 0.0)
+    t2 = max(peak / jerk, 0.0)
+    return np.array([t1, held, t2]), np.array([sign * jerk, 0.0, -sign * jerk])
 
 
 def minimum_plateau_length(feedrate: float, acceleration: float, jerk: float) -> float:
@@ -112,9 +130,24 @@ def minimum_plateau_length(feedrate: float, acceleration: float, jerk: float) ->
 
 
 class ArcLength:
-    """Arc length sigma(s) = integral of |q'| on [s_start, s_end], and its inverse."""
+    """
+    Arc length sigma(s) = integral of |q'| from a grid point, and its inverse s(sigma).
 
-    def __init__(self, path: Path, grid: np.ndarray) -> None:
+    Tabulated once over a whole grid (:meth:`over`); :meth:`between` views the stretch
+    between two grid points without tabulating again (the retries of a plateau and its
+    neighbours share one table: 13 % of a mould window's plan before).
+    """
+
+    def __init__(self, inverse: CubicHermiteSpline, nodes: np.ndarray, first: int,
+                 last: int) -> None:
+        """Use the table ``inverse`` (s of sigma) between grid points ``first``, ``last``."""
+        self._inverse = inverse
+        self._nodes = nodes
+        self.start = float(nodes[first])
+        self.length = float(nodes[last] - nodes[first])
+
+    @classmethod
+    def over(cls, path: Path, grid: np.ndarray) -> 'ArcLength':
         """Tabulate on ``grid`` subdivided, with 3-point Gauss-Legendre per subinterval."""
         fine = _subdivide(grid)
         half = np.diff(fine) / 2.0
@@ -124,12 +157,18 @@ class ArcLength:
         pieces = half * (speed @ _GAUSS_WEIGHTS)
         sigma = np.concatenate([[0.0], np.cumsum(pieces)])
         rho = np.linalg.norm(path.evaluate(fine).dq, axis=1)
-        self.length = float(sigma[-1])
-        self._inverse = CubicHermiteSpline(sigma, fine, 1.0 / rho)
+        # where the tangent vanishes s(sigma) has no slope; no transition starts there
+        slope = np.divide(1.0, rho, out=np.zeros_like(rho), where=rho > 0.0)
+        return cls(CubicHermiteSpline(sigma, fine, slope), sigma[::_SUBDIVISIONS], 0,
+                   grid.size - 1)
+
+    def between(self, first: int, last: int) -> 'ArcLength':
+        """Return the stretch from grid point ``first`` to ``last`` of the same table."""
+        return ArcLength(self._inverse, self._nodes, first, last)
 
     def parameter(self, sigma: np.ndarray) -> np.ndarray:
-        """Return s at arc length ``sigma`` from the start of the table."""
-        return self._inverse(np.clip(sigma, 0.0, self.length))
+        """Return s at arc length ``sigma`` from the start of the stretch."""
+        return self._inverse(self.start + np.clip(sigma, 0.0, self.length))
 
 
 def _subdivide(grid: np.ndarray) -> np.ndarray:
@@ -142,19 +181,37 @@ def _subdivide(grid: np.ndarray) -> np.ndarray:
 class PlateauPiece(Piece):
     """Transition into V, cruise at V, transition out, as a path-parameter motion."""
 
-    def __init__(self, path: Path, arc: ArcLength, motion: JerkSegments) -> None:
-        """``motion`` runs in arc length over the table ``arc``."""
+    def __init__(self, path: Path, arc: ArcLength, segments: JerkSegments,
+                 feed_axes: Sequence[int] = ()) -> None:
+        """``segments`` run in arc length over the table ``arc`` of ``path``'s ``feed_axes``."""
         self.path = path
         self.arc = arc
-        self.motion = motion
-        self.duration = motion.duration
+        self.segments = segments
+        self.feed_axes = list(feed_axes)
+        self.duration = segments.duration
+
+    def parameter(self, local_time: np.ndarray) -> np.ndarray:
+        """Return s at ``local_time``: the arc length's inverse, no path derivatives."""
+        return self.arc.parameter(self.segments.state(local_time)[0])
 
     def state(self, local_time: np.ndarray) -> State:
         """Map (sigma, F, A, J) to (s, s-dot, s-ddot, s-dddot) with the path's derivatives."""
-        sigma, vel, acc, jerk = self.motion.state(local_time)
+        return self._state(local_time)[0]
+
+    def motion(self, local_time: np.ndarray, path: Path) -> tuple[State, JointMotion]:
+        """Return the state and the joint motion, evaluating the path once when it is ours."""
+        if path is not self.path:
+            return super().motion(local_time, path)
+        state, geometry = self._state(local_time)
+        return state, chain_rule(geometry, state[1], state[2], state[3])
+
+    def _state(self, local_time: np.ndarray) -> tuple[State, PathSamples]:
+        """Return the state and the path's samples at its s."""
+        sigma, vel, acc, jerk = self.segments.state(local_time)
         s = self.arc.parameter(sigma)
         geometry = self.path.evaluate(s)
-        dq, ddq, dddq = geometry.dq, geometry.ddq, geometry.dddq
+        feed = (slice(None), self.feed_axes) if self.feed_axes else slice(None)
+        dq, ddq, dddq = geometry.dq[feed], geometry.ddq[feed], geometry.dddq[feed]
         rho = np.linalg.norm(dq, axis=1)
         dot12 = np.einsum('ij,ij->i', dq, ddq)
         rho1 = dot12 / rho
@@ -163,7 +220,7 @@ class PlateauPiece(Piece):
         sd = vel / rho
         sdd = (acc - rho1 * sd ** 2) / rho
         sddd = (jerk - rho2 * sd ** 3 - 3.0 * rho1 * sd * sdd) / rho
-        return s, sd, sdd, sddd
+        return (geometry.s, sd, sdd, sddd), geometry
 
 
 @dataclass(frozen=True)
@@ -191,7 +248,7 @@ def tangential_limits(limits: Limits) -> tuple[float, float]:
 
 def remove_oscillations(profile: Profile, path: Path, limits: Limits, tolerance: float = 0.01,
                         min_length: Optional[float] = None, check_rate: float = 4000.0,
-                        robot: Optional['RobotModel'] = None
+                        cruise_rate: float = 1000.0, robot: Optional['RobotModel'] = None
                         ) -> tuple[Timeline, list[Plateau]]:
     """
     Replace every maximal-feedrate plateau of ``profile`` by a constant-feedrate cruise.
@@ -205,66 +262,51 @@ def remove_oscillations(profile: Profile, path: Path, limits: Limits, tolerance:
     * the transition into the cruise starts at the last grid point before the plateau from
       which V is reached from below (the paper's "as fast as possible" profile from a point
       already near V with positive acceleration must overshoot V); the exit mirrors this;
-    * every replacement is sampled at ``check_rate`` and checked with :func:`.verify.verify`
+    * every replacement is sampled, its transitions at ``check_rate`` and its cruise at
+      ``cruise_rate`` (the interpolation rate: a cruise's samples follow the path's shape,
+      not a jerk switch; the same plateaus are replaced on the oscillation population as at
+      ``check_rate``, in half the time), and checked with :func:`.verify.verify`
       (torque too, with ``robot``): when it uses more of any limit than the grid profile it
       replaces (the tangential jerk adds to the curvature terms; a cruise at the feedrate
       limit breaks an axis velocity limit that held the grid profile just below it), the
-      transitions are retried at 80 % and 60 % of the jerk; failing that the plateau is
-      left as planned, with the reason recorded.
+      transitions are tried at :data:`TRANSITION_FACTORS` of the acceleration and jerk;
+      failing that the plateau is left as planned, with the reason recorded.
 
     Returns the timeline and the plateaus found, replaced or not.
     """
-    feedrate = limits.feedrate
-    acceleration, jerk = tangential_limits(limits)
-    grid = profile.s
-    feed = limits.feed_path(path)  # the feedrate, arc length and transitions are on these axes
-    geometry = feed.evaluate(grid)
-    rho = np.linalg.norm(geometry.dq, axis=1)
-    # d|q'|/ds = q'.q'' / |q'|; where the tangent vanishes (an end at rest of a path with
-    # q' = 0 there, a reversal) the feedrate's rate rho1 s-dot^2 + rho s-ddot is taken as 0
-    dot = np.einsum('ij,ij->i', geometry.dq, geometry.ddq)
-    rho1 = np.divide(dot, rho, out=np.zeros_like(dot), where=rho > 0.0)
-    grid_feedrate = rho * np.sqrt(profile.a)
-    b_nodes = np.concatenate([profile.b, [profile.b_end()[-1]]])
-    tangential = rho1 * profile.a + rho * b_nodes
-    on_limit = grid_feedrate >= feedrate * (1.0 - tolerance)
-    chord = np.linalg.norm(np.diff(geometry.q, axis=0), axis=1)
+    grid = PlateauGrid(profile, path, limits, check_rate, cruise_rate, robot)
+    acceleration, jerk = grid.acceleration, grid.jerk
     if min_length is None:
-        min_length = minimum_plateau_length(feedrate, acceleration, jerk)
-    times = profile.node_times()
+        min_length = minimum_plateau_length(limits.feedrate, acceleration, jerk)
+    on_limit = grid.feedrate >= limits.feedrate * (1.0 - tolerance)
     pieces: list[Piece] = []
     plateaus: list[Plateau] = []
     cursor = 0
     runs = _runs(on_limit)
     for index, (first, last) in enumerate(runs):
-        length = float(chord[first:last].sum())
-
-        def skip(reason: str) -> None:
-            plateaus.append(Plateau(first, last, grid[first], grid[last], length, False,
-                                    reason))
-
+        length = float(grid.chord[first:last].sum())
+        s_first, s_last = float(profile.s[first]), float(profile.s[last])
         if last - first < 2 or length < min_length:
-            skip('shorter than L_min')
+            plateaus.append(Plateau(first, last, s_first, s_last, length, False,
+                                    'shorter than L_min'))
             continue
-        following = runs[index + 1][0] if index + 1 < len(runs) else grid.size - 1
+        following = runs[index + 1][0] if index + 1 < len(runs) else profile.s.size - 1
         replacement = None
-        for factor in (1.0, 0.8, 0.6):
-            replacement = _plateau(path, feed, profile, times, grid_feedrate, tangential, feedrate,
-                                   jerk * factor, first, last, cursor, following, limits,
-                                   check_rate, robot)
+        for factor in TRANSITION_FACTORS:
+            replacement = grid.replacement(factor, first, last, cursor, following)
             if isinstance(replacement, tuple):
                 break
         if not isinstance(replacement, tuple):
-            skip(replacement)
+            plateaus.append(Plateau(first, last, s_first, s_last, length, False, replacement))
             continue
         entry, exit_, piece = replacement
         if entry > cursor:
-            pieces.append(ProfilePiece(profile, times, cursor, entry))
+            pieces.append(ProfilePiece(profile, grid.times, cursor, entry))
         pieces.append(piece)
-        plateaus.append(Plateau(first, last, grid[first], grid[last], length, True))
+        plateaus.append(Plateau(first, last, s_first, s_last, length, True))
         cursor = exit_
-    if cursor < grid.size - 1 or not pieces:
-        pieces.append(ProfilePiece(profile, times, cursor, grid.size - 1))
+    if cursor < profile.s.size - 1 or not pieces:
+        pieces.append(ProfilePiece(profile, grid.times, cursor, profile.s.size - 1))
     return Timeline(pieces), plateaus
 
 
@@ -273,63 +315,130 @@ def _coasts_below(feedrate: float, acceleration: float, limit: float, jerk: floa
     return feedrate + acceleration * abs(acceleration) / (2.0 * jerk) <= limit
 
 
-def _plateau(path: Path, feed: Path, profile: Profile, times: np.ndarray,
-             grid_feedrate: np.ndarray,
-             tangential: np.ndarray, feedrate: float, jerk: float, first: int, last: int,
-             lowest: int, highest: int, limits: Limits, check_rate: float,
-             robot: Optional['RobotModel'] = None):
+class PlateauGrid:
     """
-    Build and check one replacement; return (entry, exit, piece) or the reason it fails.
+    A grid profile's feedrate and tangential acceleration at its grid points, and its checks.
 
-    ``feed`` is ``path`` on the feedrate's axes (the cruise's arc length); the checks run on
-    the whole ``path``.
+    The feedrate, the arc length and the transitions are on the feedrate's axes
+    (``limits.feed_path``); the checks run on the whole ``path``. The arc-length table is
+    built on the first replacement tried and shared by all of them.
     """
-    entry = first
-    while entry > lowest and not _coasts_below(grid_feedrate[entry], tangential[entry],
-                                               feedrate, jerk):
-        entry -= 1
-    exit_ = last
-    while exit_ < highest and not _coasts_below(grid_feedrate[exit_], -tangential[exit_],
-                                                feedrate, jerk):
-        exit_ += 1
-    if not (_coasts_below(grid_feedrate[entry], tangential[entry], feedrate, jerk)
-            and _coasts_below(grid_feedrate[exit_], -tangential[exit_], feedrate, jerk)):
-        return 'no grid point to start the transitions from below the feedrate limit'
-    if not np.all(np.linalg.norm(feed.evaluate(profile.s[[entry, exit_]]).dq, axis=1) > 0.0):
-        # arc length does not give s there (ds / dsigma = 1 / |q'|)
-        return "the path has no tangent (q' = 0) where the transitions would start"
-    arc = ArcLength(feed, profile.s[entry:exit_ + 1])
-    f1, a1 = grid_feedrate[entry], tangential[entry]
-    f2, a2 = grid_feedrate[exit_], tangential[exit_]
-    d_in, j_in = reach_cruise(f1, a1, feedrate, jerk)
-    d_out, j_out = reach_cruise(f2, -a2, feedrate, jerk)
-    cruise = (arc.length - JerkSegments(d_in, j_in, 0.0, f1, a1).end()[0]
-              - JerkSegments(d_out, j_out, 0.0, f2, -a2).end()[0])
-    if cruise < 0.0:
-        return 'transitions longer than the plateau'
-    motion = JerkSegments(durations=np.concatenate([d_in, [cruise / feedrate], d_out[::-1]]),
-                          jerks=np.concatenate([j_in, [0.0], j_out[::-1]]),
-                          position=0.0, feedrate=f1, acceleration=a1)
-    piece = PlateauPiece(feed, arc, motion)
-    intervals = exit_ - entry
-    knots = np.concatenate([[0.0], np.cumsum(motion.durations)])
-    caps = np.full(motion.durations.size, CHECKS_PER_INTERVAL)
-    caps[d_in.size] *= intervals  # the cruise
-    new = verify(sample_at(Timeline([piece]), path, check_times(knots, check_rate, caps)),
-                 limits, robot)
-    old_piece = ProfilePiece(profile, times, entry, exit_)
-    old = verify(sample_at(Timeline([old_piece]), path,
-                           check_times(times[entry:exit_ + 1] - times[entry], check_rate,
-                                       np.full(intervals, CHECKS_PER_INTERVAL))),
-                 limits, robot)
-    for kind in LIMIT_KINDS:
-        after, before = getattr(new, kind), getattr(old, kind)
-        if after is not None and after > max(1.0, before) + 1e-3:
-            return f'the replacement would use {after:.3f} of the {kind} limit'
-    if (new.feedrate_overshoot is not None
-            and new.feedrate_overshoot > old.feedrate_overshoot + 1e-4):
-        return f'the replacement would exceed the feedrate by {new.feedrate_overshoot:.2%}'
-    return entry, exit_, piece
+
+    def __init__(self, profile: Profile, path: Path, limits: Limits, check_rate: float,
+                 cruise_rate: float, robot: Optional['RobotModel'] = None) -> None:
+        """Evaluate the feedrate's axes on the grid of ``profile``."""
+        self.profile = profile
+        self.path = path
+        self.limits = limits
+        self.check_rate = check_rate
+        self.cruise_rate = cruise_rate
+        self.robot = robot
+        self.acceleration, self.jerk = tangential_limits(limits)
+        self.feed = limits.feed_path(path)
+        geometry = self.feed.evaluate(profile.s)
+        self.rho = np.linalg.norm(geometry.dq, axis=1)
+        # d|q'|/ds = q'.q'' / |q'|; where the tangent vanishes (an end at rest of a path with
+        # q' = 0 there, a reversal) the feedrate's rate rho1 s-dot^2 + rho s-ddot is taken as 0
+        dot = np.einsum('ij,ij->i', geometry.dq, geometry.ddq)
+        rho1 = np.divide(dot, self.rho, out=np.zeros_like(dot), where=self.rho > 0.0)
+        self.feedrate = self.rho * np.sqrt(profile.a)
+        b_nodes = np.concatenate([profile.b, [profile.b_end()[-1]]])
+        self.tangential = rho1 * profile.a + self.rho * b_nodes
+        self.chord = np.linalg.norm(np.diff(geometry.q, axis=0), axis=1)
+        self.times = profile.node_times()
+        self._arc: Union[None, bool, ArcLength] = None
+
+    def arc(self, first: int, last: int) -> ArcLength:
+        """Return the arc length from grid point ``first`` to ``last``."""
+        if self._arc is None:
+            try:
+                self._arc = ArcLength.over(self.feed, self.profile.s)
+            except ValueError:  # the path stands still somewhere: tables of each stretch
+                self._arc = False
+        if self._arc is False:
+            return ArcLength.over(self.feed, self.profile.s[first:last + 1])
+        return self._arc.between(first, last)
+
+    def replacement(self, factor: float, first: int, last: int, lowest: int, highest: int):
+        """
+        Build and check the replacement of the run [first, last].
+
+        The transitions use ``factor`` times the tangential acceleration and jerk limits and
+        start from grid points in [``lowest``, ``highest``]. Returns (entry, exit, piece) or
+        the reason it fails.
+        """
+        limit, feedrate, tangential = self.limits.feedrate, self.feedrate, self.tangential
+        acceleration, jerk = factor * self.acceleration, factor * self.jerk
+        entry = first
+        while entry > lowest and not _coasts_below(feedrate[entry], tangential[entry], limit,
+                                                   jerk):
+            entry -= 1
+        exit_ = last
+        while exit_ < highest and not _coasts_below(feedrate[exit_], -tangential[exit_], limit,
+                                                    jerk):
+            exit_ += 1
+        if not (_coasts_below(feedrate[entry], tangential[entry], limit, jerk)
+                and _coasts_below(feedrate[exit_], -tangential[exit_], limit, jerk)):
+            return 'no grid point to start the transitions from below the feedrate limit'
+        if not (self.rho[entry] > 0.0 and self.rho[exit_] > 0.0):
+            # arc length does not give s there (ds / dsigma = 1 / |q'|)
+            return "the path has no tangent (q' = 0) where the transitions would start"
+        arc = self.arc(entry, exit_)
+        f1, a1 = feedrate[entry], tangential[entry]
+        f2, a2 = feedrate[exit_], tangential[exit_]
+        d_in, j_in = reach_cruise(f1, a1, limit, jerk, acceleration)
+        d_out, j_out = reach_cruise(f2, -a2, limit, jerk, acceleration)
+        cruise = (arc.length - JerkSegments(d_in, j_in, 0.0, f1, a1).end()[0]
+                  - JerkSegments(d_out, j_out, 0.0, f2, -a2).end()[0])
+        if cruise < 0.0:
+            return 'transitions longer than the plateau'
+        segments = JerkSegments(
+            durations=np.concatenate([d_in, [cruise / limit], d_out[::-1]]),
+            jerks=np.concatenate([j_in, [0.0], j_out[::-1]]), position=0.0, feedrate=f1,
+            acceleration=a1)
+        piece = PlateauPiece(self.path, arc, segments, self.limits.feedrate_axes)
+        intervals = exit_ - entry
+        knots = np.concatenate([[0.0], np.cumsum(segments.durations)])
+        caps = np.full(d_in.size, CHECKS_PER_INTERVAL)
+        cruise_at = d_in.size
+        times = np.unique(np.concatenate([
+            check_times(knots[:cruise_at + 1], self.check_rate, caps),
+            check_times(knots[cruise_at:cruise_at + 2], self.cruise_rate,
+                        np.array([CHECKS_PER_INTERVAL * intervals])),
+            check_times(knots[cruise_at + 1:], self.check_rate, caps)]))
+        new = self._check(piece, times)
+        if within(new):
+            return entry, exit_, piece  # within every limit: no need to compare with the old
+        old = self._check(ProfilePiece(self.profile, self.times, entry, exit_),
+                          check_times(self.times[entry:exit_ + 1] - self.times[entry],
+                                      self.check_rate, np.full(intervals, CHECKS_PER_INTERVAL)))
+        for kind in LIMIT_KINDS:
+            after, before = getattr(new, kind), getattr(old, kind)
+            if after is not None and after > max(1.0, before) + RATIO_SLACK:
+                return f'the replacement would use {after:.3f} of the {kind} limit'
+        if (new.feedrate_overshoot is not None
+                and new.feedrate_overshoot > old.feedrate_overshoot + OVERSHOOT_SLACK):
+            return (f'the replacement would exceed the feedrate by '
+                    f'{new.feedrate_overshoot:.2%}')
+        return entry, exit_, piece
+
+    def _check(self, piece: Piece, times: np.ndarray) -> Verification:
+        """Return the verification of ``piece`` sampled at ``times``."""
+        return verify(sample_at(Timeline([piece]), self.path, times), self.limits, self.robot)
+
+
+def within(check: Verification) -> bool:
+    """
+    Return True when a replacement's samples are within every limit up to the slacks.
+
+    Such a replacement passes whatever the grid profile it replaces used, so that profile
+    is only sampled and checked when this is False (half the checks of a feedrate-bound
+    pass).
+    """
+    ratios = [getattr(check, kind) for kind in LIMIT_KINDS]
+    return (all(ratio is None or ratio <= 1.0 + RATIO_SLACK for ratio in ratios)
+            and (check.feedrate_overshoot is None
+                 or check.feedrate_overshoot <= OVERSHOOT_SLACK))
 
 
 def check_times(knots: np.ndarray, rate: float, caps: np.ndarray) -> np.ndarray:
