@@ -5,13 +5,14 @@ A long joint path through the node's topic: the time to the first chunk and the 
     . scripts/env.sh && python scripts/chunk_node.py [--waypoints 3000] [--runs 3]
 
 Starts the ``tlp_planner`` node in this process at its defaults (the Panda's own limits;
-``--paper``: the paper's Franka limits),
+``--paper``: the paper's Franka limits; ``--start-rate``: its ``chunk_start_rate``),
 sends a joint path of ``--waypoints`` waypoints on ``~/joint_path`` (``--path seam``: the
 IK of the Franka seam of ``core.cases``, a gluing seam 0.5 mm per pose; ``--path wave``:
 10.7 rad of joint travel with six waves on three joints) and
 records every message on ``~/trajectory`` and ``~/status``. Prints one JSON document per
 run: the time from the request to the first chunk, the chunks, the points of the largest
-message, the largest step where a controller switches from one chunk to the next
+message, the chunks late for their splice (each a stop), the largest step where a
+controller switches from one chunk to the next
 (position, velocity, acceleration; quintic Hermite, as joint_trajectory_controller), the
 motion time and the wall time to the last chunk.
 """
@@ -53,13 +54,18 @@ def main() -> None:
     parser.add_argument('--path', choices=('seam', 'wave'), default='wave')
     parser.add_argument('--paper', action='store_true',
                         help="the paper's Franka limits (config/examples/paper_franka.yaml)")
+    parser.add_argument('--start-rate', type=float, help='chunk_start_rate (the default: '
+                        "the node's)")
     args = parser.parse_args()
     if args.path == 'seam':
         waypoints = np.asarray(franka_seam_case(args.waypoints - 1).path.waypoints)
     else:
         waypoints = _wave(args.waypoints)
     for run in range(args.runs):
-        harness = Harness(PAPER_PARAMETERS if args.paper else None)
+        overrides = dict(PAPER_PARAMETERS) if args.paper else {}
+        if args.start_rate is not None:
+            overrides['chunk_start_rate'] = args.start_rate
+        harness = Harness(overrides or None)
         try:
             trajectories = harness.subscribe(JointTrajectory, 'trajectory')
             statuses = harness.subscribe(String, 'status')
@@ -78,6 +84,8 @@ def main() -> None:
                 'last_chunk_after': trajectories.times[-1] - sent,
                 'largest_message_points': max(len(m.points) for m in messages),
                 'largest_step': max(steps) if steps else 0.0,
+                'late_chunks': sum(line['message'].count('was late for its splice')
+                                   for line in lines),
                 'motion_time': end,
                 'last_message': lines[-1]['message'][:160]}), flush=True)
         finally:

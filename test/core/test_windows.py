@@ -192,3 +192,31 @@ def test_a_window_without_a_plan_from_the_moving_state_starts_from_rest(raster, 
         assert getattr(check, kind) <= 1.0 + 2e-3, (kind, getattr(check, kind))
     one = plan(raster)
     assert chunks[-1].trajectory.duration > one.motion_time  # the stop costs time
+
+
+def test_windows_go_on_from_rest_after_a_chunk_the_consumer_could_not_follow(raster):
+    """stopped_after: that chunk's window runs to its end at rest, the path goes on from it."""
+    windows = WindowOptions(window_points=500, first_points=100)
+    chunks = plan_in_windows(raster, windows=windows)
+    kept = [next(chunks), next(chunks)]  # the consumer follows two, then falls behind
+    chunks.close()
+    after = list(plan_in_windows(raster, windows=windows, stopped_after=kept[-1]))
+    stop_chunk, resumed = after[0], after[1:]
+    assert stop_chunk.stop and stop_chunk.index == kept[-1].index + 1
+    assert stop_chunk.first == kept[-1].commit and resumed[0].first == stop_chunk.last
+    assert resumed[0].last - resumed[0].first + 1 == 100  # the doubling starts again
+    assert resumed[-1].final and [chunk.index for chunk in after] == list(
+        range(kept[-1].index + 1, kept[-1].index + 1 + len(after)))
+    np.testing.assert_allclose(stop_chunk.result.trajectory.qd[-1], 0.0, atol=1e-9)
+    np.testing.assert_allclose(stop_chunk.trajectory.qd[-1], 0.0, atol=1e-2)  # 1 ms before
+    np.testing.assert_allclose(resumed[0].result.trajectory.qd[0], 0.0, atol=1e-12)
+    every = kept + after
+    t = np.concatenate([chunk.trajectory.t for chunk in every])
+    assert np.all(np.diff(t) > 0.0) and np.diff(t).max() <= 1e-3 + 1e-9  # one sample grid
+    q = np.vstack([chunk.trajectory.q for chunk in every])
+    np.testing.assert_allclose(q[-1], raster.path.evaluate(
+        np.array([raster.path.domain[1]])).q[0], atol=1e-9)  # the whole path, to its end
+    assert np.abs(np.diff(q, axis=0)).max() < 0.1
+    check = merged([chunk.verification for chunk in every])
+    for kind in ('acceleration', 'jerk'):
+        assert getattr(check, kind) <= 1.0 + 2e-3, (kind, getattr(check, kind))

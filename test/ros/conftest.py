@@ -233,10 +233,12 @@ def hermite(msg, t_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     Interpolate a JointTrajectory at ``t_ns`` (quintic Hermite between its points).
 
     That is what joint_trajectory_controller does between points that carry positions,
-    velocities and accelerations.
+    velocities and accelerations; after the last point it holds that point.
     """
     times = point_ns(msg)
     data = arrays(msg)
+    if t_ns >= times[-1]:
+        return data['q'][-1], data['qd'][-1], data['qdd'][-1]
     k = int(np.clip(np.searchsorted(times, t_ns, side='right') - 1, 0, times.size - 2))
     h = (times[k + 1] - times[k]) * 1e-9
     x = (t_ns - times[k]) * 1e-9

@@ -2,7 +2,7 @@
 
 import json
 
-from conftest import (arrays, hermite, joint_path, PAPER_PARAMETERS, stamp_ns,
+from conftest import (arrays, hermite, joint_path, PAPER_PARAMETERS, point_ns, stamp_ns,
                       start_with_outputs, status_lines, wait_last_chunk)
 from nav_msgs.msg import Path
 import numpy as np
@@ -121,3 +121,47 @@ def test_a_long_cartesian_seam_goes_out_in_chunks_from_the_joint_state(harness_f
     frame = node.robot.frame_id('panda_hand_tcp')
     end = forward_kinematics(node.robot, frame, arrays(messages[-1])['q'][-1])
     assert np.linalg.norm(end.actInv(poses[-1]).translation) < 1e-5
+
+
+def test_a_chunk_late_for_its_splice_stops_the_arm_and_the_path_goes_on(
+        harness_factory, monkeypatch):
+    """A window planned after its splice: the chunk before ends at rest, then on to Q1."""
+    import time
+    from tlp_planner_ros.ros import worker
+    harness, trajectories, statuses = start_with_outputs(
+        harness_factory, {**OVERRIDES, 'chunk_start_rate': 1000.0})  # start at once
+    original = worker.plan_in_windows
+
+    def late_window_2(*args, **kwargs):
+        before = None
+        for chunk in original(*args, **kwargs):
+            if chunk.index == 2 and kwargs.get('stopped_after') is None:
+                # ready only after the arm has passed chunk 1's commit point, its splice
+                start_ns = int(point_ns(trajectories.messages[0])[0])
+                splice_ns = start_ns + int((before.start_time + before.commit_time) * 1e9)
+                while time.time_ns() < splice_ns + 200_000_000:
+                    time.sleep(0.05)
+            before = chunk
+            yield chunk
+
+    monkeypatch.setattr(worker, 'plan_in_windows', late_window_2)
+    harness.publish(JointTrajectory, 'joint_path', joint_path(_long_path()))
+    lines = wait_last_chunk(statuses)
+    assert all(line['success'] for line in lines), lines[-1]
+    chunks = [line['chunk'] for line in lines]
+    # chunk 2 is late, or chunk 1 if it was still waiting to go out (planned ahead)
+    late = next(k for k in range(len(chunks)) if chunks[k] != k)
+    assert late in (1, 2) and chunks[late] == late + 1, chunks
+    assert (f'chunk {late} was late for its splice: chunk {late - 1} ends at rest'
+            in lines[late]['message'])
+    messages = trajectories.messages
+    assert len(messages) == len(lines)
+    for before, after in zip(messages[:-1], messages[1:]):
+        _assert_continuous(before, after)
+    # the chunk after the stop goes on from where the one before ends at rest
+    end = arrays(messages[late - 1])
+    resumed = arrays(messages[late])
+    at_end = np.flatnonzero(np.all(np.abs(resumed['q'] - end['q'][-1]) < 1e-9, axis=1))
+    assert at_end.size and np.abs(resumed['qd'][at_end]).max(axis=1).min() < 1e-9, at_end
+    assert np.linalg.norm(resumed['q'][-1] - end['q'][-1]) > 1e-3  # and moves on
+    np.testing.assert_allclose(arrays(messages[-1])['q'][-1], Q1, atol=1e-6)

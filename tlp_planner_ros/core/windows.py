@@ -212,13 +212,18 @@ def _tangential(limits: Limits, kind: str, direction: Optional[np.ndarray]) -> f
 
 def plan_in_windows(problem: PlanningProblem, options: PlannerOptions = PlannerOptions(),
                     windows: WindowOptions = WindowOptions(),
-                    stop: Optional[StopCondition] = None) -> Iterator[Chunk]:
+                    stop: Optional[StopCondition] = None,
+                    stopped_after: Optional[Chunk] = None) -> Iterator[Chunk]:
     """
     Plan ``problem`` window by window; yield each window's committed :class:`Chunk`.
 
-    The windows follow the problem's grid (:func:`.planner.problem_grid`). Raises
-    :class:`WindowFailed` when a window has no plan (the chunks before it stand),
-    ValueError for invalid input, PlanningStopped as :func:`.planner.plan` does.
+    The windows follow the problem's grid (:func:`.planner.problem_grid`). With
+    ``stopped_after`` (a chunk of an earlier call on the same problem and options), the
+    motion runs that chunk's window to its end at rest instead: the first chunk is that
+    stop (the rest of its window), and the windows go on from rest there (a consumer that
+    could not use the chunks after it in time). Raises :class:`WindowFailed` when a window
+    has no plan (the chunks before it stand), ValueError for invalid input,
+    PlanningStopped as :func:`.planner.plan` does.
     """
     windows.validate()
     grid = problem_grid(problem, options, MAX_PATH_POINTS)
@@ -226,10 +231,17 @@ def plan_in_windows(problem: PlanningProblem, options: PlannerOptions = PlannerO
     start, first, t0, index = problem.start, 0, 0.0, 0
     reference: Optional[np.ndarray] = None
     previous: Optional[Chunk] = None  # the window before: it stops, should this one fail
+    if stopped_after is not None:
+        stop_chunk = _stop_chunk(problem, stopped_after, stopped_after.index + 1,
+                                 options.sample_rate)
+        yield stop_chunk
+        start, first = BoundaryState(), stop_chunk.last
+        t0, index = stop_chunk.start_time + stop_chunk.commit_time, stop_chunk.index + 1
+    moving = 0  # windows since the motion (re)started: each doubles, from first_points
     while True:
         started = time.perf_counter()
         size = count if windows.window_points == 0 else min(
-            windows.window_points, windows.first_points << min(index, 30))
+            windows.window_points, windows.first_points << min(moving, 30))
         last = _window_end(first, size, count)
         while True:
             try:
@@ -243,8 +255,9 @@ def plan_in_windows(problem: PlanningProblem, options: PlannerOptions = PlannerO
                 stop_chunk = _stop_chunk(problem, previous, index, options.sample_rate)
                 yield stop_chunk
                 t0 += stop_chunk.commit_time - previous.commit_time
-                first, index = stop_chunk.last, index + 1
+                first, index, moving = stop_chunk.last, index + 1, 0
                 start, reference, previous = BoundaryState(), None, None
+                size = min(size, windows.first_points)
                 last = _window_end(first, size, count)
                 continue
             commit = count - 1 if last == count - 1 else _commit_point(
@@ -273,7 +286,7 @@ def plan_in_windows(problem: PlanningProblem, options: PlannerOptions = PlannerO
         yield chunk
         if final:
             return
-        first, t0, index = commit, t0 + t_commit, index + 1
+        first, t0, index, moving = commit, t0 + t_commit, index + 1, moving + 1
 
 
 def _window_end(first: int, size: int, count: int) -> int:

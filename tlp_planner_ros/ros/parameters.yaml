@@ -66,8 +66,7 @@ limits:
   torque:
     type: limit
     default_value: model
-    description: joint torque limits [N m] ('model' is the URDF's effort limits), capped by
-      the URDF's effort limits
+    description: joint torque limits [N m], capped by the URDF's effort limits ('model')
     validation: {keywords: [model, none]}
   feedrate:
     type: double
@@ -109,8 +108,8 @@ ilm_steps:
 between_grid_points:
   type: bool
   default_value: {from: core.planner.PlannerOptions.between_grid_points}
-  description: 'also hold every limit between the grid points (rows where the plan exceeds
-    one inside an interval; false: at the grid points only, as the paper)'
+  description: 'also hold every limit between the grid points (false: at the grid points
+    only, as the paper)'
 refine_rounds:
   type: int
   default_value: {from: core.planner.PlannerOptions.refine_rounds}
@@ -168,21 +167,27 @@ max_planning_time:
 max_trajectory_points:
   type: int
   default_value: 600000
-  description: 'largest trajectory a request may produce, in points at interpolation_rate
-    (600000: 10 min at 1 kHz); a longer one is refused before it is sampled'
+  description: 'largest trajectory a request may produce, in points at interpolation_rate;
+    a longer one is refused before it is sampled'
   validation: {bounds: [2, 100000000]}
 chunk_waypoints:
   type: int
   default_value: {from: online.chunks.ChunkOptions.min_waypoints}
-  description: 'an idle topic request with more waypoints or poses than this is planned window
-    by window and published in chunks, each spliced onto the one before (0: never)'
+  description: 'an idle topic request with more waypoints or poses is published in chunks,
+    window by window (0: never)'
   validation: {bounds: [0, 1000000]}
 chunk_window_points:
   type: int
   default_value: {from: core.windows.WindowOptions.window_points}
-  description: 'grid points per window of a long path published in chunks (at least 2 per waypoint in all;
-    the first window is smaller, for an early first chunk)'
+  description: 'grid points per window of a path published in chunks (the first is
+    smaller, for an early first chunk)'
   validation: {bounds: [16, 200000]}
+chunk_start_rate:
+  type: double
+  default_value: {from: online.chunks.ChunkOptions.start_rate}
+  description: 'a long path starts once its windows plan in at most this share of their
+    motion time (or 8 are planned); a late chunk stops the arm where the one before ends'
+  validation: {bounds: [0.0, 1000.0]}
 start_tolerance:
   type: double
   default_value: 0.01

@@ -204,9 +204,10 @@ class TopicWorker:
                          started=started, arm=arm)
             return
         notes = notes + more
-        chunks = plan_in_windows(problem, settings.on_grid(), config.chunks.windows,
-                                 StopCondition(cancelled=self._superseded(request)))
-        queue, windows, previous = ChunkQueue(config.chunks), iter(chunks), None
+        stop_condition = StopCondition(cancelled=self._superseded(request))
+        windows = plan_in_windows(problem, settings.on_grid(), config.chunks.windows,
+                                  stop_condition)
+        queue, previous = ChunkQueue(config.chunks), None
         stops: list[str] = []
         try:
             while True:
@@ -237,8 +238,19 @@ class TopicWorker:
                     return
                 queue.started = True
                 planned = chunk_plan(chunk, points, splice)
-                if not self._publish(request, planned, names, columns, arm, started,
-                                     notes + stops, chunk=(chunk.index, chunk.final)):
+                code = self._publish(request, planned, names, columns, arm, started,
+                                     notes + stops, chunk=(chunk.index, chunk.final))
+                if code == LATE:
+                    # the chunk in force runs to its end at rest; the windows go on from
+                    # rest there, planned ahead again before the arm moves on
+                    stops.append(f'chunk {chunk.index} was late for its splice: chunk '
+                                 f'{previous.index} ends at rest, the path goes on from there')
+                    self._logger.warning(f'{request.source}: {stops[-1]}')
+                    windows = plan_in_windows(problem, settings.on_grid(), config.chunks.windows,
+                                              stop_condition, stopped_after=previous)
+                    queue = ChunkQueue(config.chunks)
+                    continue
+                if code != 'SUCCESS':
                     return
                 previous, stops = chunk, []
         except WindowFailed as failure:
@@ -377,14 +389,15 @@ class TopicWorker:
 
     def _publish(self, request: TopicRequest, planned: Planned, names: Sequence[str],
                  columns: Sequence[int], arm: ArmState, started: float,
-                 notes: list[str], chunk: Optional[tuple[int, bool]] = None) -> bool:
+                 notes: list[str], chunk: Optional[tuple[int, bool]] = None) -> str:
         """
         Publish a plan unless it is stale, late or would command a step; it becomes the motion.
 
         The message continues the motion in force, and before anything goes out the step
         between what the arm follows and the new message is checked: one larger than
         :data:`.online.replanning.MAX_JUMP` is refused. ``chunk`` (index, final) marks a
-        chunk of a long path. Returns True when the plan went out.
+        chunk of a long path; a late chunk gets no status (its caller goes on from where the
+        motion in force stops). Returns the status code: 'SUCCESS' when the plan went out.
         """
         splice = planned.splice
         published = msg = None
@@ -413,6 +426,8 @@ class TopicWorker:
             self._status(request, False, SUPERSEDED,
                          f'superseded by request {self._generation}: plan dropped',
                          planned=planned, started=started, arm=arm, chunk=chunk)
+        elif late is not None and chunk is not None:
+            return LATE
         elif late is not None:
             self._status(request, False, LATE,
                          f'planning took {time.perf_counter() - started:.3f} s and missed the '
@@ -438,7 +453,9 @@ class TopicWorker:
                          motion=published, points=len(msg.points), arm=arm, step=step,
                          chunk=chunk)
             self._logger.info(f'{request.source}: {message}')
-        return msg is not None and not stale and late is None
+        if stale:
+            return SUPERSEDED
+        return 'INTERNAL_ERROR' if msg is None else 'SUCCESS'
 
     def _status(self, request: TopicRequest, success: bool, code: str, message: str,
                 planned: Optional[Planned] = None, started: Optional[float] = None,
