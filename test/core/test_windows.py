@@ -130,6 +130,8 @@ def test_the_first_window_is_short_and_the_next_ones_double(raster):
                                                                 first_points=100)))
     spans = [chunk.last - chunk.first + 1 for chunk in chunks]
     assert spans[:3] == [100, 200, 400], spans
+    # each window reaches at least as far as the one before: its stop is a candidate
+    assert all(after.last >= before.last for before, after in zip(chunks[:-1], chunks[1:]))
     assert max(spans[:-1]) <= 800 and len(chunks) >= 4  # the last one takes the rest
     with pytest.raises(ValueError, match='first_points'):
         WindowOptions(first_points=8).validate()

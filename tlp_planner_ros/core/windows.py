@@ -7,8 +7,8 @@ whole pipeline (:func:`.planner.plan`: the same three programs, the same checks)
 
 1. Window k spans grid points [i, j]; it starts from the state window k - 1 committed at
    grid point i, a moving state (ILM is what makes it plannable), and ends at rest at j:
-   a state from which the stop is feasible by construction, so window k + 1 always has a
-   feasible candidate, the rest of window k.
+   a state from which the stop is feasible by construction, so window k + 1, which reaches
+   at least to j, always has a feasible candidate, the rest of window k.
 2. Only the part of window k up to its commit point c < j is kept; [c, j] is the overlap,
    planned again by window k + 1, which linearises at window k's own profile on the first
    :data:`REFERENCE_SHARE` of it (``PlanningProblem.reference``). c is chosen on window
@@ -243,6 +243,8 @@ def plan_in_windows(problem: PlanningProblem, options: PlannerOptions = PlannerO
         size = count if windows.window_points == 0 else min(
             windows.window_points, windows.first_points << min(moving, 30))
         last = _window_end(first, size, count)
+        if previous is not None:  # as far as the window before: its stop is a candidate
+            last = max(last, previous.last)
         while True:
             try:
                 result = _plan_window(problem, options, grid, first, last, start, reference,
