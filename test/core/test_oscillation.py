@@ -132,6 +132,32 @@ def test_one_arc_length_table_serves_every_stretch():
                                atol=1e-9 * (grid[-1] - grid[0]))
 
 
+def test_an_arc_length_table_over_a_stretch_where_the_path_stands_still():
+    """A stretch of length 0 (q' = 0 on it) leaves the table valid on either side of it."""
+    from tlp_planner_ros.core.paths.base import Path, PathSamples
+
+    class Pausing(Path):
+        """q = s, then still on [1, 2], then q = s - 1."""
+
+        dof = 1
+        domain = (0.0, 3.0)
+
+        def evaluate(self, s):
+            s = np.asarray(s, dtype=float)
+            q = np.where(s < 1.0, s, np.where(s <= 2.0, 1.0, s - 1.0))[:, None]
+            dq = np.where((s >= 1.0) & (s <= 2.0), 0.0, 1.0)[:, None]
+            zero = np.zeros_like(q)
+            return PathSamples(s=s, q=q, dq=dq, ddq=zero, dddq=zero)
+
+    grid = np.linspace(0.0, 3.0, 31)
+    table = oscillation.ArcLength.over(Pausing(), grid)
+    assert table.length == pytest.approx(2.0, rel=1e-9)
+    after = table.between(21, 30)  # s from 2.1 to 3
+    assert after.length == pytest.approx(0.9, rel=1e-9)
+    np.testing.assert_allclose(after.parameter(np.array([0.0, 0.45, 0.9])), [2.1, 2.55, 3.0],
+                               atol=1e-9)
+
+
 def test_short_plateaus_are_kept_under_the_papers_minimum_length():
     """With the paper's L_min, a plateau shorter than the transitions is left as planned."""
     problem = _straight_problem()

@@ -21,7 +21,7 @@ and a plateau is kept as planned if they do not fit.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional, Sequence, TYPE_CHECKING, Union
+from typing import Optional, Sequence, TYPE_CHECKING
 
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline
@@ -156,6 +156,8 @@ class ArcLength:
         speed = np.linalg.norm(path.evaluate(points).dq, axis=1).reshape(-1, 3)
         pieces = half * (speed @ _GAUSS_WEIGHTS)
         sigma = np.concatenate([[0.0], np.cumsum(pieces)])
+        if np.any(np.diff(sigma) <= 0.0):  # the path stands still on a stretch (length 0)
+            sigma = sigma + np.arange(sigma.size) * np.spacing(max(sigma[-1], 1.0))
         rho = np.linalg.norm(path.evaluate(fine).dq, axis=1)
         # where the tangent vanishes s(sigma) has no slope; no transition starts there
         slope = np.divide(1.0, rho, out=np.zeros_like(rho), where=rho > 0.0)
@@ -346,17 +348,12 @@ class PlateauGrid:
         self.tangential = rho1 * profile.a + self.rho * b_nodes
         self.chord = np.linalg.norm(np.diff(geometry.q, axis=0), axis=1)
         self.times = profile.node_times()
-        self._arc: Union[None, bool, ArcLength] = None
+        self._arc: Optional[ArcLength] = None
 
     def arc(self, first: int, last: int) -> ArcLength:
         """Return the arc length from grid point ``first`` to ``last``."""
         if self._arc is None:
-            try:
-                self._arc = ArcLength.over(self.feed, self.profile.s)
-            except ValueError:  # the path stands still somewhere: tables of each stretch
-                self._arc = False
-        if self._arc is False:
-            return ArcLength.over(self.feed, self.profile.s[first:last + 1])
+            self._arc = ArcLength.over(self.feed, self.profile.s)
         return self._arc.between(first, last)
 
     def replacement(self, factor: float, first: int, last: int, lowest: int, highest: int):
