@@ -5,8 +5,9 @@ The programs meet the feedrate limit V only at grid points; between them the int
 feedrate oscillates around V. A stretch [s_i1, s_i2] where the grid feedrate
 F_i = |q'(s_i)| sqrt(a_i) stays at or above V - epsilon (15a) and whose length is at least
 L_min (15b) is replaced by: a two-phase jerk profile (jerk +-J, then -+J) from the state
-(F_i1, A_i1) at its start to (V, 0) as fast as possible (16), a cruise at exactly V, and the
-mirror image into (F_i2, A_i2) at its end. The replacement is driven in arc length sigma
+(F_i1, A_i1) at its start to (V, 0) as fast as possible (16), with a phase at the
+acceleration limit between them where the two would pass it, a cruise at exactly V, and
+the mirror image into (F_i2, A_i2) at its end. The replacement is driven in arc length sigma
 and mapped back to the path parameter through the path's own derivatives.
 
 About L_min (17). As printed, (17) is not a length: A^2 / J^2 and V / J are in s^2. Read
@@ -259,20 +260,22 @@ def remove_oscillations(profile: Profile, path: Path, limits: Limits, tolerance:
     L_min of (15b) (None: :func:`minimum_plateau_length` with the smallest axis
     acceleration and jerk limits, which also drive the transitions).
 
-    Two refinements over the paper, both needed to keep every limit on the samples:
+    Refinements over the paper, each needed to keep every limit on the samples:
 
     * the transition into the cruise starts at the last grid point before the plateau from
       which V is reached from below (the paper's "as fast as possible" profile from a point
       already near V with positive acceleration must overshoot V); the exit mirrors this;
+    * the transitions hold the acceleration at its limit where (16)'s two phases would
+      pass it (:func:`reach_cruise`), and use :data:`TRANSITION_FACTORS` of the tangential
+      acceleration and jerk limits in turn (the path's curvature adds to both);
     * every replacement is sampled, its transitions at ``check_rate`` and its cruise at
       ``cruise_rate`` (the interpolation rate: a cruise's samples follow the path's shape,
       not a jerk switch; the same plateaus are replaced on the oscillation population as at
-      ``check_rate``, in half the time), and checked with :func:`.verify.verify`
-      (torque too, with ``robot``): when it uses more of any limit than the grid profile it
-      replaces (the tangential jerk adds to the curvature terms; a cruise at the feedrate
-      limit breaks an axis velocity limit that held the grid profile just below it), the
-      transitions are tried at :data:`TRANSITION_FACTORS` of the acceleration and jerk;
-      failing that the plateau is left as planned, with the reason recorded.
+      ``check_rate``, in half the time), and checked with :func:`.verify.verify` (torque
+      too, with ``robot``). It is kept when it is within every limit, or uses no more of
+      any than the grid profile it replaces (a cruise at the feedrate limit can break an
+      axis velocity limit that held the grid profile just below it); else the next factor
+      is tried, and after the last the plateau is left as planned, with the reason.
 
     Returns the timeline and the plateaus found, replaced or not.
     """
