@@ -300,3 +300,30 @@ def test_the_policy_checks_its_modes():
     with pytest.raises(ValueError, match='third_order'):
         InteriorPointPolicy(third_order='auto')
     assert HIGHS_ONLY == InteriorPointPolicy(second_order='off', third_order='off')
+
+
+@pytest.mark.parametrize('native', NATIVE)
+def test_a_restart_starts_on_the_rows_kept_and_violated_first(native, monkeypatch):
+    """The Franka seam's (7): its point violates rows set aside; again on the rows it kept."""
+    from tlp_planner_ros.core.cases import franka_seam_case
+    from tlp_planner_ros.core.planner import plan, PlannerOptions
+    monkeypatch.setattr(ipm_module, 'NATIVE_DEFAULT', native)
+    name = '_run_native' if native else '_run'
+    original, runs = getattr(ipm_module, name), []
+
+    def spy(*args):
+        result, iterations, again = original(*args)
+        runs.append((args[-1] is not None, result is not None, again is not None))
+        return result, iterations, again
+
+    monkeypatch.setattr(ipm_module, name, spy)
+    problem = franka_seam_case(800)
+    result = plan(problem)
+    assert result.feasible, result.message
+    # a start that converged but violates rows set aside, then a start on the rows it kept
+    # and violated that converges: no start on every row after it
+    again = [k for k, (_, _, hint) in enumerate(runs) if hint]
+    assert again and all(runs[k + 1][0] for k in again), runs
+    assert any(runs[k + 1][1] for k in again), runs
+    simplex = plan(problem, PlannerOptions(solver=SolverOptions(interior=HIGHS_ONLY)))
+    assert result.motion_time == pytest.approx(simplex.motion_time, rel=1e-6)

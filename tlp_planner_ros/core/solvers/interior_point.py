@@ -171,7 +171,7 @@ def solve_interior(lp: LinearProgram, policy: InteriorPointPolicy = InteriorPoin
             initial = None
     if native:
         def run(reduce: bool, subset: Optional[np.ndarray]
-                ) -> tuple[Optional[InteriorSolution], int]:
+                ) -> tuple[Optional[InteriorSolution], int, Optional[np.ndarray]]:
             return _run_native(form, c, lo, hi, policy, outcome, reduce, should_stop, subset)
     else:
         system = BandSystem(form.position, free.size, form.bandwidth, form.inequality,
@@ -179,7 +179,7 @@ def solve_interior(lp: LinearProgram, policy: InteriorPointPolicy = InteriorPoin
                             (policy.primal_regularisation, policy.dual_regularisation))
 
         def run(reduce: bool, subset: Optional[np.ndarray]
-                ) -> tuple[Optional[InteriorSolution], int]:
+                ) -> tuple[Optional[InteriorSolution], int, Optional[np.ndarray]]:
             return _run(system, c, form.inequality, form.u, form.equality, form.e, lo, hi,
                         policy, outcome, reduce, should_stop, subset)
     return _iterate(run, initial)
@@ -205,7 +205,11 @@ def rows_to_start(lp: LinearProgram, x: np.ndarray, carried: np.ndarray,
     return start
 
 
-_Run = Callable[[bool, Optional[np.ndarray]], tuple[Optional[InteriorSolution], int]]
+#: Starts again on the rows kept and violated, each adding the rows the one before violated
+AGAIN_ROUNDS = 4
+#: run(reduce, rows) -> (solution or None, iterations, rows to start again on or None)
+_Run = Callable[[bool, Optional[np.ndarray]],
+                tuple[Optional[InteriorSolution], int, Optional[np.ndarray]]]
 
 
 def _iterate(run: _Run, initial: Optional[np.ndarray] = None) -> InteriorSolution:
@@ -220,19 +224,31 @@ def _iterate(run: _Run, initial: Optional[np.ndarray] = None) -> InteriorSolutio
     not close to binding either (the jerk rows of a 7-axis program, whose relative slacks
     stay small: a quarter fewer rows carried on the Franka (7)). If the converged point
     violates a row set aside, the method starts again on every row (bringing the rows
-    back into the nearly converged iterates stalled it). Started on the ``initial`` rows
-    only (indices), a point violating a row left out, or a failure, means a start on
-    every row, as above.
+    back into the nearly converged iterates stalled it), first on the rows it kept and
+    the ones it violates only, adding those the next point violates (at most
+    :data:`AGAIN_ROUNDS` times; the Franka seam's (7) and (10) at 3 000 grid points: 7 000
+    of 108 000 rows kept, 15 and 56 violated, converged on the second or third start,
+    where a start on every row took a third of the plan). Started on
+    the ``initial`` rows only (indices), a point violating a row left out, or a failure,
+    means a start on every row, as above.
     """
     spent = 0
-    for subset in ([initial] if initial is not None else []) + [None]:
-        result, iterations = run(True, subset)
+    starts: list[Optional[np.ndarray]] = ([initial] if initial is not None else []) + [None]
+    rounds = 0
+    while starts:
+        subset = starts.pop(0)
+        result, iterations, again = run(rounds == 0, subset)
         if result is not None:
             result.iterations += spent
             result.restarted = spent > 0
             return result
         spent += iterations
-    result, _ = run(False, None)  # every row, none set aside: always a result
+        if again is not None and rounds < AGAIN_ROUNDS:
+            rounds += 1
+            if subset is not None:
+                again = np.union1d(again, subset).astype(np.int32)
+            starts.insert(0, again)
+    result, _, _ = run(False, None)  # every row, none set aside: always a result
     result.iterations += spent
     result.restarted = True
     return result
@@ -243,7 +259,7 @@ def _run_native(form: BandedForm, c: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                 outcome: Callable[..., InteriorSolution], reduce: bool,
                 should_stop: Optional[Callable[[], Optional[str]]] = None,
                 initial: Optional[np.ndarray] = None
-                ) -> tuple[Optional[InteriorSolution], int]:
+                ) -> tuple[Optional[InteriorSolution], int, Optional[np.ndarray]]:
     """
     Run the iterations of :func:`_run` compiled (_ipm_native.c): the same steps.
 
@@ -266,9 +282,11 @@ def _run_native(form: BandedForm, c: np.ndarray, lo: np.ndarray, hi: np.ndarray,
         int(policy.max_iterations), int(bool(reduce)), should_stop, start, kept)
     kind = _NATIVE_OUTCOMES[code]
     if kind == 'converged':
-        return outcome(True, x, iterations, kept=kept[:count]), iterations
+        return outcome(True, x, iterations, kept=kept[:count]), iterations, None
     if kind == 'restart':
-        return None, iterations
+        # converged on the rows kept (count of them) but violating some set aside
+        again = _kept_and_violated(A, form.u, x, kept[:count], policy) if count else None
+        return None, iterations, again
     reasons = {
         'stopped': f'stopped: {stop}',
         'breakdown': 'numerical breakdown (not finite)',
@@ -276,7 +294,15 @@ def _run_native(form: BandedForm, c: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                   f'{earlier:.1e} {window} before (the program may be infeasible)'),
         'singular': 'singular Newton system',
         'iterations': f'no convergence in {policy.max_iterations} iterations'}
-    return outcome(False, x, iterations, reasons[kind]), iterations
+    return outcome(False, x, iterations, reasons[kind]), iterations, None
+
+
+def _kept_and_violated(A: sp.csr_matrix, u: np.ndarray, x: np.ndarray, kept: np.ndarray,
+                       policy: InteriorPointPolicy) -> np.ndarray:
+    """Return the rows ``kept`` and the rows that ``x`` violates, by index, in order."""
+    violated = A @ x - u > policy.tolerance * (1.0 + _max_abs(u))
+    violated[kept] = True
+    return np.flatnonzero(violated).astype(np.int32)
 
 
 def _run(system: BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray,
@@ -284,13 +310,14 @@ def _run(system: BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray,
          policy: InteriorPointPolicy, outcome: Callable[..., InteriorSolution], reduce: bool,
          should_stop: Optional[Callable[[], Optional[str]]] = None,
          initial: Optional[np.ndarray] = None
-         ) -> tuple[Optional[InteriorSolution], int]:
+         ) -> tuple[Optional[InteriorSolution], int, Optional[np.ndarray]]:
     """
     Run the iterations (see :func:`_iterate`), on the ``initial`` inequality rows only.
 
-    Returns the solution and the iterations run; None instead of the solution, for a start
-    on every row, if rows were set aside (or left out) and the method then failed or its
-    point violates one of them.
+    Returns the solution, the iterations run and None; None instead of the solution, for
+    another start, if rows were set aside (or left out) and the method then failed or its
+    point violates one of them; then also the rows kept and violated to start on, where it
+    converged.
     """
     full_A, full_u = A, u
     rhs_scale = 1.0 + _max_abs(u)  # over every row, also those left out
@@ -302,10 +329,11 @@ def _run(system: BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray,
     reduced = not reduce
     weighed = not reduce
 
-    def failed(iteration: int, reason: str) -> tuple[Optional[InteriorSolution], int]:
+    def failed(iteration: int, reason: str
+               ) -> tuple[Optional[InteriorSolution], int, Optional[np.ndarray]]:
         if (reduce and reduced) or subset:
-            return None, iteration
-        return outcome(False, x, iteration, reason), iteration
+            return None, iteration, None
+        return outcome(False, x, iteration, reason), iteration, None
 
     At, Et = A.T.tocsr(), E.T.tocsr()
     rows, columns = A.shape
@@ -326,7 +354,7 @@ def _run(system: BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray,
     for iteration in range(max_iterations):
         stop = should_stop() if should_stop is not None else None
         if stop is not None:
-            return outcome(False, x, iteration, f'stopped: {stop}'), iteration
+            return outcome(False, x, iteration, f'stopped: {stop}'), iteration, None
         rd = c + At @ z + Et @ y - vl + vu
         re = E @ x - e
         rp = A @ x
@@ -347,8 +375,9 @@ def _run(system: BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray,
                 excess = full_A @ x - full_u
                 excess[active] = 0.0
                 if np.any(excess > tolerance * rhs_scale):
-                    return None, iteration
-            return outcome(True, x, iteration, kept=active), iteration
+                    return None, iteration, _kept_and_violated(full_A, full_u, x, active,
+                                                               policy)
+            return outcome(True, x, iteration, kept=active), iteration, None
         far = None
         if (not reduced and gap < policy.reduce_gap
                 and primal_residual < policy.reduce_residual):
