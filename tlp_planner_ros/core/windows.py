@@ -396,17 +396,21 @@ def _commit_point(problem: PlanningProblem, grid: np.ndarray, first: int, last: 
 
 
 def _time_at(timeline: Timeline, s: float) -> float:
-    """Return the time at which ``timeline`` reaches ``s`` (bisection; s increases in t)."""
+    """
+    Return the time at which ``timeline`` reaches ``s`` (s increases in t).
+
+    A search in 64 parts per step: 7 evaluations of the timeline to 1e-12 instead of the
+    40 of a bisection (the handover was 5 % of a mould window's plan).
+    """
     low, high = 0.0, timeline.duration
-    for _ in range(100):
-        middle = 0.5 * (low + high)
-        if timeline.parameter(np.array([middle]))[0] < s:
-            low = middle
-        else:
-            high = middle
+    for _ in range(20):
+        times = np.linspace(low, high, 65)
+        reached = np.flatnonzero(timeline.parameter(times) >= s)
+        k = int(reached[0]) if reached.size else 64
+        low, high = times[max(k - 1, 0)], times[k]
         if high - low <= 1e-12 * max(1.0, high):
             break
-    return high
+    return float(high)
 
 
 def _committed_samples(timeline: Timeline, stretch: Stretch, t0: float, duration: float,
