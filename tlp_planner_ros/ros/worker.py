@@ -16,7 +16,9 @@ raised, and the motion in force goes on.
 An idle path with more than ``chunk_waypoints`` waypoints or poses is published in chunks
 (:mod:`.online.chunks`): planned window by window, each window published before its
 splice instant and spliced onto the chunk before it as a replan is, with one status line
-per chunk. A newer request stops the chunks; the chunk in force ends at rest.
+per chunk. A newer request stops the chunks; the chunk in force ends at rest. A chunk
+late for its splice is not published: the chunk in force ends at rest and the windows go
+on from there.
 """
 
 from __future__ import annotations
@@ -455,6 +457,8 @@ class TopicWorker:
             self._logger.info(f'{request.source}: {message}')
         if stale:
             return SUPERSEDED
+        if late is not None:
+            return LATE
         return 'INTERNAL_ERROR' if msg is None else 'SUCCESS'
 
     def _status(self, request: TopicRequest, success: bool, code: str, message: str,
