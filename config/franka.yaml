@@ -48,7 +48,7 @@ tlp_planner:
     max_trajectory_points: 600000       # a request whose trajectory would have more points (10 min at 1 kHz) is refused before sampling
     chunk_waypoints: 500                # a joint path on the topic with more waypoints is planned in windows, published in chunks (0: never)
     chunk_window_points: 2000           # grid points per window of such a path
-    chunk_start_rate: 0.5               # start once planning takes at most this share of the motion
+    chunk_start_margin: 1.25            # start once the motion planned covers this x planning's lag
     # Where the arm is: the plan in force while one executes, else the latest JointState if
     # fresh, else the end of the last trajectory.
     start_tolerance: 0.01               # rad: an idle topic request's first point must be this close to the arm, per joint

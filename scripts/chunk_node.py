@@ -5,7 +5,7 @@ A long joint path through the node's topic: the time to the first chunk and the 
     . scripts/env.sh && python scripts/chunk_node.py [--waypoints 3000] [--runs 3]
 
 Starts the ``tlp_planner`` node in this process at its defaults (the Panda's own limits;
-``--paper``: the paper's Franka limits; ``--start-rate``: its ``chunk_start_rate``),
+``--paper``: the paper's Franka limits; ``--start-margin``: its ``chunk_start_margin``),
 sends a joint path of ``--waypoints`` waypoints on ``~/joint_path`` (``--path seam``: the
 IK of the Franka seam of ``core.cases``, a gluing seam 0.5 mm per pose; ``--path wave``:
 10.7 rad of joint travel with six waves on three joints) and
@@ -54,8 +54,8 @@ def main() -> None:
     parser.add_argument('--path', choices=('seam', 'wave'), default='wave')
     parser.add_argument('--paper', action='store_true',
                         help="the paper's Franka limits (config/examples/paper_franka.yaml)")
-    parser.add_argument('--start-rate', type=float, help='chunk_start_rate (the default: '
-                        "the node's)")
+    parser.add_argument('--start-margin', type=float, help='chunk_start_margin (the '
+                        "default: the node's)")
     args = parser.parse_args()
     if args.path == 'seam':
         waypoints = np.asarray(franka_seam_case(args.waypoints - 1).path.waypoints)
@@ -63,8 +63,8 @@ def main() -> None:
         waypoints = _wave(args.waypoints)
     for run in range(args.runs):
         overrides = dict(PAPER_PARAMETERS) if args.paper else {}
-        if args.start_rate is not None:
-            overrides['chunk_start_rate'] = args.start_rate
+        if args.start_margin is not None:
+            overrides['chunk_start_margin'] = args.start_margin
         harness = Harness(overrides or None)
         try:
             trajectories = harness.subscribe(JointTrajectory, 'trajectory')

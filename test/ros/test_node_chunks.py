@@ -129,7 +129,7 @@ def test_a_chunk_late_for_its_splice_stops_the_arm_and_the_path_goes_on(
     import time
     from tlp_planner_ros.ros import worker
     harness, trajectories, statuses = start_with_outputs(
-        harness_factory, {**OVERRIDES, 'chunk_start_rate': 1000.0})  # start at once
+        harness_factory, {**OVERRIDES, 'chunk_start_margin': 0.0})  # start at once
     original = worker.plan_in_windows
 
     def late_window_2(*args, **kwargs):

@@ -15,10 +15,10 @@ window's plan as it comes (:func:`chunk_plan`):
 
 A chunk goes out ``ahead_ns`` before its splice instant (:func:`publish_at`), not as soon
 as it is planned, so that each message holds one window of points. The windows are
-planned ahead of the arm (:class:`ChunkQueue`): the motion starts once planning has shown
-itself at least twice as fast as the motion (or every window is planned, or
-``ahead_windows`` are), so that a plan slower than real time delays the start instead of
-leaving a chunk late for its splice.
+planned ahead of the arm (:class:`ChunkQueue`): the motion starts once enough of it is
+planned to cover the lag that planning the rest will build (or every window is planned,
+or ``ahead_windows`` are), so that a plan slower than real time delays the start instead
+of leaving a chunk late for its splice.
 """
 
 from __future__ import annotations
@@ -36,6 +36,10 @@ from ..core.paths.spline import drop_repeats
 from ..core.problem import BoundaryState, PlanningProblem
 from ..core.windows import Chunk, WindowOptions
 
+#: The motion starts with this much more motion planned than the rule needs [ns]: the
+#: splice margin of a replan and the time to publish
+START_MARGIN_NS = 100_000_000
+
 
 @dataclass(frozen=True)
 class ChunkOptions:
@@ -45,8 +49,8 @@ class ChunkOptions:
     A path with more than ``min_waypoints`` waypoints (0: never) is planned in ``windows``
     on at least ``points_per_waypoint`` grid points per waypoint; a chunk is published
     ``ahead_ns`` before its splice instant. At most ``ahead_windows`` windows are planned
-    ahead of the arm; the motion starts when planning time over motion time is at most
-    ``start_rate`` (see :class:`ChunkQueue`).
+    ahead of the arm; the motion starts once the motion planned covers what planning will
+    lag behind, times ``start_margin`` (see :class:`ChunkQueue`).
     """
 
     min_waypoints: int = 500
@@ -54,7 +58,7 @@ class ChunkOptions:
     windows: WindowOptions = WindowOptions()
     ahead_ns: int = 1_000_000_000
     ahead_windows: int = 8
-    start_rate: float = 0.5
+    start_margin: float = 1.25
 
     def applies(self, waypoints: int) -> bool:
         """Return True when a path of ``waypoints`` waypoints is published in chunks."""
@@ -119,16 +123,27 @@ class ChunkQueue:
     """
     The windows planned and not yet published, and whether to plan another now.
 
-    Before the motion starts, windows are planned until planning has taken at most
-    ``start_rate`` of the motion time planned (measured on the windows so far), every window
-    is planned, or ``ahead_windows`` wait. Once it moves, another window is planned only
-    while the next chunk is not due within one and a half window plans.
+    Before the motion starts, windows are planned until the motion they commit, B, covers
+    the lag that planning the rest will build: with r the planning time per second of
+    motion so far and M the motion still to plan (the motion so far per grid point, times
+    the ``points_left``), chunk j is ready before its splice when
+    B >= margin + (last window's planning) + max(0, r - 1) M, the last term times
+    ``start_margin``. So a path that plans faster than it moves starts after its first
+    window, and one that plans slower starts as early as it can without a stop on the way.
+    Against a rule of planning at most half the motion time: the 3 000-waypoint wave at
+    the paper's limits starts after 1.0 s instead of 2.2-2.4 s; at the Panda's own limits
+    (planning slower than the motion) after 7.9 s either way, with no late chunk in two
+    runs instead of 2 in one. Every window planned, or ``ahead_windows`` waiting, starts
+    it too. Once it moves, another window is
+    planned only while the next chunk is not due within one and a half window plans.
     """
 
     options: ChunkOptions
+    points_left: int = 0
     pending: deque = field(default_factory=deque)
     planning_time: float = 0.0
     motion_time: float = 0.0
+    points_done: int = 0
     last_planning_time: float = 0.0
     finished: bool = False
     started: bool = False
@@ -139,8 +154,19 @@ class ChunkQueue:
         self.planning_time += chunk.planning_time
         times = chunk.trajectory.t
         self.motion_time += float(times[-1] - times[0]) if len(times) > 1 else 0.0
+        self.points_done += max(chunk.commit - chunk.first, 0)
         if not chunk.stop:
             self.last_planning_time = chunk.planning_time
+
+    def buffer_needed(self) -> float:
+        """Return the motion [s] to have planned before the motion starts (see the class)."""
+        margin = START_MARGIN_NS * 1e-9 + self.last_planning_time
+        if self.motion_time <= 0.0 or self.points_done <= 0:
+            return margin
+        rate = self.planning_time / self.motion_time
+        left = max(self.points_left - self.points_done, 0)
+        remaining = self.motion_time * left / self.points_done
+        return margin + self.options.start_margin * max(rate - 1.0, 0.0) * remaining
 
     def plan_next(self, now_ns: int, due_ns: Optional[int]) -> bool:
         """Return True to plan another window now (``due_ns``: when the next chunk is due)."""
@@ -149,5 +175,5 @@ class ChunkQueue:
         if not self.pending:
             return True
         if not self.started:
-            return self.planning_time > self.options.start_rate * self.motion_time
+            return self.motion_time < self.buffer_needed()
         return due_ns is not None and due_ns - now_ns > 1.5e9 * self.last_planning_time

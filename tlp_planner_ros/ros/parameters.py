@@ -472,7 +472,7 @@ def build_config(values: Mapping[str, Any], robot: RobotModel) -> NodeConfig:
         joint_state_timeout=checked['joint_state_timeout'],
         stream_commands=checked['stream_commands'],
         chunks=ChunkOptions(min_waypoints=checked['chunk_waypoints'],
-                            start_rate=checked['chunk_start_rate'],
+                            start_margin=checked['chunk_start_margin'],
                             windows=WindowOptions(window_points=checked['chunk_window_points']),
                             ahead_ns=2 * int(round(checked['replan_lead_time'] * 1e9))),
         end_effector_frame=frame,

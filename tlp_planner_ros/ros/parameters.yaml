@@ -182,12 +182,13 @@ chunk_window_points:
   description: 'grid points per window of a path published in chunks (the first is
     smaller, for an early first chunk)'
   validation: {bounds: [16, 200000]}
-chunk_start_rate:
+chunk_start_margin:
   type: double
-  default_value: {from: online.chunks.ChunkOptions.start_rate}
-  description: 'a long path starts once its windows plan in at most this share of their
-    motion time (or 8 are planned); a late chunk stops the arm where the one before ends'
-  validation: {bounds: [0.0, 1000.0]}
+  default_value: {from: online.chunks.ChunkOptions.start_margin}
+  description: 'a long path starts once the motion planned covers this times the lag that
+    planning the rest will build (0: only the next window); a late chunk stops the arm where
+    the one before ends'
+  validation: {bounds: [0.0, 100.0]}
 start_tolerance:
   type: double
   default_value: 0.01

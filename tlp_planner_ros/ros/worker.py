@@ -209,7 +209,8 @@ class TopicWorker:
         stop_condition = StopCondition(cancelled=self._superseded(request))
         windows = plan_in_windows(problem, settings.on_grid(), config.chunks.windows,
                                   stop_condition)
-        queue, previous = ChunkQueue(config.chunks), None
+        count = int(problem.grid.size)  # long_path_problem sets the grid
+        queue, previous = ChunkQueue(config.chunks, points_left=count - 1), None
         stops: list[str] = []
         try:
             while True:
@@ -250,7 +251,7 @@ class TopicWorker:
                     self._logger.warning(f'{request.source}: {stops[-1]}')
                     windows = plan_in_windows(problem, settings.on_grid(), config.chunks.windows,
                                               stop_condition, stopped_after=previous)
-                    queue = ChunkQueue(config.chunks)
+                    queue = ChunkQueue(config.chunks, points_left=count - 1 - previous.last)
                     continue
                 if code != 'SUCCESS':
                     return
