@@ -235,14 +235,11 @@ def plan_in_windows(problem: PlanningProblem, options: PlannerOptions = PlannerO
         stop_chunk = _stop_chunk(problem, stopped_after, stopped_after.index + 1,
                                  options.sample_rate)
         yield stop_chunk
-        start, first = BoundaryState(), stop_chunk.last
-        t0, index = stop_chunk.start_time + stop_chunk.commit_time, stop_chunk.index + 1
+        start, first, t0, index = _after_stop(stop_chunk)
     moving = 0  # windows since the motion (re)started: each doubles, from first_points
     while True:
         started = time.perf_counter()
-        size = count if windows.window_points == 0 else min(
-            windows.window_points, windows.first_points << min(moving, 30))
-        last = _window_end(first, size, count)
+        last = _window_end(first, _window_size(windows, count, moving), count)
         if previous is not None:  # as far as the window before: its stop is a candidate
             last = max(last, previous.last)
         while True:
@@ -256,11 +253,9 @@ def plan_in_windows(problem: PlanningProblem, options: PlannerOptions = PlannerO
                 # planned, and the next one starts there from rest
                 stop_chunk = _stop_chunk(problem, previous, index, options.sample_rate)
                 yield stop_chunk
-                t0 += stop_chunk.commit_time - previous.commit_time
-                first, index, moving = stop_chunk.last, index + 1, 0
-                start, reference, previous = BoundaryState(), None, None
-                size = min(size, windows.first_points)
-                last = _window_end(first, size, count)
+                start, first, t0, index = _after_stop(stop_chunk)
+                reference, previous, moving = None, None, 0
+                last = _window_end(first, _window_size(windows, count, moving), count)
                 continue
             commit = count - 1 if last == count - 1 else _commit_point(
                 problem, grid, first, last, result, windows)
@@ -289,6 +284,19 @@ def plan_in_windows(problem: PlanningProblem, options: PlannerOptions = PlannerO
         if final:
             return
         first, t0, index, moving = commit, t0 + t_commit, index + 1, moving + 1
+
+
+def _window_size(windows: WindowOptions, count: int, moving: int) -> int:
+    """Return the grid points of the window ``moving`` windows after the motion (re)started."""
+    if windows.window_points == 0:
+        return count
+    return min(windows.window_points, windows.first_points << min(moving, 30))
+
+
+def _after_stop(stop_chunk: Chunk) -> tuple[BoundaryState, int, float, int]:
+    """Return where the windows go on after a stop: rest, grid point, time, chunk index."""
+    return (BoundaryState(), stop_chunk.last, stop_chunk.start_time + stop_chunk.commit_time,
+            stop_chunk.index + 1)
 
 
 def _window_end(first: int, size: int, count: int) -> int:

@@ -285,7 +285,10 @@ def _run_native(form: BandedForm, c: np.ndarray, lo: np.ndarray, hi: np.ndarray,
         return outcome(True, x, iterations, kept=kept[:count]), iterations, None
     if kind == 'restart':
         # converged on the rows kept (count of them) but violating some set aside
-        again = _kept_and_violated(A, form.u, x, kept[:count], policy) if count else None
+        again = None
+        if count:
+            again = _kept_and_violated(A @ x - form.u, kept[:count],
+                                       policy.tolerance * (1.0 + _max_abs(form.u)))
         return None, iterations, again
     reasons = {
         'stopped': f'stopped: {stop}',
@@ -297,10 +300,9 @@ def _run_native(form: BandedForm, c: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     return outcome(False, x, iterations, reasons[kind]), iterations, None
 
 
-def _kept_and_violated(A: sp.csr_matrix, u: np.ndarray, x: np.ndarray, kept: np.ndarray,
-                       policy: InteriorPointPolicy) -> np.ndarray:
-    """Return the rows ``kept`` and the rows that ``x`` violates, by index, in order."""
-    violated = A @ x - u > policy.tolerance * (1.0 + _max_abs(u))
+def _kept_and_violated(excess: np.ndarray, kept: np.ndarray, tolerance: float) -> np.ndarray:
+    """Return the rows ``kept`` and those whose ``excess`` (A x - u) is over ``tolerance``."""
+    violated = excess > tolerance
     violated[kept] = True
     return np.flatnonzero(violated).astype(np.int32)
 
@@ -375,8 +377,8 @@ def _run(system: BandSystem, c: np.ndarray, A: sp.csr_matrix, u: np.ndarray,
                 excess = full_A @ x - full_u
                 excess[active] = 0.0
                 if np.any(excess > tolerance * rhs_scale):
-                    return None, iteration, _kept_and_violated(full_A, full_u, x, active,
-                                                               policy)
+                    return None, iteration, _kept_and_violated(excess, active,
+                                                               tolerance * rhs_scale)
             return outcome(True, x, iteration, kept=active), iteration, None
         far = None
         if (not reduced and gap < policy.reduce_gap
