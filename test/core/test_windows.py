@@ -222,3 +222,24 @@ def test_windows_go_on_from_rest_after_a_chunk_the_consumer_could_not_follow(ras
     check = merged([chunk.verification for chunk in every])
     for kind in ('acceleration', 'jerk'):
         assert getattr(check, kind) <= 1.0 + 2e-3, (kind, getattr(check, kind))
+
+
+def test_a_window_commits_where_its_plan_is_not_slowing():
+    """
+    A commit on a braking curve leaves the next window no slack, so it is not made there.
+
+    From a state on the curve that brakes into a slow point, the one continuation is that
+    curve; the next window's programs, discretised and linearised at another profile, miss
+    it by 1e-4 of a limit and have no plan (random spline 5 stopped there).
+    """
+    from dataclasses import replace
+    from tlp_planner_ros.core.cases import random_spline_case
+    problem = replace(random_spline_case(5), grid_points=3000)
+    chunks = list(plan_in_windows(problem, windows=WindowOptions(window_points=1000)))
+    assert len(chunks) >= 3 and not any(chunk.stop for chunk in chunks)
+    for chunk in chunks[:-1]:
+        profile = chunk.result.profile
+        s = chunk.result.grid[chunk.commit - chunk.first]
+        node = int(np.searchsorted(profile.s, s))
+        assert profile.s[node] == pytest.approx(s, abs=1e-12)
+        assert profile.b[node] >= 0.0 and profile.c[node] >= 0.0, (chunk.index, node)

@@ -16,9 +16,12 @@ whole pipeline (:func:`.planner.plan`: the same three programs, the same checks)
    :attr:`WindowOptions.safety` times the distance needed to stop from the fastest speed
    the plan has after c (:func:`stopping_distance`, with the tangential acceleration and
    jerk limits of the path's directions there), so the end at rest does not reach back
-   into the kept part; a window too short for that is widened and planned again. The
-   commit steps back to a node whose state is within the joint limits (to half the
-   tolerance the planner allows a start state; :func:`_handover`).
+   into the kept part; a window too short for that is widened and planned again. Of
+   those nodes, the last one where the plan does not slow down (s-ddot and its slope
+   >= 0) is taken: from a state braking into a slow point the one continuation is that
+   braking, which the next window's programs miss by 1e-4 of a limit. The commit steps
+   back to a node whose state is within the joint limits (to half the tolerance the
+   planner allows a start state; :func:`_handover`).
 3. The committed part is sampled on the global sample grid (multiples of 1 / rate from
    the motion's start) and verified; its :class:`Chunk` goes to the caller, and nothing
    of the window stays. Position, velocity and acceleration are continuous across windows
@@ -376,8 +379,11 @@ def _commit_point(problem: PlanningProblem, grid: np.ndarray, first: int, last: 
     least ``safety`` times the distance needed to stop from the fastest speed the plan has
     there (:func:`stopping_distance`): the stop at the end then does not reach back before
     c. With no such c in the window's first three quarters the window is too short for its
-    own stop (it is widened). Without acceleration limits, or without the profile at the
-    grid points, the overlap is a fourth of the window.
+    own stop (it is widened). Of those c, the last one where the plan does not slow down
+    (s-ddot >= 0 and db/ds >= 0 on its interval) is taken, where it keeps at least a
+    fourth of the window (the window population: 20 stops -> 3). Without acceleration
+    limits, or without the profile at the grid points, the overlap is a fourth of the
+    window.
     """
     span = last - first
     least = max(int(np.ceil(windows.min_overlap * span)), 1)
@@ -385,21 +391,28 @@ def _commit_point(problem: PlanningProblem, grid: np.ndarray, first: int, last: 
         overlap = max(windows.overlap_points, least)
         return last - overlap if 4 * overlap <= 3 * span else None
     points = grid[first:last + 1]
-    a = _profile_at(result, points)
-    if a is None or stopping_distance(problem.limits, 0.0) is None:
+    nodes = _profile_nodes(result, points)
+    if nodes is None or stopping_distance(problem.limits, 0.0) is None:
         return last - max(span // 4, least)
     geometry = problem.path.evaluate(points)
     q, dq = problem.limits.feed(geometry.q), problem.limits.feed(geometry.dq)
     norm = np.linalg.norm(dq, axis=1)
-    speed = np.sqrt(np.maximum(a, 0.0)) * norm
+    speed = np.sqrt(np.maximum(result.profile.a[nodes], 0.0)) * norm
     fastest = np.maximum.accumulate(speed[::-1])[::-1]  # over [c, last]
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))])
     moving = norm > 0.0
     direction = dq[moving] / norm[moving, None] if np.any(moving) else None
     needed = windows.safety * stopping_distance(problem.limits, fastest, direction)
-    valid = np.flatnonzero((arc[-1] - arc >= needed) & (np.arange(span + 1) <= span - least))
+    candidate = (arc[-1] - arc >= needed) & (np.arange(span + 1) <= span - least)
+    valid = np.flatnonzero(candidate)
     if not valid.size or 4 * (span - int(valid[-1])) > 3 * span:
         return None
+    profile = result.profile
+    at = np.minimum(nodes, profile.b.size - 1)  # s-ddot and its slope on the node's interval
+    slowing = (np.asarray(profile.b)[at] < 0.0) | (np.asarray(profile.c)[at] < 0.0)
+    steady = np.flatnonzero(candidate & ~slowing)
+    if steady.size and 4 * (span - int(steady[-1])) <= 3 * span:
+        return first + int(steady[-1])
     return first + int(valid[-1])
 
 
@@ -437,8 +450,8 @@ def _committed_samples(timeline: Timeline, stretch: Stretch, t0: float, duration
     return replace(samples, t=samples.t + t0)
 
 
-def _profile_at(result: PlanResult, s: np.ndarray) -> Optional[np.ndarray]:
-    """Return the plan's a = s-dot^2 at the grid points ``s`` of its grid (None if unknown)."""
+def _profile_nodes(result: PlanResult, s: np.ndarray) -> Optional[np.ndarray]:
+    """Return the indices of the grid points ``s`` in the plan's profile (None if unknown)."""
     profile = result.profile
     if profile is None:
         return None
@@ -446,4 +459,10 @@ def _profile_at(result: PlanResult, s: np.ndarray) -> Optional[np.ndarray]:
     index = np.clip(index, 0, profile.s.size - 1)
     if not np.allclose(profile.s[index], s, rtol=0.0, atol=1e-12 * max(1.0, abs(s[-1]))):
         return None
-    return np.asarray(profile.a)[index]
+    return index
+
+
+def _profile_at(result: PlanResult, s: np.ndarray) -> Optional[np.ndarray]:
+    """Return the plan's a = s-dot^2 at the grid points ``s`` of its grid (None if unknown)."""
+    nodes = _profile_nodes(result, s)
+    return None if nodes is None else np.asarray(result.profile.a)[nodes]

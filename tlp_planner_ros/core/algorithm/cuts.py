@@ -30,7 +30,10 @@ def between_grid_points(runner: Runner, between: Optional[BetweenGridPoints],
 
     Each pass adds the rows :meth:`.constraints.between.BetweenGridPoints.cuts` finds the
     profile violates and solves the program again, warm started from the last basis with
-    those rows added to it (a few dual simplex pivots). Up to ``passes`` passes (one: the
+    those rows added to it (a few dual simplex pivots); after a point of the interior
+    method, by the method, and should it not converge, by HiGHS from a basis guessed at
+    the last point (a cold start took 14 508 iterations, 4.8 s, on a 2 000-point window of
+    the Panda at the paper's limits; so 154). Up to ``passes`` passes (one: the
     rows found at (7)'s profile are in (10) already, and on the benchmark cases a second
     pass found 0-13 rows whose removal changed the 1 kHz utilisation by at most 2e-5); a
     pass whose program fails (which cannot happen in exact arithmetic unless the boundary
@@ -49,6 +52,7 @@ def between_grid_points(runner: Runner, between: Optional[BetweenGridPoints],
         if fresh is None:
             break
         tighter = runner.run(f'rows between grid points {attempt} ({fresh.sum()})', extended,
+                             guess=result.x, margin=runner.options.interior.finish_margin,
                              rows=fresh)
         if not tighter.optimal:
             break
