@@ -13,17 +13,20 @@ def _chunk(planning: float, motion: float, points: int = 100):
                            commit=points, trajectory=SimpleNamespace(t=np.array([0.0, motion])))
 
 
-def test_a_path_that_plans_faster_than_it_moves_starts_after_its_first_window():
-    """Once the motion planned covers the next window's planning; slower ones plan ahead."""
+def test_a_path_that_plans_faster_than_it_moves_starts_after_its_second_window():
+    """Once two windows cover the next window's planning; slower ones plan ahead."""
     fast = ChunkQueue(ChunkOptions(), points_left=1000)
     assert fast.plan_next(0, None)
     fast.add(_chunk(0.1, 1.0))
+    assert fast.plan_next(0, None)  # the first window, from rest, says little of the rest
+    fast.add(_chunk(0.1, 1.0))
     assert not fast.plan_next(0, None)  # publish chunk 0 now
     even = ChunkQueue(ChunkOptions(ahead_windows=3), points_left=1000)
+    even.add(_chunk(1.0, 0.5))
     even.add(_chunk(1.0, 1.0))
-    assert even.plan_next(0, None)  # 1 s of motion does not cover the next 1 s of planning
-    even.add(_chunk(1.0, 1.0))
-    assert not even.plan_next(0, None)  # 2 s do: as fast as the motion, no lag builds
+    assert even.plan_next(0, None)  # 1.5 s of motion do not cover the lag of 0.33 s/s
+    even.add(_chunk(1.0, 1.5))
+    assert not even.plan_next(0, None)  # 3 s do: as fast as the motion, no lag builds
     full = ChunkQueue(ChunkOptions(ahead_windows=2), points_left=10_000)
     full.add(_chunk(5.0, 1.0))
     full.add(_chunk(5.0, 1.0))

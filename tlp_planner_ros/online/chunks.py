@@ -128,14 +128,14 @@ class ChunkQueue:
     motion so far and M the motion still to plan (the motion so far per grid point, times
     the ``points_left``), chunk j is ready before its splice when
     B >= margin + (last window's planning) + max(0, r - 1) M, the last term times
-    ``start_margin``. So a path that plans faster than it moves starts after its first
-    window, and one that plans slower starts as early as it can without a stop on the way.
-    Against a rule of planning at most half the motion time: the 3 000-waypoint wave at
-    the paper's limits starts after 1.0 s instead of 2.2-2.4 s; at the Panda's own limits
-    (planning slower than the motion) after 7.9 s either way, with no late chunk in two
-    runs instead of 2 in one. Every window planned, or ``ahead_windows`` waiting, starts
-    it too. Once it moves, another window is
-    planned only while the next chunk is not due within one and a half window plans.
+    ``start_margin``, and r is measured on two windows at least: the first starts from
+    rest and is the cheapest per second of motion (the 3 000-waypoint wave at the paper's
+    limits: 0.95 s of planning per second there, up to 6 s in the windows after it; started
+    on the first alone, 6 of its 7 chunks were late). So a path that plans faster than it
+    moves starts after its second window, and one that plans slower starts as early as it
+    can without a stop on the way. Every window planned, or ``ahead_windows`` waiting,
+    starts it too. Once it moves, another window is planned only while the next chunk is
+    not due within one and a half window plans.
     """
 
     options: ChunkOptions
@@ -145,6 +145,7 @@ class ChunkQueue:
     motion_time: float = 0.0
     points_done: int = 0
     last_planning_time: float = 0.0
+    windows: int = 0
     finished: bool = False
     started: bool = False
 
@@ -157,6 +158,7 @@ class ChunkQueue:
         self.points_done += max(chunk.commit - chunk.first, 0)
         if not chunk.stop:
             self.last_planning_time = chunk.planning_time
+            self.windows += 1
 
     def buffer_needed(self) -> float:
         """Return the motion [s] to have planned before the motion starts (see the class)."""
@@ -175,5 +177,5 @@ class ChunkQueue:
         if not self.pending:
             return True
         if not self.started:
-            return self.motion_time < self.buffer_needed()
+            return self.windows < 2 or self.motion_time < self.buffer_needed()
         return due_ns is not None and due_ns - now_ns > 1.5e9 * self.last_planning_time
