@@ -31,22 +31,12 @@ from conftest import (joint_path, PAPER_PARAMETERS, point_ns, stamp_ns,  # noqa:
 import numpy as np  # noqa: E402
 
 
-def _wave(count: int) -> np.ndarray:
-    """Return ``count`` waypoints from Q0 to Q1 with six waves on three joints."""
-    q0 = np.array([-1.0, -0.1, 0.4, -1.3, -0.3, 1.2, 0.3])
-    q1 = np.array([0.6, -0.2, -0.2, -1.6, 0.3, 1.6, 0.6])
-    u = np.linspace(0.0, 1.0, count)[:, None]
-    wave = np.zeros(7)
-    wave[[0, 2, 4]] = (0.25, -0.2, 0.3)
-    return q0 + (q1 - q0) * u + wave * np.sin(12.0 * np.pi * u)
-
-
 def main() -> None:
     """Send the long path ``--runs`` times (one node each); print the figures."""
     from conftest import Harness
     from std_msgs.msg import String
     from trajectory_msgs.msg import JointTrajectory
-    from tlp_planner_ros.core.cases import franka_seam_case
+    from tlp_planner_ros.core.cases import franka_seam_case, wave_waypoints
 
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--waypoints', type=int, default=3000)
@@ -60,7 +50,7 @@ def main() -> None:
     if args.path == 'seam':
         waypoints = np.asarray(franka_seam_case(args.waypoints - 1).path.waypoints)
     else:
-        waypoints = _wave(args.waypoints)
+        waypoints = wave_waypoints(args.waypoints)
     for run in range(args.runs):
         overrides = dict(PAPER_PARAMETERS) if args.paper else {}
         if args.start_margin is not None:

@@ -7,8 +7,8 @@ The window population: how often windows from a moving state have a plan, and wh
 Plans in windows (``core.windows.plan_in_windows``, TLP-ILM at the defaults) ``--seeds``
 random 7-axis splines (``core.cases.random_spline_case``, 3 000 grid points, windows of
 1 000), the Franka case on 3 000 grid points, a 24-line mould, a 4-turn blade, and the
-node's long-path wave (3 000 joint waypoints, six waves on three joints: the
-``scripts/chunk_node.py`` path) at the Panda's own limits and at the paper's, on one and
+node's long-path wave (``core.cases.wave_waypoints``: 3 000 joint waypoints, six waves
+on three joints) at the Panda's own limits and at the paper's, on one and
 two grid points per waypoint, with the node's window options. Prints per problem: the
 windows, the stops (a window with no plan from the moving state: the motion stops where
 the window before ends), the planning time, the motion time and the largest excess over a
@@ -21,8 +21,6 @@ import json
 import os
 import time
 
-import numpy as np
-
 from tlp_planner_ros.core import cases
 from tlp_planner_ros.core.planner import PlannerOptions
 from tlp_planner_ros.core.verify import excess
@@ -32,16 +30,6 @@ import yaml
 #: The paper's Franka limits, as the node takes them
 PAPER_FILE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
                           'config', 'examples', 'paper_franka.yaml')
-
-
-def wave(count: int) -> np.ndarray:
-    """Return ``count`` waypoints from Q0 to Q1 with six waves on three joints."""
-    q0 = np.array([-1.0, -0.1, 0.4, -1.3, -0.3, 1.2, 0.3])
-    q1 = np.array([0.6, -0.2, -0.2, -1.6, 0.3, 1.6, 0.6])
-    u = np.linspace(0.0, 1.0, count)[:, None]
-    shape = np.zeros(7)
-    shape[[0, 2, 4]] = (0.25, -0.2, 0.3)
-    return q0 + (q1 - q0) * u + shape * np.sin(12.0 * np.pi * u)
 
 
 def _node_problems():
@@ -63,8 +51,8 @@ def _node_problems():
         settings = request_settings(config)
         for per_waypoint in (1, 2):
             options = replace(config.chunks, points_per_waypoint=per_waypoint)
-            problem, _, _ = long_path_problem(robot, wave(3000), BoundaryState(), settings,
-                                              options)
+            problem, _, _ = long_path_problem(robot, cases.wave_waypoints(3000),
+                                              BoundaryState(), settings, options)
             yield (f'wave, {name}, {per_waypoint}/waypoint', problem, settings.on_grid(),
                    config.chunks.windows)
 

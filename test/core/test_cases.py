@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from tlp_planner_ros.core.cases import (butterfly_case, franka_case, FRANKA_WAYPOINTS,
-                                        random_spline_case)
+                                        random_spline_case, wave_waypoints)
 from tlp_planner_ros.core.paths.butterfly import ButterflyPath
 from tlp_planner_ros.core.paths.spline import random_spline_path, SplinePath
 from tlp_planner_ros.core.problem import BoundaryState, PlanningProblem
@@ -45,6 +45,19 @@ def test_franka_case_stays_inside_joint_limits_and_can_hold_itself():
     np.testing.assert_allclose(limits.torque_upper, [25, 25, 25, 25, 12, 12, 12])
     np.testing.assert_allclose(limits.jerk_upper, 40.0)
     assert problem.start.at_rest and problem.goal.at_rest
+
+
+def test_the_wave_is_a_long_joint_path_inside_the_joint_limits():
+    """The node's long joint path: 10.7 rad of travel, six waves, 1 rad from every limit."""
+    from tlp_planner_ros.core.robot.model import RobotModel
+    robot = RobotModel.franka_panda()
+    waypoints = wave_waypoints(3000)
+    assert waypoints.shape == (3000, 7)
+    np.testing.assert_array_equal(waypoints[0], FRANKA_WAYPOINTS[0])
+    travel = np.linalg.norm(np.diff(waypoints, axis=0), axis=1).sum()
+    assert travel == pytest.approx(10.7, abs=0.05)  # chord length in joint space
+    assert np.all(waypoints.min(axis=0) - robot.position_lower > 1.0)
+    assert np.all(robot.position_upper - waypoints.max(axis=0) > 1.0)
 
 
 def test_random_spline_case_is_seeded():

@@ -105,6 +105,22 @@ def franka_case(grid_points: int = 1000) -> PlanningProblem:
                            robot=robot, grid_points=int(grid_points), name='franka')
 
 
+def wave_waypoints(count: int = 3000) -> np.ndarray:
+    """
+    Return ``count`` Panda joint waypoints (rad) with six waves on joints 1, 3 and 5.
+
+    A long joint path for the node's chunks: 10.7 rad of chord length in joint space from
+    the first waypoint of :data:`FRANKA_WAYPOINTS` to a second pose, with waves of 0.2-0.3
+    rad on top, at least 1 rad from every joint limit.
+    """
+    q0 = FRANKA_WAYPOINTS[0]
+    q1 = np.array([0.6, -0.2, -0.2, -1.6, 0.3, 1.6, 0.6])
+    u = np.linspace(0.0, 1.0, int(count))[:, None]
+    shape = np.zeros(7)
+    shape[[0, 2, 4]] = (0.25, -0.2, 0.3)
+    return q0 + (q1 - q0) * u + shape * np.sin(12.0 * np.pi * u)
+
+
 def random_spline_case(seed: Union[int, np.random.Generator],
                        grid_points: int = 1001) -> PlanningProblem:
     """

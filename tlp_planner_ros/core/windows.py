@@ -391,13 +391,13 @@ def _commit_point(problem: PlanningProblem, grid: np.ndarray, first: int, last: 
         overlap = max(windows.overlap_points, least)
         return last - overlap if 4 * overlap <= 3 * span else None
     points = grid[first:last + 1]
-    nodes = _profile_nodes(result, points)
+    nodes, profile = _profile_nodes(result, points), result.profile
     if nodes is None or stopping_distance(problem.limits, 0.0) is None:
         return last - max(span // 4, least)
     geometry = problem.path.evaluate(points)
     q, dq = problem.limits.feed(geometry.q), problem.limits.feed(geometry.dq)
     norm = np.linalg.norm(dq, axis=1)
-    speed = np.sqrt(np.maximum(result.profile.a[nodes], 0.0)) * norm
+    speed = np.sqrt(np.maximum(np.asarray(profile.a)[nodes], 0.0)) * norm
     fastest = np.maximum.accumulate(speed[::-1])[::-1]  # over [c, last]
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))])
     moving = norm > 0.0
@@ -407,7 +407,6 @@ def _commit_point(problem: PlanningProblem, grid: np.ndarray, first: int, last: 
     valid = np.flatnonzero(candidate)
     if not valid.size or 4 * (span - int(valid[-1])) > 3 * span:
         return None
-    profile = result.profile
     at = np.minimum(nodes, profile.b.size - 1)  # s-ddot and its slope on the node's interval
     slowing = (np.asarray(profile.b)[at] < 0.0) | (np.asarray(profile.c)[at] < 0.0)
     steady = np.flatnonzero(candidate & ~slowing)

@@ -145,7 +145,7 @@ class ChunkQueue:
     motion_time: float = 0.0
     points_done: int = 0
     last_planning_time: float = 0.0
-    windows: int = 0
+    windows_planned: int = 0
     finished: bool = False
     started: bool = False
 
@@ -158,7 +158,7 @@ class ChunkQueue:
         self.points_done += max(chunk.commit - chunk.first, 0)
         if not chunk.stop:
             self.last_planning_time = chunk.planning_time
-            self.windows += 1
+            self.windows_planned += 1
 
     def buffer_needed(self) -> float:
         """Return the motion [s] to have planned before the motion starts (see the class)."""
@@ -177,5 +177,5 @@ class ChunkQueue:
         if not self.pending:
             return True
         if not self.started:
-            return self.windows < 2 or self.motion_time < self.buffer_needed()
+            return self.windows_planned < 2 or self.motion_time < self.buffer_needed()
         return due_ns is not None and due_ns - now_ns > 1.5e9 * self.last_planning_time
