@@ -190,8 +190,8 @@ def test_programs_after_an_interior_point_start_on_its_near_rows(monkeypatch):
     """
     (10) and the pass after it start on the rows near the last point: the same plan.
 
-    Not after a point whose own solve started again on every row (the method's rule for
-    setting rows aside, brought to a slack of 1e-6 here, failed on it).
+    Also after a point whose own solve started again (the method's rule for setting rows
+    aside, brought to a slack of 1e-6 here, fails on every program): the same plan.
     """
     from tlp_planner_ros.core.algorithm import runner
     problem = butterfly_case(600)
@@ -206,7 +206,8 @@ def test_programs_after_an_interior_point_start_on_its_near_rows(monkeypatch):
     monkeypatch.undo()
     restarting = InteriorPointPolicy(reduce_slack=1e-6)  # every solve restarts
     restarted = plan(problem, PlannerOptions(solver=SolverOptions(interior=restarting)))
-    assert all('started on' not in s.interior for s in restarted.solves), restarted.solves
+    notes = {s.name: s.interior for s in restarted.solves}
+    assert 'started on' not in notes['(7)'] and 'started on' in notes['(10)'], notes
     assert restarted.motion_time == pytest.approx(whole.motion_time, rel=1e-9)
 
 

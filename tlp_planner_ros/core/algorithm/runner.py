@@ -60,9 +60,7 @@ class Runner:
         starts the method on the rows near binding there
         (:func:`.interior_point.rows_to_start`): the rows far from binding at the previous
         point (three quarters of the butterfly's (10)) are left out from the start instead
-        of after a dozen iterations. Not after a point whose own solve started again on
-        every row: where the method's rule for setting rows aside failed once, a start on
-        the rows it kept failed too (on a fuzzed case every such start restarted).
+        of after a dozen iterations.
         """
         warm = self._last is not None and continues(self._last.structure, lp.structure)
         if self.points_only and not warm:
@@ -70,7 +68,7 @@ class Runner:
         start = None
         point = self._last_point
         if (interior and not warm and not vertex and point is not None
-                and point.interior_rows is not None and not point.interior_restarted
+                and point.interior_rows is not None
                 and continues(point.structure, lp.structure)):
             start = rows_to_start(lp, point.x, point.interior_rows, self.options.interior)
         result = solve(lp, self.options, warm_start=self._last if warm else None,

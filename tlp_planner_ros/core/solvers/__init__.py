@@ -85,8 +85,7 @@ def _interior_first(lp: LinearProgram, options: SolverOptions,
         return LpSolution(status=INTERIOR_OPTIMAL, optimal=True, x=inner.x,
                           objective=float(lp.cost @ inner.x), iterations=0, basis=None,
                           solve_time=inner.solve_time, structure=lp.structure,
-                          interior=note, interior_rows=inner.rows,
-                          interior_restarted=inner.restarted)
+                          interior=note, interior_rows=inner.rows)
     if inner.converged:
         result = solve_once(lp, options, None, inner.x, policy.finish_margin, None, True,
                             binding=policy.finish_binding, stop=stop)

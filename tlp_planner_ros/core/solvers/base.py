@@ -67,7 +67,7 @@ class LpSolution:
     (its time is included in ``solve_time``). ``interior_rows``, for a point of the interior
     method alone (status :data:`INTERIOR_OPTIMAL`): the rows the method carried to its end
     (:attr:`.interior_point.InteriorSolution.rows`), a start for the next program of these
-    rows, and ``interior_restarted`` whether the method had to start again on every row.
+    rows.
     """
 
     status: str
@@ -83,4 +83,3 @@ class LpSolution:
     order: Optional[np.ndarray] = None
     interior: str = ''
     interior_rows: Optional[np.ndarray] = None
-    interior_restarted: bool = False
