@@ -37,6 +37,10 @@ from ..verify import Verification, verify
 if TYPE_CHECKING:  # pragma: no cover - for the annotation only (keeps pin optional)
     from ..robot.model import RobotModel
 
+#: Parts of each grid interval in the arc-length table. Fewer make the table's slope ds/dsigma
+#: (the cruise's feedrate) coarser: on the mould 1.4e-4 relative with 2 parts (over
+#: OVERSHOOT_SLACK), 1e-3 with 1, 5e-7 with 8 (against 32); 2 parts planned the 24-line mould
+#: in 3.76 s instead of 4.23 s (medians of 3), the same plateaus on the plateau population.
 _SUBDIVISIONS = 8
 #: A plateau replacement and the profile it replaces are checked at ``check_rate``, with at
 #: most this many samples per grid interval (per transition segment) when that is fewer
