@@ -129,9 +129,10 @@ class ChunkQueue:
     the ``points_left``), chunk j is ready before its splice when
     B >= margin + (last window's planning) + max(0, r - 1) M, the last term times
     ``start_margin``, and r is measured on two windows at least: the first starts from
-    rest and is the cheapest per second of motion (the 3 000-waypoint wave at the paper's
-    limits: 0.95 s of planning per second there, up to 6 s in the windows after it; started
-    on the first alone, 6 of its 7 chunks were late). So a path that plans faster than it
+    rest, and its cost per second of motion says little of the rest (the 3 000-waypoint
+    wave at the paper's limits: 0.95 s of planning per second there, up to 6 s in the
+    windows after it, and started on the first alone 6 of its 7 chunks were late; at the
+    Panda's limits 3.3 s, then 2.8 and 1.0-1.5 s). So a path that plans faster than it
     moves starts after its second window, and one that plans slower starts as early as it
     can without a stop on the way. Every window planned, or ``ahead_windows`` waiting,
     starts it too. Once it moves, another window is planned only while the next chunk is
