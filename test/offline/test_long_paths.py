@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pytest
 
+from tlp_planner_ros.core import parallel
 from tlp_planner_ros.core.cases import mold_case
 from tlp_planner_ros.core.planner import plan
 from tlp_planner_ros.offline import request as request_module
@@ -64,13 +65,16 @@ def test_thinning_keeps_every_kth_sample_of_the_motion(short_mold):
     np.testing.assert_array_equal(kept.t, trajectory.t[::thinned.stride])
 
 
-def test_tlp_plan_plans_a_long_path_window_by_window(capsys, tmp_path, monkeypatch):
+@pytest.mark.parametrize('processes', [1, 2])
+def test_tlp_plan_plans_a_long_path_window_by_window(capsys, tmp_path, monkeypatch, processes):
     """
     The mould case through the command: windows, the first output, the peak memory.
 
     Twelve lines (about 3 200 grid points) in windows of 800 against one window: the same
-    samples' count within the motion-time difference, within 0.5 % of the motion time.
+    samples' count within the motion-time difference, within 0.5 % of the motion time; on
+    one process and on two (the second half in a worker, joined to the first).
     """
+    monkeypatch.setattr(parallel, 'PARALLEL_MIN_POINTS', 1000)
     request = tmp_path / 'mold.yaml'
     request.write_text('case: mold\n')
     long_mold = mold_case(lines=12, line_length=120.0)
@@ -82,11 +86,13 @@ def test_tlp_plan_plans_a_long_path_window_by_window(capsys, tmp_path, monkeypat
         return long_mold if name == 'mold' else original(name, options)
 
     monkeypatch.setattr(request_module, '_case', small_case)
-    code = main([str(request), '--window-points', '800', '--json',
-                 str(tmp_path / 'summary.json'), '--trajectory', str(tmp_path / 'out.npz')])
+    code = main([str(request), '--window-points', '800', '--processes', str(processes),
+                 '--json', str(tmp_path / 'summary.json'),
+                 '--trajectory', str(tmp_path / 'out.npz')])
     assert code == EXIT_OK, capsys.readouterr()
     summary = json.loads((tmp_path / 'summary.json').read_text())
     assert summary['feasible'] and summary['windows'] >= 4
+    assert summary['processes'] == processes
     assert summary['motion_time'] == pytest.approx(one.motion_time, rel=5e-3)
     assert 0.0 < summary['first_output_time'] < summary['planning_time']
     assert summary['peak_memory'] > 0.0

@@ -7,7 +7,9 @@ and with the paper's LP baseline, each in a fresh ``tlp_plan`` process that writ
 trajectory file as it goes, and reports per run: grid points, windows, motion time,
 planning time (the whole pipeline of every window), the process's wall time end to end,
 how much faster than real time that is, the time to the first chunk, the peak resident
-memory and the limit utilisation on the samples. It also plans a short version of each
+memory and the limit utilisation on the samples. A pass that TLP-ILM plans on two
+processes (:mod:`..core.parallel`) is planned again on one: what the second process gives,
+in the same run. It also plans a short version of each
 pass in one window and in windows (what windowing costs) and draws the feedrate along the
 start of the mould pass with its window commits marked. Results: ``bench/machining.json``,
 ``bench/MACHINING.md`` and ``bench/mold_feedrate.png``.
@@ -44,9 +46,9 @@ PAPER_SAVING = {'mold': 0.328, 'blade': 0.126}
 
 
 def run_plan(case: dict, method: str, directory: str, window_points: Optional[int] = None,
-             keep_trajectory: bool = True) -> dict[str, Any]:
+             keep_trajectory: bool = True, processes: Optional[int] = None) -> dict[str, Any]:
     """Run ``tlp_plan`` on ``case`` in a new process; return its summary and wall time."""
-    stem = os.path.join(directory, f'{case["name"]}_{method}_{window_points}')
+    stem = os.path.join(directory, f'{case["name"]}_{method}_{window_points}_{processes}')
     request = f'{stem}.yaml'
     with open(request, 'w') as handle:
         json.dump({'case': case, 'method': method}, handle)  # JSON is YAML
@@ -54,6 +56,8 @@ def run_plan(case: dict, method: str, directory: str, window_points: Optional[in
                '--json', f'{stem}.json', '--trajectory', f'{stem}.npz']
     if window_points is not None:
         command += ['--window-points', str(window_points)]
+    if processes is not None:
+        command += ['--processes', str(processes)]
     started = time.perf_counter()
     done = subprocess.run(command, capture_output=True, text=True, check=False)
     wall = time.perf_counter() - started
@@ -121,17 +125,18 @@ def markdown(report: dict[str, Any]) -> str:
            'machining`. Each run is a fresh `tlp_plan` process writing its trajectory (NPZ, '
            '1 kHz) as it goes. *x real time*: motion time over the wall time of the process. '
            '*Utilisation*: the largest value / limit on the samples.', '',
-           '| Pass | Method | Grid points | Windows | Motion time [s] | Planning [s] | '
-           'Wall [s] | x real time | First output [s] | Peak memory [MiB] | Utilisation |',
-           '|---|---|---|---|---|---|---|---|---|---|---|']
+           '| Pass | Method | Processes | Grid points | Windows | Motion time [s] | '
+           'Planning [s] | Wall [s] | x real time | First output [s] | Peak memory [MiB] | '
+           'Utilisation |', '|---|---|---|---|---|---|---|---|---|---|---|---|']
     for row in report['rows']:
         if not row.get('feasible'):
-            out.append(f'| {row["pass"]} | {row["method"]} | | | {row.get("message", "")} '
+            out.append(f'| {row["pass"]} | {row["method"]} | | | | {row.get("message", "")} '
                        '| | | | | | |')
             continue
         use = max((v for v in row['utilisation'].values()
                    if v is not None and v > 0.0 and v < 10.0), default=float('nan'))
-        out.append(f'| {row["pass"]} | {row["method"]} | {row["grid_points"]} | '
+        out.append(f'| {row["pass"]} | {row["method"]} | {row.get("processes", 1)} | '
+                   f'{row["grid_points"]} | '
                    f'{row.get("windows", 1)} | {row["motion_time"]:.1f} | '
                    f'{row["planning_time"]:.1f} | {row["wall_time"]:.1f} | '
                    f'{row["motion_time"] / row["wall_time"]:.1f} | '
@@ -142,6 +147,12 @@ def markdown(report: dict[str, Any]) -> str:
         paper = PAPER_SAVING.get(name.split('-')[0])
         out.append(f'| {name} | {saving["tlp"]:.3f} | {saving["lp"]:.3f} | '
                    f'{saving["saved"]:.3%} | {"" if paper is None else f"{paper:.1%}"} |')
+    out += ['', 'Two processes against one (TLP-ILM, the same run):', '',
+            '| Pass | Wall, one process [s] | two [s] | speed-up | motion time difference |',
+            '|---|---|---|---|---|']
+    for name, pair in report.get('processes', {}).items():
+        out.append(f'| {name} | {pair["one"]:.1f} | {pair["two"]:.1f} | '
+                   f'{pair["one"] / pair["two"]:.2f} | {pair["difference"]:+.1e} |')
     out += ['', 'Windows against one window (TLP-ILM, passes that fit in one):', '',
             '| Pass | Grid points | Windows | Motion time, windows [s] | one window [s] | '
             'difference | utilisation difference |', '|---|---|---|---|---|---|---|']
@@ -167,25 +178,37 @@ def run(names: Sequence[str], directory: str, log=print, plot: Optional[str] = N
         keep: bool = False) -> dict[str, Any]:
     """Run the passes ``names``, the one-window comparison and the plot; return the report."""
     from .report import machine
-    rows, savings, single = [], {}, []
-    jobs = [(name, method) for name in names for method in METHODS]
+    rows, savings, single, pairs = [], {}, [], {}
+    # TLP-ILM on the default processes (two where the pass is long), then on one
+    jobs = [(name, method, processes) for name in names for method in METHODS
+            for processes in ((None, 1) if method == 'tlp' else (None,))]
     with tqdm(total=len(jobs) + len(SHORT), unit='run', delay=2.0, disable=None) as bar:
-        for name, method in jobs:
+        for name, method, processes in jobs:
             # the LP baseline has no ILM: from a window's moving start its (6) is often
             # infeasible, so it plans in one window where the pass fits in one
             one = method == 'lp' and name in ONE_WINDOW_LP
             row = run_plan(CASES[name][0], method, directory, keep_trajectory=keep,
-                           window_points=0 if one else None)
+                           window_points=0 if one else None, processes=processes)
             row['pass'] = name
+            if processes == 1:
+                default = next(r for r in rows if r['pass'] == name and r['method'] == method)
+                if default.get('processes') == 2 and row.get('feasible'):
+                    pairs[name] = {'one': row['wall_time'], 'two': default['wall_time'],
+                                   'difference': default['motion_time'] - row['motion_time']}
+                elif default.get('processes', 1) == 1:
+                    bar.update()
+                    continue  # the same run twice: the pass plans on one process anyway
             rows.append(row)
-            log(f'{name:<8} {method:<4} ' + (
+            log(f'{name:<8} {method:<4} {row.get("processes", "")} ' + (
                 f'T = {row["motion_time"]:.1f} s in {row["wall_time"]:.1f} s, '
                 f'{row.get("windows")} windows, first output {row["first_output_time"]:.3f} s,'
                 f' peak {row["peak_memory"]:.0f} MiB' if row.get('feasible')
                 else row.get('message', '')))
             bar.update()
         for name in names:
-            done = {r['method']: r for r in rows if r['pass'] == name and r.get('feasible')}
+            done = {r['method']: r for r in rows if r['pass'] == name and r.get('feasible')
+                    and r.get('processes', 1) == max(x.get('processes', 1) for x in rows
+                                                      if x['pass'] == name)}
             if 'tlp' in done and 'lp' in done:
                 savings[name] = {'tlp': done['tlp']['motion_time'],
                                  'lp': done['lp']['motion_time'],
@@ -209,7 +232,8 @@ def run(names: Sequence[str], directory: str, log=print, plot: Optional[str] = N
             log(f'{name:<8} windows {windowed["motion_time"]:.4f} s, one window '
                 f'{whole["motion_time"]:.4f} s ({single[-1]["difference"]:+.3%})')
     report = {'date': time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime()),
-              'machine': machine(), 'rows': rows, 'savings': savings, 'one_window': single}
+              'machine': machine(), 'rows': rows, 'savings': savings, 'one_window': single,
+              'processes': pairs}
     if plot:
         report['plot'] = plot
         report['plot_figures'] = feedrate_plot(plot)

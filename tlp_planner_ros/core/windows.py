@@ -107,7 +107,9 @@ class Chunk:
     consumer that only writes the samples drops it. ``start_time`` is the window's start in
     the motion, ``commit_time`` the commit's time in the window. A ``stop`` chunk is the rest
     of the window before, from its commit to its end at rest: where the next window has no
-    plan from the moving state, the motion stops there and goes on from rest.
+    plan from the moving state, the motion stops there and goes on from rest. A ``join``
+    chunk is a whole window that ends moving, at the next chunk's start
+    (:mod:`.parallel`).
     """
 
     index: int
@@ -121,11 +123,12 @@ class Chunk:
     start_time: float = 0.0
     commit_time: float = 0.0
     stop: bool = False
+    join: bool = False
 
     @property
     def final(self) -> bool:
         """Return True for the last window (it commits to its end)."""
-        return self.commit == self.last and not self.stop
+        return self.commit == self.last and not (self.stop or self.join)
 
 
 @dataclass
@@ -348,11 +351,12 @@ def _handover(problem: PlanningProblem, result: PlanResult, grid: np.ndarray, fi
 def _plan_window(problem: PlanningProblem, options: PlannerOptions, grid: np.ndarray,
                  first: int, last: int, start: BoundaryState,
                  reference: Optional[np.ndarray], stop: Optional[StopCondition],
-                 index: int) -> PlanResult:
+                 index: int, goal: Optional[BoundaryState] = None) -> PlanResult:
     """
-    Plan grid points [first, last] from ``start``, at rest at ``last`` unless the end.
+    Plan grid points [first, last] from ``start`` to ``goal``.
 
-    The result's path is the window's stretch of the path (its parameter is the path's).
+    ``goal`` None: at rest at ``last``, the problem's goal at the path's end. The result's
+    path is the window's stretch of the path (its parameter is the path's).
     """
     count = grid.size
     stretch = Stretch(problem.path, float(grid[first]), float(grid[last]))
@@ -360,8 +364,9 @@ def _plan_window(problem: PlanningProblem, options: PlannerOptions, grid: np.nda
     if reference is not None:
         known = np.full(last - first + 1, np.nan)
         known[:min(reference.size, known.size)] = reference[:known.size]
-    window = replace(problem, path=stretch, start=start,
-                     goal=problem.goal if last == count - 1 else BoundaryState(),
+    if goal is None:
+        goal = problem.goal if last == count - 1 else BoundaryState()
+    window = replace(problem, path=stretch, start=start, goal=goal,
                      grid=grid[first:last + 1], grid_points=last - first + 1,
                      reference=known)
     result = plan(window, replace(options, grid_points=None), stop)

@@ -17,9 +17,12 @@ resident set, MiB).
 A path of more than :data:`AUTO_WINDOW_POINTS` grid points is planned window by window
 (:func:`.core.windows.plan_in_windows`, ``--window-points`` to choose, 0 for one window):
 samples go to the trajectory file as each window commits them, memory is bounded by the
-window, and a progress bar shows on a terminal for plans over two seconds. The exit status is 0
-for a plan, 1 for an infeasible problem, 2 for invalid input and 4 for an internal error
-(a bug: the traceback is printed).
+window, and a progress bar shows on a terminal for plans over two seconds. On two
+processes (``--processes``, :func:`.core.parallel.plan_in_parallel`) a worker plans the
+second half of a path of more than :data:`.core.parallel.PARALLEL_MIN_POINTS` grid points;
+``processes`` in the summary says how many planned, ``peak_memory`` then adds the
+worker's. The exit status is 0 for a plan, 1 for an infeasible problem, 2 for invalid input
+and 4 for an internal error (a bug: the traceback is printed).
 
 With ``--service`` the request goes to the PlanTrajectory service of a running
 ``tlp_planner_node`` (see :mod:`.client`): the node's limits (its parameters) times the
@@ -33,6 +36,7 @@ from __future__ import annotations
 import argparse
 from dataclasses import replace
 import json
+import os
 import sys
 from typing import Optional, Sequence
 
@@ -64,6 +68,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument('--window-points', type=int, metavar='N',
                         help='grid points per window of a long path (default: windows of '
                         f'2000 above {AUTO_WINDOW_POINTS} grid points; 0: one window)')
+    parser.add_argument('--processes', type=int, choices=(1, 2), metavar='P',
+                        help='processes for the windows of a long path (default: 2 on a '
+                        'machine with two cores or more; 1: this one only)')
     parser.add_argument('--refine-rounds', type=int, metavar='R',
                         help='rounds of grid refinement where the samples exceed a limit by '
                         "more than 0.2 %% (default: the request's, else 3; 0: none)")
@@ -153,23 +160,27 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     return EXIT_OK if result.feasible else EXIT_INFEASIBLE
 
 
-def peak_memory() -> float:
+def peak_memory(children: bool = False) -> float:
     """
-    Return this process's peak resident set size so far, MiB.
+    Return this process's peak resident set size so far, MiB; with its children's.
 
     Linux's ``VmHWM`` (the high-water mark of this address space) where available:
     ``ru_maxrss`` keeps the parent's peak across fork and exec, so a ``tlp_plan`` started by
     a large process would report that process's figure. Elsewhere ``ru_maxrss`` (KiB).
+    ``children`` adds the largest peak of the child processes that have ended (the worker
+    of a plan on two processes): an upper bound of the two at once.
     """
+    import resource
+    extra = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0 if children \
+        else 0.0
     try:
         with open('/proc/self/status', encoding='ascii') as handle:
             for line in handle:
                 if line.startswith('VmHWM:'):
-                    return float(line.split()[1]) / 1024.0
+                    return float(line.split()[1]) / 1024.0 + extra
     except OSError:
         pass
-    import resource
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0 + extra
 
 
 def _windows(problem, options, window_points: Optional[int]):
@@ -191,6 +202,7 @@ def _windowed_main(args: argparse.Namespace, problem, options, windows) -> int:
     """Plan window by window, writing the samples to ``--trajectory`` as they come."""
     from tqdm import tqdm
 
+    from ..core.parallel import plan_in_parallel, two_processes
     from ..core.planner import problem_grid
     from ..core.windows import MAX_PATH_POINTS, plan_in_windows, Progress, WindowFailed
     from .plotting import plot_trajectory, Thinned
@@ -204,8 +216,12 @@ def _windowed_main(args: argparse.Namespace, problem, options, windows) -> int:
     failure = None
     bar = tqdm(total=points - 1, unit='pt', desc='tlp_plan', delay=2.0, leave=False,
                file=sys.stderr, disable=None)
+    processes = args.processes or (2 if (os.cpu_count() or 1) >= 2 else 1)
+    if processes == 2 and not two_processes(problem, options, windows):
+        processes = 1
+    planner = plan_in_parallel if processes == 2 else plan_in_windows
     try:
-        for chunk in plan_in_windows(problem, options, windows):
+        for chunk in planner(problem, options, windows):
             progress.add(chunk)
             bar.update(chunk.commit - chunk.first)
             if writer is not None:
@@ -225,7 +241,8 @@ def _windowed_main(args: argparse.Namespace, problem, options, windows) -> int:
                'motion_time': progress.motion_time if failure is None else None,
                'planning_time': progress.planning_time,
                'first_output_time': progress.first_output_time,
-               'samples': progress.samples, 'peak_memory': peak_memory(),
+               'samples': progress.samples, 'peak_memory': peak_memory(children=True),
+               'processes': processes,
                'utilisation': progress.verification.as_dict() if progress.verification
                else {}, 'joint_names': names}
     if failure is not None:
