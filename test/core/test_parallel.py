@@ -1,8 +1,10 @@
 """A long path on two processes: the joining window, the same motion, the fallbacks."""
 
+import copy
+from dataclasses import replace
 import multiprocessing
 import os
-import pickle
+import threading
 
 import numpy as np
 import pytest
@@ -95,7 +97,6 @@ def test_without_a_joining_window_one_process_plans_on(mould, one_process, small
 
 def test_a_short_path_plans_in_one_process(mould, one_process):
     """Below PARALLEL_MIN_POINTS no worker starts: the chunks of plan_in_windows."""
-    assert not parallel.two_processes(mould, PlannerOptions(), WINDOWS)
     chunks = parallel.plan_in_parallel(mould, windows=WINDOWS)
     first = next(chunks)
     assert multiprocessing.active_children() == []
@@ -105,7 +106,6 @@ def test_a_short_path_plans_in_one_process(mould, one_process):
 
 def test_closing_the_plan_early_ends_the_worker(mould, small_paths_too):
     """A consumer that stops after two chunks leaves no process behind."""
-    assert parallel.two_processes(mould, PlannerOptions(), WINDOWS)
     chunks = parallel.plan_in_parallel(mould, windows=WINDOWS)
     next(chunks)
     next(chunks)
@@ -116,19 +116,35 @@ def test_closing_the_plan_early_ends_the_worker(mould, small_paths_too):
 
 def test_a_worker_error_is_raised_here(mould):
     """The worker's exception, by name, and a worker that died, by exit code."""
-    context = multiprocessing.get_context('spawn')
-    inbox, messages = context.Queue(), context.Queue()
-    beyond = 10 ** 6  # no such grid point
-    inbox.put(pickle.dumps((mould, PlannerOptions(), WINDOWS, beyond)))
-    worker = context.Process(target=parallel._work, args=(inbox, messages))
-    received = parallel._Receiver(worker, messages)
+    broken = replace(PlannerOptions(), sample_rate=-1.0)
+    received = parallel._Receiver((mould, broken, WINDOWS, 0))
     received.start()
-    with pytest.raises(RuntimeError, match='worker process failed: IndexError'):
+    spool = received.spool.name
+    with pytest.raises(RuntimeError, match='worker process failed: ValueError: sample_rate'):
         received.receive()
     received.stop()
-    dead = context.Process(target=os._exit, args=(3,))
-    received = parallel._Receiver(dead, context.Queue())
-    received.start()
+    assert not os.path.exists(spool)  # removed with the worker
+    received = parallel._Receiver((mould, PlannerOptions(), WINDOWS, 0))
+    context = multiprocessing.get_context('spawn')
+    received.worker = context.Process(target=os._exit, args=(3,))
+    received.messages = context.Queue()
+    received.worker.start()
     with pytest.raises(RuntimeError, match='exit code 3'):
         received.receive()
     received.stop()
+
+
+def test_a_problem_that_cannot_be_pickled_plans_in_one_process(mould, one_process,
+                                                                small_paths_too):
+    """A lock (as a robot model holds) cannot go to a worker: the chunks of one process."""
+    received = parallel._Receiver((threading.Lock(),))
+    received.start()
+    assert received.worker is None and received.receive() is None
+    received.stop()
+    path = copy.copy(mould.path)
+    path.lock = threading.Lock()
+    locked = replace(mould, path=path)
+    chunks = list(parallel.plan_in_parallel(locked, windows=WINDOWS))
+    assert multiprocessing.active_children() == []
+    assert not any(chunk.join for chunk in chunks)
+    assert [c.commit for c in chunks] == [c.commit for c in one_process]

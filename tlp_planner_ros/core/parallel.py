@@ -28,8 +28,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 import multiprocessing
+import os
 import pickle
 import queue
+import tempfile
 import time
 from typing import Any, Iterator, Optional
 
@@ -70,57 +72,28 @@ def plan_in_parallel(problem: PlanningProblem, options: PlannerOptions = Planner
     Plan ``problem`` as :func:`.windows.plan_in_windows` does, on two processes.
 
     Yields the same kind of chunks in order (a worker's chunk carries its plan without the
-    window's own samples, ``result.trajectory`` None). A chunk's ``planning_time`` is the
-    wall time since the chunk before: their sum is the whole planning's wall time. A path
-    shorter than :data:`PARALLEL_MIN_POINTS`, in one window, or whose problem cannot go to
-    another process (a robot model) plans in this process only. Raises as
-    :func:`.windows.plan_in_windows` does.
+    window's own samples, ``result.trajectory`` None; the joining window's chunk has
+    ``join`` set). A chunk's ``planning_time`` is the wall time since the chunk before: their
+    sum is the whole planning's wall time. A path shorter than :data:`PARALLEL_MIN_POINTS`
+    or in one window plans in this process only, as does one whose problem cannot go to
+    another process (a robot model). Raises as :func:`.windows.plan_in_windows` does.
     """
     clock = _Clock()
     windows.validate()
-    sent = _sendable(problem, options, windows)
-    if sent is None:
+    grid = problem_grid(problem, options, MAX_PATH_POINTS)
+    if windows.window_points == 0 or grid.size < PARALLEL_MIN_POINTS:
         yield from plan_in_windows(problem, options, windows)
         return
-    grid = problem_grid(problem, options, MAX_PATH_POINTS)
-    split = _split_point(grid.size)
-    context = multiprocessing.get_context('spawn')  # no fork: the planner has threads
-    inbox, messages = context.Queue(), context.Queue()
-    inbox.put(sent)  # by the queue's thread: a pipe written at start would wait for the
-    # worker's imports (1.6 s)
-    worker = context.Process(target=_work, args=(inbox, messages), daemon=True,
-                             name='tlp-part-2')
-    received = _Receiver(worker, messages)
+    problem = replace(problem, grid=grid, grid_points=grid.size)  # the grid, once
+    options = replace(options, grid_points=None)
+    split = grid.size // 2  # the 100-line mould: 9.7 s; at 0.44 of it 11.5 s, at 0.38 12.9 s
+    part = replace(problem, path=Stretch(problem.path, float(grid[split]), float(grid[-1])),
+                   start=BoundaryState(), grid=grid[split:], grid_points=grid.size - split)
+    received = _Receiver((part, options, windows, split))
     try:
         yield from _joined(problem, options, windows, grid, split, received, clock)
     finally:
         received.stop()
-        for channel in (inbox, messages):
-            channel.close()
-            channel.cancel_join_thread()
-
-
-def two_processes(problem: PlanningProblem, options: PlannerOptions,
-                  windows: WindowOptions) -> bool:
-    """Return True if :func:`plan_in_parallel` plans ``problem`` on two processes."""
-    return _sendable(problem, options, windows) is not None
-
-
-def _sendable(problem: PlanningProblem, options: PlannerOptions, windows: WindowOptions
-              ) -> Optional[bytes]:
-    """Return what the worker needs, pickled; None where one process plans."""
-    grid = problem_grid(problem, options, MAX_PATH_POINTS)
-    if windows.window_points == 0 or grid.size < PARALLEL_MIN_POINTS:
-        return None
-    try:
-        return pickle.dumps((problem, options, windows, _split_point(grid.size)))
-    except (TypeError, AttributeError, pickle.PicklingError):
-        return None
-
-
-def _split_point(count: int) -> int:
-    """Return the worker's first grid point: half of the grid's ``count``."""
-    return count // 2  # the 100-line mould: 9.7 s; at 0.44 of it 11.5 s, at 0.38 12.9 s
 
 
 def _joined(problem: PlanningProblem, options: PlannerOptions, windows: WindowOptions,
@@ -238,71 +211,119 @@ class _Clock:
 
 
 class _Receiver:
-    """The worker's messages, in order; raises what the worker raised."""
+    """
+    The worker process and what it sends, in order; raises what the worker raised.
 
-    def __init__(self, worker: Any, messages: Any) -> None:
-        """Read ``messages`` of the process ``worker``."""
-        self.worker = worker
-        self.messages = messages
-        self.ended = False
+    The worker runs ahead of this process by up to half the path, so its chunks' plans
+    (about 0.8 MB per window of 2 000 points, mostly the oscillation removal's arc-length
+    table) go to a spool file, not to memory: the queue carries each record's kind and
+    size. The file is removed when the plan ends (the three-hour mould: about 0.2 GB).
+    """
+
+    def __init__(self, work: tuple) -> None:
+        """Keep the worker's ``work`` (its part, options, windows, first grid point)."""
+        self.work = work
+        self.worker: Optional[Any] = None
+        self.inbox: Optional[Any] = None
+        self.messages: Optional[Any] = None
+        self.spool: Optional[Any] = None
         self.started = False
+        self.ended = False
 
     def start(self) -> None:
-        """Start the worker, once."""
-        if not self.started:
-            self.worker.start()
-            self.started = True
+        """
+        Start the worker, once; none if its work cannot be pickled (a robot model).
+
+        Its work goes through a queue (the queue's thread writes it): written to the pipe at
+        start it would wait for the new interpreter's imports (1.6 s).
+        """
+        if self.started:
+            return
+        self.started = True
+        try:
+            sent = pickle.dumps(self.work)
+        except (TypeError, AttributeError, pickle.PicklingError):
+            self.ended = True
+            return
+        with tempfile.NamedTemporaryFile(prefix='tlp-part-', suffix='.spool',
+                                         delete=False) as handle:
+            path = handle.name
+        self.spool = open(path, 'rb')
+        context = multiprocessing.get_context('spawn')  # no fork: the planner has threads
+        self.inbox, self.messages = context.Queue(), context.Queue()
+        self.inbox.put((sent, path))
+        self.worker = context.Process(target=_work, args=(self.inbox, self.messages),
+                                      daemon=True, name='tlp-part-2')
+        self.worker.start()
 
     def receive(self) -> Optional[_Sent]:
-        """Return the worker's next chunk, None after its last one."""
-        if self.ended:
+        """Return the worker's next chunk, None after its last one (or with no worker)."""
+        if self.ended or self.worker is None:
             return None
         while True:
             try:
-                kind, body = self.messages.get(timeout=POLL)
+                kind, size = self.messages.get(timeout=POLL)
                 break
             except queue.Empty:
                 if not self.worker.is_alive():
                     raise RuntimeError(f'parallel: the worker process ended (exit code '
                                        f'{self.worker.exitcode}) before its part was planned')
+        body = pickle.loads(self.spool.read(size)) if size else None
         if kind == 'chunk':
             return body
         self.ended = True
-        if kind == 'end':
-            return None
         if kind == 'failed':
             index, first, last, result = body
             raise WindowFailed(index, first, last, result)
-        raise RuntimeError(f'parallel: the worker process failed: {body}')
+        if kind == 'error':
+            raise RuntimeError(f'parallel: the worker process failed: {body}')
+        return None
 
     def stop(self) -> None:
-        """End the worker (its part is not needed, or the plan ends)."""
+        """End the worker (its part is not needed, or the plan ends); remove the spool."""
         self.ended = True
-        if not self.started:
-            return
-        if self.worker.is_alive():
-            self.worker.terminate()
-        self.worker.join()
+        if self.worker is not None:
+            if self.worker.is_alive():
+                self.worker.terminate()
+            self.worker.join()
+        for channel in (self.inbox, self.messages):
+            if channel is not None:
+                channel.close()
+                channel.cancel_join_thread()
+        self.inbox = self.messages = None
+        if self.spool is not None:
+            self.spool.close()
+            try:
+                os.unlink(self.spool.name)
+            except FileNotFoundError:
+                pass
+            self.spool = None
 
 
 def _work(inbox: Any, messages: Any) -> None:
-    """Plan the grid points from ``split`` to the end from rest; send each chunk."""
-    problem, options, windows, split = pickle.loads(inbox.get())
-    try:
-        grid = problem_grid(problem, options, MAX_PATH_POINTS)
-        part = replace(problem, path=Stretch(problem.path, float(grid[split]), float(grid[-1])),
-                       start=BoundaryState(), grid=grid[split:], grid_points=grid.size - split)
-        for chunk in plan_in_windows(part, options, windows):
-            messages.put(('chunk', _Sent(
-                index=chunk.index, first=chunk.first + split, commit=chunk.commit + split,
-                last=chunk.last + split, start_time=chunk.start_time,
-                commit_time=chunk.commit_time, stop=chunk.stop, result=_light(chunk.result))))
-        messages.put(('end', None))
-    except WindowFailed as error:
-        messages.put(('failed', (error.index, error.first + split, error.last + split,
-                                 _light(error.result))))
-    except Exception as error:  # noqa: B902 (sent on, raised in the planning process)
-        messages.put(('error', f'{type(error).__name__}: {error}'))
+    """Plan the worker's part window by window; spool each chunk (grid points of the path)."""
+    sent, path = inbox.get()
+    with open(path, 'ab') as spool:
+        def send(kind: str, body: Any) -> None:
+            data = b'' if body is None else pickle.dumps(body)
+            spool.write(data)
+            spool.flush()
+            messages.put((kind, len(data)))
+
+        try:
+            part, options, windows, split = pickle.loads(sent)
+            for chunk in plan_in_windows(part, options, windows):
+                send('chunk', _Sent(
+                    index=chunk.index, first=chunk.first + split, commit=chunk.commit + split,
+                    last=chunk.last + split, start_time=chunk.start_time,
+                    commit_time=chunk.commit_time, stop=chunk.stop,
+                    result=_light(chunk.result)))
+            send('end', None)
+        except WindowFailed as error:
+            send('failed', (error.index, error.first + split, error.last + split,
+                            _light(error.result)))
+        except Exception as error:  # noqa: B902 (sent on, raised in the planning process)
+            send('error', f'{type(error).__name__}: {error}')
 
 
 def _light(result: PlanResult) -> PlanResult:

@@ -202,7 +202,7 @@ def _windowed_main(args: argparse.Namespace, problem, options, windows) -> int:
     """Plan window by window, writing the samples to ``--trajectory`` as they come."""
     from tqdm import tqdm
 
-    from ..core.parallel import plan_in_parallel, two_processes
+    from ..core.parallel import plan_in_parallel
     from ..core.planner import problem_grid
     from ..core.windows import MAX_PATH_POINTS, plan_in_windows, Progress, WindowFailed
     from .plotting import plot_trajectory, Thinned
@@ -216,12 +216,11 @@ def _windowed_main(args: argparse.Namespace, problem, options, windows) -> int:
     failure = None
     bar = tqdm(total=points - 1, unit='pt', desc='tlp_plan', delay=2.0, leave=False,
                file=sys.stderr, disable=None)
-    processes = args.processes or (2 if (os.cpu_count() or 1) >= 2 else 1)
-    if processes == 2 and not two_processes(problem, options, windows):
-        processes = 1
-    planner = plan_in_parallel if processes == 2 else plan_in_windows
+    two = (args.processes or (2 if (os.cpu_count() or 1) >= 2 else 1)) == 2
+    processes = 1  # 2 once a joining window shows that a worker planned
     try:
-        for chunk in planner(problem, options, windows):
+        for chunk in (plan_in_parallel if two else plan_in_windows)(problem, options, windows):
+            processes = 2 if chunk.join else processes
             progress.add(chunk)
             bar.update(chunk.commit - chunk.first)
             if writer is not None:
