@@ -26,7 +26,7 @@ def mould():
 
 @pytest.fixture(scope='module')
 def one_process(mould):
-    """The windows in this process."""
+    """Plan the windows in this process."""
     return list(plan_in_windows(mould, windows=WINDOWS))
 
 
@@ -38,7 +38,7 @@ def small_paths_too(monkeypatch):
 
 @pytest.fixture
 def two_processes(mould, small_paths_too):
-    """The windows on two processes, their worker ended."""
+    """Plan the windows on two processes; check that their worker ended."""
     chunks = list(parallel.plan_in_parallel(mould, windows=WINDOWS))
     assert multiprocessing.active_children() == []
     return chunks
@@ -134,8 +134,8 @@ def test_a_worker_error_is_raised_here(mould):
     received.stop()
 
 
-def test_a_problem_that_cannot_be_pickled_plans_in_one_process(mould, one_process,
-                                                                small_paths_too):
+def test_a_problem_that_cannot_be_pickled_plans_in_one_process(
+        mould, one_process, small_paths_too):
     """A lock (as a robot model holds) cannot go to a worker: the chunks of one process."""
     received = parallel._Receiver((threading.Lock(),))
     received.start()

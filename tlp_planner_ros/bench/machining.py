@@ -187,17 +187,17 @@ def run(names: Sequence[str], directory: str, log=print, plot: Optional[str] = N
             # the LP baseline has no ILM: from a window's moving start its (6) is often
             # infeasible, so it plans in one window where the pass fits in one
             one = method == 'lp' and name in ONE_WINDOW_LP
+            default = next((r for r in rows if r['pass'] == name and r['method'] == method),
+                           None)
+            if processes == 1 and (default is None or default.get('processes', 1) != 2):
+                bar.update()
+                continue  # the pass plans on one process anyway
             row = run_plan(CASES[name][0], method, directory, keep_trajectory=keep,
                            window_points=0 if one else None, processes=processes)
             row['pass'] = name
-            if processes == 1:
-                default = next(r for r in rows if r['pass'] == name and r['method'] == method)
-                if default.get('processes') == 2 and row.get('feasible'):
-                    pairs[name] = {'one': row['wall_time'], 'two': default['wall_time'],
-                                   'difference': default['motion_time'] - row['motion_time']}
-                elif default.get('processes', 1) == 1:
-                    bar.update()
-                    continue  # the same run twice: the pass plans on one process anyway
+            if processes == 1 and row.get('feasible') and default.get('feasible'):
+                pairs[name] = {'one': row['wall_time'], 'two': default['wall_time'],
+                               'difference': default['motion_time'] - row['motion_time']}
             rows.append(row)
             log(f'{name:<8} {method:<4} {row.get("processes", "")} ' + (
                 f'T = {row["motion_time"]:.1f} s in {row["wall_time"]:.1f} s, '
@@ -206,9 +206,10 @@ def run(names: Sequence[str], directory: str, log=print, plot: Optional[str] = N
                 else row.get('message', '')))
             bar.update()
         for name in names:
-            done = {r['method']: r for r in rows if r['pass'] == name and r.get('feasible')
-                    and r.get('processes', 1) == max(x.get('processes', 1) for x in rows
-                                                      if x['pass'] == name)}
+            done = {}  # each method's first run: on the default processes
+            for r in rows:
+                if r['pass'] == name and r.get('feasible'):
+                    done.setdefault(r['method'], r)
             if 'tlp' in done and 'lp' in done:
                 savings[name] = {'tlp': done['tlp']['motion_time'],
                                  'lp': done['lp']['motion_time'],
