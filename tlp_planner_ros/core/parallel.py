@@ -12,8 +12,9 @@ first grid point m, while this process plans the windows of the first part
 2. Here, once a chunk commits at c >= m - window_points / 2, a **joining window** is
    planned on [c, n]: from the exact state committed at c to the worker's exact state at
    one of its commit points n >= max(m, c) + window_points / 4, past the stretch where its
-   start from rest acts (a moving goal: ILM plans it as it plans moving starts). Its whole
-   plan is kept.
+   start from rest acts (a moving goal: ILM plans it as it plans moving starts), and not
+   the end of a stop (a stop of the worker before n is planned through). Its whole plan is
+   kept.
 3. The worker's chunks after n follow, shifted in time by the joining window's end minus
    the worker's time at n, and sampled again on the global sample grid (multiples of
    1 / rate from the motion's start) and verified here.
@@ -160,10 +161,10 @@ def _join(problem: PlanningProblem, options: PlannerOptions, windows: WindowOpti
     try:
         while True:
             target = received.receive()
-            if target is None or target.stop:
-                return None  # the worker's part is one window, or it stopped before reach
-            if target.commit >= reach:
-                break
+            if target is None or target.commit - before.commit > 2 * windows.window_points:
+                return None  # the worker's part is one window, or no commit near enough
+            if target.commit >= reach and not target.stop:
+                break  # (a stop of the worker before it is planned through by the join)
     except WindowFailed:
         return None
     first, last = before.commit, target.commit

@@ -231,6 +231,7 @@ def plan_in_windows(problem: PlanningProblem, options: PlannerOptions = PlannerO
     has no plan (the chunks before it stand), ValueError for invalid input,
     PlanningStopped as :func:`.planner.plan` does.
     """
+    started = time.perf_counter()  # the grid counts in the first window's planning time
     windows.validate()
     grid = problem_grid(problem, options, MAX_PATH_POINTS)
     count = grid.size
@@ -240,11 +241,12 @@ def plan_in_windows(problem: PlanningProblem, options: PlannerOptions = PlannerO
     if stopped_after is not None:
         stop_chunk = _stop_chunk(problem, stopped_after, stopped_after.index + 1,
                                  options.sample_rate)
+        stop_chunk.planning_time = time.perf_counter() - started
         yield stop_chunk
+        started = time.perf_counter()
         start, first, t0, index = _after_stop(stop_chunk)
     moving = 0  # windows since the motion (re)started: each doubles, from first_points
     while True:
-        started = time.perf_counter()
         last = _window_end(first, _window_size(windows, count, moving), count)
         if previous is not None:  # as far as the window before: its stop is a candidate
             last = max(last, previous.last)
@@ -258,7 +260,9 @@ def plan_in_windows(problem: PlanningProblem, options: PlannerOptions = PlannerO
                 # no plan from the moving state: the window before stops at its end, as
                 # planned, and the next one starts there from rest
                 stop_chunk = _stop_chunk(problem, previous, index, options.sample_rate)
+                stop_chunk.planning_time = time.perf_counter() - started  # the window failed
                 yield stop_chunk
+                started = time.perf_counter()
                 start, first, t0, index = _after_stop(stop_chunk)
                 reference, previous, moving = None, None, 0
                 last = _window_end(first, _window_size(windows, count, moving), count)
@@ -289,6 +293,7 @@ def plan_in_windows(problem: PlanningProblem, options: PlannerOptions = PlannerO
         yield chunk
         if final:
             return
+        started = time.perf_counter()
         first, t0, index, moving = commit, t0 + t_commit, index + 1, moving + 1
 
 
