@@ -120,7 +120,7 @@ def test_a_worker_error_is_raised_here(mould):
     received = parallel._Receiver((mould, broken, WINDOWS, 0))
     received.start()
     spool = received.spool.name
-    with pytest.raises(RuntimeError, match='worker process failed: ValueError: sample_rate'):
+    with pytest.raises(parallel.WorkerFailed, match='failed: ValueError: sample_rate'):
         received.receive()
     received.stop()
     assert not os.path.exists(spool)  # removed with the worker
@@ -129,7 +129,7 @@ def test_a_worker_error_is_raised_here(mould):
     received.worker = context.Process(target=os._exit, args=(3,))
     received.messages = context.Queue()
     received.worker.start()
-    with pytest.raises(RuntimeError, match='exit code 3'):
+    with pytest.raises(parallel.WorkerFailed, match='exit code 3'):
         received.receive()
     received.stop()
 
@@ -145,6 +145,23 @@ def test_a_problem_that_cannot_be_pickled_plans_in_one_process(
     path.lock = threading.Lock()
     locked = replace(mould, path=path)
     chunks = list(parallel.plan_in_parallel(locked, windows=WINDOWS))
+    assert multiprocessing.active_children() == []
+    assert not any(chunk.join for chunk in chunks)
+    assert [c.commit for c in chunks] == [c.commit for c in one_process]
+
+
+def test_a_worker_that_dies_before_the_join_leaves_the_plan_to_this_process(
+        mould, one_process, small_paths_too, monkeypatch):
+    """Its exit is seen while waiting for its chunks: the chunks of one process follow."""
+    def start_a_dying_worker(received):
+        received.started = True
+        context = multiprocessing.get_context('spawn')
+        received.messages = context.Queue()
+        received.worker = context.Process(target=os._exit, args=(3,))
+        received.worker.start()
+
+    monkeypatch.setattr(parallel._Receiver, 'start', start_a_dying_worker)
+    chunks = list(parallel.plan_in_parallel(mould, windows=WINDOWS))
     assert multiprocessing.active_children() == []
     assert not any(chunk.join for chunk in chunks)
     assert [c.commit for c in chunks] == [c.commit for c in one_process]

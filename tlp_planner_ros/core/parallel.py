@@ -7,8 +7,8 @@ where they meet is known: the second part is planned in a worker process from re
 first grid point m, while this process plans the windows of the first part
 (:func:`.windows.plan_in_windows`) and yields their chunks as they come.
 
-1. The worker plans the grid points [m, end] window by window from rest and sends each
-   chunk's plan (without its samples) back.
+1. The worker plans the grid points [m, end] window by window from rest and spools each
+   chunk's plan (without its samples) to a file that this process reads.
 2. Here, once a chunk commits at c >= m - window_points / 2, a **joining window** is
    planned on [c, n]: from the exact state committed at c to the worker's exact state at
    one of its commit points n >= max(m, c) + window_points / 4, past the stretch where its
@@ -20,8 +20,9 @@ first grid point m, while this process plans the windows of the first part
    1 / rate from the motion's start) and verified here.
 
 Position, velocity and acceleration are continuous at both ends of the joining window, as
-between windows. When the joining window has no plan, or the worker fails before it, this
-process plans on from c window by window: the plan is then the one-process plan, later.
+between windows. When the joining window has no plan, or the worker fails before it
+(:class:`WorkerFailed`), this process plans on from c window by window: the plan is then the
+one-process plan, later.
 The samples, the file written from them and the memory per process are as in one process.
 """
 
@@ -51,6 +52,10 @@ PARALLEL_MIN_POINTS = 20_000
 
 #: How long to wait for the worker's next message before checking it is still alive [s].
 POLL = 1.0
+
+
+class WorkerFailed(RuntimeError):
+    """The worker process raised an error (named in the message) or ended early."""
 
 
 @dataclass
@@ -165,7 +170,7 @@ def _join(problem: PlanningProblem, options: PlannerOptions, windows: WindowOpti
                 return None  # the worker's part is one window, or no commit near enough
             if target.commit >= reach and not target.stop:
                 break  # (a stop of the worker before it is planned through by the join)
-    except WindowFailed:
+    except (WindowFailed, WorkerFailed):
         return None
     first, last = before.commit, target.commit
     target.result.path = Stretch(problem.path, float(grid[target.first]),
@@ -267,7 +272,7 @@ class _Receiver:
                 break
             except queue.Empty:
                 if not self.worker.is_alive():
-                    raise RuntimeError(f'parallel: the worker process ended (exit code '
+                    raise WorkerFailed(f'parallel: the worker process ended (exit code '
                                        f'{self.worker.exitcode}) before its part was planned')
         body = pickle.loads(self.spool.read(size)) if size else None
         if kind == 'chunk':
@@ -277,7 +282,7 @@ class _Receiver:
             index, first, last, result = body
             raise WindowFailed(index, first, last, result)
         if kind == 'error':
-            raise RuntimeError(f'parallel: the worker process failed: {body}')
+            raise WorkerFailed(f'parallel: the worker process failed: {body}')
         return None
 
     def stop(self) -> None:
