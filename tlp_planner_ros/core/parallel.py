@@ -179,8 +179,9 @@ def _join(problem: PlanningProblem, options: PlannerOptions, windows: WindowOpti
     start = BoundaryState(velocity=velocity, acceleration=acceleration)
     _, velocity, acceleration = target.result.state_at(target.commit_time)
     goal = BoundaryState(velocity=velocity, acceleration=acceleration)
-    reference = _profile_at(before.result, grid[first:before.last + 1])
-    if reference is not None:
+    reference = None if before.stop else _profile_at(before.result,
+                                                     grid[first:before.last + 1])
+    if reference is not None:  # as the window after ``before`` would (none after a stop)
         reference = reference[:max(2, int(np.ceil(REFERENCE_SHARE * reference.size)))]
     try:
         result = _plan_window(problem, options, grid, first, last, start, reference, None,
