@@ -62,7 +62,6 @@ class WorkerFailed(RuntimeError):
 class _Sent:
     """A worker's chunk as it crosses to this process: its plan, without its samples."""
 
-    index: int
     first: int
     commit: int
     last: int
@@ -321,7 +320,7 @@ def _work(inbox: Any, messages: Any) -> None:
             part, options, windows, split = pickle.loads(sent)
             for chunk in plan_in_windows(part, options, windows):
                 send('chunk', _Sent(
-                    index=chunk.index, first=chunk.first + split, commit=chunk.commit + split,
+                    first=chunk.first + split, commit=chunk.commit + split,
                     last=chunk.last + split, start_time=chunk.start_time,
                     commit_time=chunk.commit_time, stop=chunk.stop,
                     result=_light(chunk.result)))
