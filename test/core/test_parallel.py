@@ -117,14 +117,14 @@ def test_closing_the_plan_early_ends_the_worker(mould, small_paths_too):
 def test_a_worker_error_is_raised_here(mould):
     """The worker's exception, by name, and a worker that died, by exit code."""
     broken = replace(PlannerOptions(), sample_rate=-1.0)
-    received = parallel._Receiver((mould, broken, WINDOWS, 0))
+    received = parallel._Receiver((mould, broken, WINDOWS, 0), mould.path)
     received.start()
     spool = received.spool.name
     with pytest.raises(parallel.WorkerFailed, match='failed: ValueError: sample_rate'):
         received.receive()
     received.stop()
     assert not os.path.exists(spool)  # removed with the worker
-    received = parallel._Receiver((mould, PlannerOptions(), WINDOWS, 0))
+    received = parallel._Receiver((mould, PlannerOptions(), WINDOWS, 0), mould.path)
     context = multiprocessing.get_context('spawn')
     received.worker = context.Process(target=os._exit, args=(3,))
     received.messages = context.Queue()
@@ -137,7 +137,7 @@ def test_a_worker_error_is_raised_here(mould):
 def test_a_problem_that_cannot_be_pickled_plans_in_one_process(
         mould, one_process, small_paths_too):
     """A lock (as a robot model holds) cannot go to a worker: the chunks of one process."""
-    received = parallel._Receiver((threading.Lock(),))
+    received = parallel._Receiver((threading.Lock(),), None)
     received.start()
     assert received.worker is None and received.receive() is None
     received.stop()

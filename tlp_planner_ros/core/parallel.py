@@ -43,8 +43,8 @@ from .paths.base import Stretch
 from .planner import PlannerOptions, PlanResult, problem_grid
 from .problem import BoundaryState, PlanningProblem
 from .verify import verify
-from .windows import (_committed_samples, _plan_window, _profile_at, Chunk, MAX_PATH_POINTS,
-                      plan_in_windows, REFERENCE_SHARE, WindowFailed, WindowOptions)
+from .windows import (_committed_samples, _plan_window, _reference_after, Chunk,
+                      MAX_PATH_POINTS, plan_in_windows, WindowFailed, WindowOptions)
 
 #: Paths with fewer grid points plan in one process: starting the worker (a new
 #: interpreter and its imports) takes about a second.
@@ -94,23 +94,23 @@ def plan_in_parallel(problem: PlanningProblem, options: PlannerOptions = Planner
     split = grid.size // 2  # the 100-line mould: 9.7 s; at 0.44 of it 11.5 s, at 0.38 12.9 s
     part = replace(problem, path=Stretch(problem.path, float(grid[split]), float(grid[-1])),
                    start=BoundaryState(), grid=grid[split:], grid_points=grid.size - split)
-    received = _Receiver((part, options, windows, split))
+    received = _Receiver((part, options, windows, split), problem.path)
     try:
-        yield from _joined(problem, options, windows, grid, split, received, clock)
+        for chunk in _joined(problem, options, windows, grid, split, received):
+            clock.stamp(chunk)
+            yield chunk
+            clock.resume()
     finally:
         received.stop()
 
 
 def _joined(problem: PlanningProblem, options: PlannerOptions, windows: WindowOptions,
-            grid: np.ndarray, split: int, received: '_Receiver', clock: '_Clock'
-            ) -> Iterator[Chunk]:
+            grid: np.ndarray, split: int, received: '_Receiver') -> Iterator[Chunk]:
     """Yield the first part's chunks, the joining window, then the worker's chunks."""
     own = plan_in_windows(problem, options, windows)
     before = None
     for chunk in own:
-        clock.stamp(chunk)
         yield chunk
-        clock.resume()
         if chunk.final:
             return
         received.start()  # after the first chunk: its imports would delay it (0.13 -> 0.21 s)
@@ -120,16 +120,11 @@ def _joined(problem: PlanningProblem, options: PlannerOptions, windows: WindowOp
     join = _join(problem, options, windows, grid, split, before, received)
     if join is None:  # no joining window: on from ``before`` in this process
         received.stop()
-        for chunk in own:
-            clock.stamp(chunk)
-            yield chunk
-            clock.resume()
+        yield from own
         return
     own.close()
     chunk, target = join
-    clock.stamp(chunk)
     yield chunk
-    clock.resume()
     delta = chunk.start_time + chunk.commit_time - (target.start_time + target.commit_time)
     index, previous = chunk.index + 1, target
     while True:
@@ -137,7 +132,6 @@ def _joined(problem: PlanningProblem, options: PlannerOptions, windows: WindowOp
         if item is None:
             return
         begin = previous.commit_time if item.stop else 0.0
-        item.result.path = Stretch(problem.path, float(grid[item.first]), float(grid[item.last]))
         final = item.commit == item.last and not item.stop
         trajectory = _committed_samples(item.result.timeline, item.result.path,
                                         item.start_time + delta, item.commit_time,
@@ -148,9 +142,7 @@ def _joined(problem: PlanningProblem, options: PlannerOptions, windows: WindowOp
                       planning_time=0.0, result=item.result,
                       start_time=item.start_time + delta, commit_time=item.commit_time,
                       stop=item.stop)
-        clock.stamp(chunk)
         yield chunk
-        clock.resume()
         if final:
             return
         index, previous = index + 1, item
@@ -160,7 +152,6 @@ def _join(problem: PlanningProblem, options: PlannerOptions, windows: WindowOpti
           grid: np.ndarray, split: int, before: Chunk, received: '_Receiver'
           ) -> Optional[tuple[Chunk, _Sent]]:
     """Return the joining window's chunk and the worker's chunk it ends at, or None."""
-    started = time.perf_counter()
     reach = max(split, before.commit) + windows.window_points // 4
     try:
         while True:
@@ -172,16 +163,13 @@ def _join(problem: PlanningProblem, options: PlannerOptions, windows: WindowOpti
     except (WindowFailed, WorkerFailed):
         return None
     first, last = before.commit, target.commit
-    target.result.path = Stretch(problem.path, float(grid[target.first]),
-                                 float(grid[target.last]))
     _, velocity, acceleration = before.result.state_at(before.commit_time)
     start = BoundaryState(velocity=velocity, acceleration=acceleration)
     _, velocity, acceleration = target.result.state_at(target.commit_time)
     goal = BoundaryState(velocity=velocity, acceleration=acceleration)
-    reference = None if before.stop else _profile_at(before.result,
-                                                     grid[first:before.last + 1])
-    if reference is not None:  # as the window after ``before`` would (none after a stop)
-        reference = reference[:max(2, int(np.ceil(REFERENCE_SHARE * reference.size)))]
+    # as the window after ``before`` would linearise (at nothing after a stop)
+    reference = None if before.stop else _reference_after(before.result,
+                                                          grid[first:before.last + 1])
     try:
         result = _plan_window(problem, options, grid, first, last, start, reference, None,
                               before.index + 1, goal=goal)
@@ -193,8 +181,8 @@ def _join(problem: PlanningProblem, options: PlannerOptions, windows: WindowOpti
     chunk = Chunk(index=before.index + 1, first=first, commit=last, last=last,
                   trajectory=trajectory,
                   verification=verify(trajectory, problem.limits, problem.robot),
-                  planning_time=time.perf_counter() - started, result=result, start_time=t0,
-                  commit_time=duration, join=True)
+                  planning_time=0.0, result=result, start_time=t0, commit_time=duration,
+                  join=True)
     return chunk, target
 
 
@@ -226,9 +214,10 @@ class _Receiver:
     size. The file is removed when the plan ends (the three-hour mould: about 0.2 GB).
     """
 
-    def __init__(self, work: tuple) -> None:
+    def __init__(self, work: tuple, path: Any) -> None:
         """Keep the worker's ``work`` (its part, options, windows, first grid point)."""
         self.work = work
+        self.path = path  # the whole path, whose stretches the chunks' plans are on
         self.worker: Optional[Any] = None
         self.inbox: Optional[Any] = None
         self.messages: Optional[Any] = None
@@ -276,6 +265,9 @@ class _Receiver:
                                        f'{self.worker.exitcode}) before its part was planned')
         body = pickle.loads(self.spool.read(size)) if size else None
         if kind == 'chunk':
+            part, split = self.work[0], self.work[3]
+            body.result.path = Stretch(self.path, float(part.grid[body.first - split]),
+                                       float(part.grid[body.last - split]))
             return body
         self.ended = True
         if kind == 'failed':

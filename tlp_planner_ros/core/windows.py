@@ -287,9 +287,7 @@ def plan_in_windows(problem: PlanningProblem, options: PlannerOptions = PlannerO
                       start_time=t0, commit_time=t_commit)
         if not final:
             start, previous = handed, chunk
-            reference = _profile_at(result, grid[commit:last + 1])
-            if reference is not None:
-                reference = reference[:max(2, int(np.ceil(REFERENCE_SHARE * reference.size)))]
+            reference = _reference_after(result, grid[commit:last + 1])
         yield chunk
         if final:
             return
@@ -469,6 +467,14 @@ def _profile_nodes(result: PlanResult, s: np.ndarray) -> Optional[np.ndarray]:
     if not np.allclose(profile.s[index], s, rtol=0.0, atol=1e-12 * max(1.0, abs(s[-1]))):
         return None
     return index
+
+
+def _reference_after(result: PlanResult, overlap: np.ndarray) -> Optional[np.ndarray]:
+    """Return what the next window linearises at: the plan's a on its overlap's first share."""
+    reference = _profile_at(result, overlap)
+    if reference is None:
+        return None
+    return reference[:max(2, int(np.ceil(REFERENCE_SHARE * reference.size)))]
 
 
 def _profile_at(result: PlanResult, s: np.ndarray) -> Optional[np.ndarray]:
