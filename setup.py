@@ -10,12 +10,12 @@ from setuptools import setup
 package_name = 'tlp_planner_ros'
 
 # Compiled kernels, optional: without a C compiler the build goes on and the core runs the
-# same computations in numpy (the interior-point iterations of core/ipm.py, the path
-# evaluation of core/paths.py).
+# same computations in numpy (the interior-point iterations of core/solvers/interior_point.py,
+# the path evaluation of core/paths/power.py and core/paths/raster.py).
 native = [
     Extension(f'{package_name}.core.{folder}.{name}',
               sources=[f'{package_name}/core/{folder}/{name}.c'],
-              extra_compile_args=['-O3', '-std=c99'], optional=True)
+              extra_compile_args=['-O3', '-std=c99'], libraries=['m'], optional=True)
     for folder, name in (('solvers', '_ipm_native'), ('paths', '_path_native'))]
 
 setup(

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from tlp_planner_ros.core.paths import power
 from tlp_planner_ros.core.paths.blade import BladePath
 from tlp_planner_ros.core.paths.raster import HeightField, RasterPath, Wave
 
@@ -48,6 +49,25 @@ def test_a_raster_is_c3_and_its_derivatives_are_exact():
     np.testing.assert_allclose(np.linalg.norm(line.dq[:, :2], axis=1), 1.0, atol=1e-12)
     second = path.evaluate(np.array([path.length + path.turn + 100.0]))
     assert second.q[0, 1] == pytest.approx(0.5) and second.dq[0, 0] == pytest.approx(-1.0)
+
+
+@pytest.mark.skipif(power._path_native is None, reason='_path_native not built')
+@pytest.mark.parametrize('waves', [2, 20])
+def test_the_compiled_raster_evaluation_equals_numpy(waves):
+    """The compiled z pass against numpy: lines and turns, sorted or not, few or many waves."""
+    rng = np.random.default_rng(waves)
+    surface = HeightField([Wave(rng.uniform(0.1, 8.0), rng.uniform(0.001, 0.3),
+                                rng.uniform(0.001, 0.3), rng.uniform(0, 6), rng.uniform(0, 6))
+                           for _ in range(waves)])
+    path = RasterPath(5, 200.0, 0.5, surface, turn=3.0)
+    grid = path.default_grid(4000)
+    for s in (grid, rng.permutation(grid), np.repeat(grid[::7], 3)):
+        compiled, numpy = path.evaluate(s, native=True), path.evaluate(s, native=False)
+        for name in ('q', 'dq', 'ddq', 'dddq'):
+            value, expected = getattr(compiled, name), getattr(numpy, name)
+            assert value.shape == (s.size, 3)
+            np.testing.assert_allclose(value, expected, rtol=1e-12,
+                                       atol=1e-12 * np.abs(expected).max())
 
 
 def test_a_raster_grid_is_dense_at_the_turns():

@@ -10,10 +10,17 @@
  * compiler vectorises them). The GIL is released while it runs. Without a C compiler the
  * module is not built and paths.PowerForm evaluates with numpy, to the same values up to
  * rounding.
+ *
+ * surface() is the z axis of paths.RasterPath: the partial derivatives of its height field
+ * (a sum of separable sine waves) and the chain rule along the x-y curve, one pass per
+ * point. In numpy those were ten products of temporaries per wave and twenty more for the
+ * chain rule: a quarter of the time of a mould window's plan.
  */
 #define PY_SSIZE_T_CLEAN
+#define _GNU_SOURCE  /* sincos */
 #include <Python.h>
 
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -141,12 +148,112 @@ static PyObject *motion(PyObject *self, PyObject *args) {
     return call(args, 1);
 }
 
+/* q and its first three derivatives of the raster (out: (4, count, 3)) from those of its x-y
+   curve (xy: (4, count, 2)) and the waves of the height field (waves: (count_waves, 5) rows
+   amplitude, kx, ky, px, py): z by the partials and the chain rule of
+   paths.RasterPath.evaluate */
+static void surface_sweep(const double *waves, Py_ssize_t count_waves, const double *xy,
+                          Py_ssize_t count, double *out) {
+    /* a line of the raster keeps y: the y factors of the waves are kept from the point
+       before while y is the same (for at most KEPT waves) */
+    enum { KEPT = 16 };
+    double kept_sin[KEPT], kept_cos[KEPT], kept_y = NAN;
+    const int keep = count_waves <= KEPT;
+    for (Py_ssize_t p = 0; p < count; ++p) {
+        const double *c0 = xy + 2 * p, *c1 = c0 + 2 * count, *c2 = c1 + 2 * count;
+        const double *c3 = c2 + 2 * count;
+        const double x = c0[0], y = c0[1];
+        const int same_y = keep && y == kept_y;
+        double f = 0, fx = 0, fy = 0, fxx = 0, fxy = 0, fyy = 0;
+        double fxxx = 0, fxxy = 0, fxyy = 0, fyyy = 0;
+        for (Py_ssize_t k = 0; k < count_waves; ++k) {
+            const double *w = waves + 5 * k;
+            const double amplitude = w[0], kx = w[1], ky = w[2];
+            double ax, cx, ay, cy;
+            sincos(kx * x + w[3], &ax, &cx);
+            if (same_y) {
+                ay = kept_sin[k];
+                cy = kept_cos[k];
+            } else {
+                sincos(ky * y + w[4], &ay, &cy);
+                if (keep) { kept_sin[k] = ay; kept_cos[k] = cy; }
+            }
+            /* sin, cos, -sin, -cos times k^n */
+            const double x0 = ax, x1 = kx * cx, x2 = -kx * kx * ax, x3 = -kx * kx * kx * cx;
+            const double y0 = amplitude * ay, y1 = amplitude * ky * cy;
+            const double y2 = -amplitude * ky * ky * ay, y3 = -amplitude * ky * ky * ky * cy;
+            f += x0 * y0; fx += x1 * y0; fy += x0 * y1;
+            fxx += x2 * y0; fxy += x1 * y1; fyy += x0 * y2;
+            fxxx += x3 * y0; fxxy += x2 * y1; fxyy += x1 * y2; fyyy += x0 * y3;
+        }
+        kept_y = y;
+        const double u1 = c1[0], v1 = c1[1], u2 = c2[0], v2 = c2[1], u3 = c3[0], v3 = c3[1];
+        double *o0 = out + 3 * p, *o1 = o0 + 3 * count, *o2 = o1 + 3 * count;
+        double *o3 = o2 + 3 * count;
+        o0[0] = x; o0[1] = y; o1[0] = u1; o1[1] = v1;
+        o2[0] = u2; o2[1] = v2; o3[0] = u3; o3[1] = v3;
+        o0[2] = f;
+        o1[2] = fx * u1 + fy * v1;
+        o2[2] = fxx * u1 * u1 + 2.0 * fxy * u1 * v1 + fyy * v1 * v1 + fx * u2 + fy * v2;
+        o3[2] = fxxx * u1 * u1 * u1 + 3.0 * fxxy * u1 * u1 * v1 + 3.0 * fxyy * u1 * v1 * v1
+                + fyyy * v1 * v1 * v1
+                + 3.0 * (fxx * u1 * u2 + fxy * (u2 * v1 + u1 * v2) + fyy * v1 * v2)
+                + fx * u3 + fy * v3;
+    }
+}
+
+/* surface(waves, xy, out): see surface_sweep */
+static PyObject *surface(PyObject *self, PyObject *args) {
+    (void)self;
+    PyObject *objects[3];
+    if (!PyArg_ParseTuple(args, "OOO", &objects[0], &objects[1], &objects[2])) return NULL;
+    const char *names[3] = {"waves", "xy", "out"};
+    Py_buffer views[3];
+    int taken = 0, ok = 1;
+    for (; taken < 3; ++taken) {
+        if (PyObject_GetBuffer(objects[taken], &views[taken],
+                               PyBUF_C_CONTIGUOUS | (taken == 2 ? PyBUF_WRITABLE : 0)) < 0) {
+            ok = 0;
+            break;
+        }
+        if (views[taken].itemsize != (Py_ssize_t)sizeof(double)) {
+            PyErr_Format(PyExc_ValueError, "%s: expected float64 entries", names[taken]);
+            ++taken;
+            ok = 0;
+            break;
+        }
+    }
+    Py_ssize_t count_waves = 0, count = 0;
+    if (ok) {
+        Py_ssize_t entries[3];
+        for (int i = 0; i < 3; ++i) entries[i] = views[i].len / (Py_ssize_t)sizeof(double);
+        count_waves = entries[0] / 5;
+        count = entries[1] / 8;
+        if (entries[0] != 5 * count_waves || entries[1] != 8 * count
+                || entries[2] != 12 * count) {
+            PyErr_SetString(PyExc_ValueError, "surface: expected waves (W, 5), xy (4, K, 2) "
+                            "and out (4, K, 3)");
+            ok = 0;
+        }
+    }
+    if (ok) {
+        Py_BEGIN_ALLOW_THREADS
+        surface_sweep(views[0].buf, count_waves, views[1].buf, count, views[2].buf);
+        Py_END_ALLOW_THREADS
+    }
+    for (int i = 0; i < taken; ++i) PyBuffer_Release(&views[i]);
+    if (!ok) return NULL;
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef methods[] = {
     {"evaluate", evaluate, METH_VARARGS,
      "evaluate(breaks, coefficients, m, order, width, s, out): see paths.PowerForm."},
     {"motion", motion, METH_VARARGS,
      "motion(breaks, coefficients, m, order, width, s, sd, sdd, sddd, out): see "
      "paths.PowerForm.motion."},
+    {"surface", surface, METH_VARARGS,
+     "surface(waves, xy, out): q, q', q'', q''' of a raster, see paths.RasterPath."},
     {NULL, NULL, 0, NULL}};
 
 static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_path_native",

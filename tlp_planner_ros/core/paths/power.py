@@ -97,9 +97,14 @@ class PowerForm:
         compiled one when built and TLP_PATH_NATIVE is not '0'.
         """
         s = np.ascontiguousarray(s, dtype=float)
+        values = self.stacked(s, native)
+        return PathSamples(s=s, q=values[0], dq=values[1], ddq=values[2], dddq=values[3])
+
+    def stacked(self, s: np.ndarray, native: Optional[bool] = None) -> np.ndarray:
+        """Return q, q', q'', q''' at ``s`` as one contiguous array (4, K, n), as evaluate."""
+        s = np.ascontiguousarray(s, dtype=float)
         if _use_compiled(native) and s.ndim == 1:
-            values = self._compiled(_path_native.evaluate, s)
-            return PathSamples(s=s, q=values[0], dq=values[1], ddq=values[2], dddq=values[3])
+            return self._compiled(_path_native.evaluate, s)
         values = None
         if (self._by_interval is not None and s.size >= self.DENSE
                 and self._by_interval.shape[2] >= 4 * self.WIDE):
@@ -109,7 +114,7 @@ class PowerForm:
             # one copy into (4, K, n), so that the chain rule works on contiguous arrays
             axes = self._polynomial.c.shape[2] // 4
             values = np.ascontiguousarray(values.reshape(s.size, 4, axes).transpose(1, 0, 2))
-        return PathSamples(s=s, q=values[0], dq=values[1], ddq=values[2], dddq=values[3])
+        return values
 
     def motion(self, s: np.ndarray, sd: np.ndarray, sdd: np.ndarray, sddd: np.ndarray,
                native: Optional[bool] = None

@@ -15,13 +15,13 @@ per line: memory does not grow with the grid.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Optional, Sequence
 
 import numpy as np
 from scipy.interpolate import PPoly
 
 from .base import evaluation_points, Path, PathSamples
-from .power import stacked_derivatives
+from .power import _path_native, _use_compiled, stacked_derivatives
 from .sampled import _hermite_matrix
 
 
@@ -47,6 +47,9 @@ class HeightField:
     def __init__(self, waves: Sequence[Wave]) -> None:
         """Take the terms of the surface."""
         self.waves = tuple(waves)
+        # one row per wave, as the compiled evaluation takes them (_path_native.surface)
+        self.table = np.array([[w.amplitude, w.kx, w.ky, w.px, w.py] for w in self.waves],
+                              dtype=float).reshape(-1, 5)
 
     def partials(self, x: np.ndarray, y: np.ndarray) -> dict[str, np.ndarray]:
         """Return z and its partials 'x', 'y', 'xx', 'xy', 'yy', 'xxx', 'xxy', 'xyy', 'yyy'."""
@@ -147,14 +150,28 @@ class RasterPath(Path):
                 pieces.append(np.linspace(a, b, on_turns + 1)[:-1])
         return np.concatenate(pieces + [[self._xy.breaks[-1]]])
 
-    def evaluate(self, s: np.ndarray) -> PathSamples:
-        """Return q, q', q'', q''' at ``s``: x-y from the pieces, z by the chain rule."""
+    def evaluate(self, s: np.ndarray, native: Optional[bool] = None) -> PathSamples:
+        """
+        Return q, q', q'', q''' at ``s``: x-y from the pieces, z by the chain rule.
+
+        ``native``: z by the compiled pass (``_path_native.surface``: the same partials and
+        chain rule, one pass per point) or in numpy; None: the compiled one when it is
+        built, as :class:`.power.PowerForm` decides.
+        """
         s = evaluation_points(s, self.domain)
-        xy = self._xy.evaluate(s)
-        x, y = xy.q[:, 0], xy.q[:, 1]
-        x1, y1 = xy.dq[:, 0], xy.dq[:, 1]
-        x2, y2 = xy.ddq[:, 0], xy.ddq[:, 1]
-        x3, y3 = xy.dddq[:, 0], xy.dddq[:, 1]
+        compiled = _use_compiled(native) and s.ndim == 1
+        xy = self._xy.stacked(s, native=compiled)
+        values = np.empty((4, s.size, 3))
+        if compiled:
+            _path_native.surface(self.surface.table, xy, values)
+        else:
+            values[:, :, :2] = xy
+            values[:, :, 2] = self._height(xy)
+        return PathSamples(s=s, q=values[0], dq=values[1], ddq=values[2], dddq=values[3])
+
+    def _height(self, xy: np.ndarray) -> np.ndarray:
+        """Return z and its first three derivatives (4, K) from x-y's (4, K, 2), in numpy."""
+        (x, y), (x1, y1), (x2, y2), (x3, y3) = (part.T for part in xy)
         f = self.surface.partials(x, y)
         z = f['']
         z1 = f['x'] * x1 + f['y'] * y1
@@ -164,6 +181,4 @@ class RasterPath(Path):
               + 3.0 * f['xyy'] * x1 * y1 * y1 + f['yyy'] * y1 ** 3
               + 3.0 * (f['xx'] * x1 * x2 + f['xy'] * (x2 * y1 + x1 * y2) + f['yy'] * y1 * y2)
               + f['x'] * x3 + f['y'] * y3)
-        return PathSamples(s=s, q=np.column_stack([x, y, z]), dq=np.column_stack([x1, y1, z1]),
-                           ddq=np.column_stack([x2, y2, z2]),
-                           dddq=np.column_stack([x3, y3, z3]))
+        return np.stack([z, z1, z2, z3])
