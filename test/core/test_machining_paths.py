@@ -94,3 +94,23 @@ def test_a_blade_pass_has_exact_derivatives_and_a_continuous_rotary_axis():
     rates = samples.dq[:, 4] - 0.002
     assert rates.max() / rates.min() == pytest.approx((30.0 / 4.0) ** 2, rel=1e-6)
     np.testing.assert_allclose(samples.q[:, 2], 0.5 * np.linspace(0.0, 3.0, 30001))
+
+
+@pytest.mark.skipif(power._path_native is None, reason='_path_native not built')
+@pytest.mark.parametrize('native', [True, False])
+def test_a_blade_pass_evaluates_the_same_compiled_and_in_numpy(native):
+    """The compiled pass against numpy, sorted or not; both meet the derivative checks."""
+    path = BladePath(7.5, chord=40.0, thickness=6.0, pitch=0.8, twist=0.01, lean=0.2,
+                     tilt=0.1)
+    s = np.linspace(0.0, 7.5, 6001)
+    for points in (s, np.random.default_rng(3).permutation(s)):
+        compiled = path.evaluate(points, native=True)
+        numpy = path.evaluate(points, native=False)
+        for name in ('q', 'dq', 'ddq', 'dddq'):
+            expected = getattr(numpy, name)
+            np.testing.assert_allclose(getattr(compiled, name), expected, rtol=1e-12,
+                                       atol=1e-12 * np.abs(expected).max())
+    inner = np.linspace(0.01, 7.49, 501)
+    here, up, down = (path.evaluate(x, native=native)
+                      for x in (inner, inner + 1e-6, inner - 1e-6))
+    np.testing.assert_allclose((up.ddq - down.ddq) / 2e-6, here.dddq, rtol=1e-5, atol=1e-3)

@@ -14,7 +14,9 @@
  * surface() is the z axis of paths.RasterPath: the partial derivatives of its height field
  * (a sum of separable sine waves) and the chain rule along the x-y curve, one pass per
  * point. In numpy those were ten products of temporaries per wave and twenty more for the
- * chain rule: a quarter of the time of a mould window's plan.
+ * chain rule: a quarter of the time of a mould window's plan. blade() is paths.BladePath
+ * (two phasors, the section normal, the tool angles) in one pass per point, for the same
+ * reason (a third of a blade window's plan in numpy).
  */
 #define PY_SSIZE_T_CLEAN
 #define _GNU_SOURCE  /* sincos */
@@ -246,6 +248,95 @@ static PyObject *surface(PyObject *self, PyObject *args) {
     Py_RETURN_NONE;
 }
 
+/* q and its first three derivatives of paths.BladePath (out: (4, count, 5): x, y, z, A, C)
+   at the parameters u, from its numbers (blade: a, b, twist, pitch, lean, tilt, turns):
+   the same phasors, section normal and tool angles as its numpy evaluation */
+static void blade_sweep(const double *blade, const double *u, Py_ssize_t count, double *out) {
+    const double tau = 6.283185307179586;
+    const double a = blade[0], b = blade[1], kappa = blade[2], pitch = blade[3];
+    const double lean = blade[4], tilt = blade[5], turns = blade[6];
+    const double amplitude[2] = {0.5 * (a + b), 0.5 * (a - b)};
+    const double omega[2] = {kappa + tau, kappa - tau};
+    const double ab = a * b, spread = a * a - b * b;
+    for (Py_ssize_t p = 0; p < count; ++p) {
+        const double s = u[p];
+        double *o0 = out + 5 * p, *o1 = o0 + 5 * count, *o2 = o1 + 5 * count;
+        double *o3 = o2 + 5 * count;
+        /* x + i y = sum of A e^(i omega u); its k-th derivative has the factor (i omega)^k */
+        double x[4] = {0, 0, 0, 0}, y[4] = {0, 0, 0, 0};
+        for (int j = 0; j < 2; ++j) {
+            double sine, cosine;
+            sincos(omega[j] * s, &sine, &cosine);
+            const double w = omega[j], r0 = amplitude[j], r1 = r0 * w, r2 = r1 * w;
+            const double r3 = r2 * w;
+            x[0] += r0 * cosine; y[0] += r0 * sine;
+            x[1] -= r1 * sine; y[1] += r1 * cosine;
+            x[2] -= r2 * cosine; y[2] -= r2 * sine;
+            x[3] += r3 * sine; y[3] -= r3 * cosine;
+        }
+        const double phi = tau * s;
+        double sine, cosine, sine2, cosine2;
+        sincos(phi, &sine, &cosine);
+        sincos(2.0 * phi, &sine2, &cosine2);
+        /* the section normal's angle, unwrapped, and its phi-derivatives */
+        double nu = atan2(a * sine, b * cosine);
+        nu += tau * nearbyint((phi - nu) / tau);
+        const double d = b * b * cosine * cosine + a * a * sine * sine;
+        const double d1 = spread * sine2, d2 = 2.0 * spread * cosine2;
+        const double n1 = ab / d, n2 = -ab * d1 / (d * d);
+        const double n3 = -ab * (d2 / (d * d) - 2.0 * d1 * d1 / (d * d * d));
+        o0[0] = x[0]; o0[1] = y[0]; o0[2] = pitch * s;
+        o0[3] = tilt * sine + lean * s / turns; o0[4] = nu + kappa * s;
+        o1[0] = x[1]; o1[1] = y[1]; o1[2] = pitch;
+        o1[3] = tilt * tau * cosine + lean / turns; o1[4] = n1 * tau + kappa;
+        o2[0] = x[2]; o2[1] = y[2]; o2[2] = 0.0;
+        o2[3] = -tilt * tau * tau * sine; o2[4] = n2 * tau * tau;
+        o3[0] = x[3]; o3[1] = y[3]; o3[2] = 0.0;
+        o3[3] = -tilt * tau * tau * tau * cosine; o3[4] = n3 * tau * tau * tau;
+    }
+}
+
+/* blade(numbers, u, out): see blade_sweep */
+static PyObject *blade(PyObject *self, PyObject *args) {
+    (void)self;
+    PyObject *objects[3];
+    if (!PyArg_ParseTuple(args, "OOO", &objects[0], &objects[1], &objects[2])) return NULL;
+    const char *names[3] = {"numbers", "u", "out"};
+    Py_buffer views[3];
+    int taken = 0, ok = 1;
+    for (; taken < 3; ++taken) {
+        if (PyObject_GetBuffer(objects[taken], &views[taken],
+                               PyBUF_C_CONTIGUOUS | (taken == 2 ? PyBUF_WRITABLE : 0)) < 0) {
+            ok = 0;
+            break;
+        }
+        if (views[taken].itemsize != (Py_ssize_t)sizeof(double)) {
+            PyErr_Format(PyExc_ValueError, "%s: expected float64 entries", names[taken]);
+            ++taken;
+            ok = 0;
+            break;
+        }
+    }
+    Py_ssize_t count = 0;
+    if (ok) {
+        count = views[1].len / (Py_ssize_t)sizeof(double);
+        if (views[0].len != 7 * (Py_ssize_t)sizeof(double)
+                || views[2].len != 20 * count * (Py_ssize_t)sizeof(double)) {
+            PyErr_SetString(PyExc_ValueError, "blade: expected numbers (7,), u (K,) and "
+                            "out (4, K, 5)");
+            ok = 0;
+        }
+    }
+    if (ok) {
+        Py_BEGIN_ALLOW_THREADS
+        blade_sweep(views[0].buf, views[1].buf, count, views[2].buf);
+        Py_END_ALLOW_THREADS
+    }
+    for (int i = 0; i < taken; ++i) PyBuffer_Release(&views[i]);
+    if (!ok) return NULL;
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef methods[] = {
     {"evaluate", evaluate, METH_VARARGS,
      "evaluate(breaks, coefficients, m, order, width, s, out): see paths.PowerForm."},
@@ -254,6 +345,8 @@ static PyMethodDef methods[] = {
      "paths.PowerForm.motion."},
     {"surface", surface, METH_VARARGS,
      "surface(waves, xy, out): q, q', q'', q''' of a raster, see paths.RasterPath."},
+    {"blade", blade, METH_VARARGS,
+     "blade(numbers, u, out): q, q', q'', q''' of a blade pass, see paths.BladePath."},
     {NULL, NULL, 0, NULL}};
 
 static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_path_native",

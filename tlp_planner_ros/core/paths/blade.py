@@ -13,9 +13,12 @@ derivative is exact.
 
 from __future__ import annotations
 
+from typing import Optional
+
 import numpy as np
 
 from .base import evaluation_points, Path, PathSamples
+from .power import _path_native, _use_compiled
 
 TAU = 2.0 * np.pi
 
@@ -47,9 +50,20 @@ class BladePath(Path):
         """Return [0, turns]."""
         return 0.0, self.turns
 
-    def evaluate(self, s: np.ndarray) -> PathSamples:
-        """Return q, q', q'', q''' at ``s``."""
+    def evaluate(self, s: np.ndarray, native: Optional[bool] = None) -> PathSamples:
+        """
+        Return q, q', q'', q''' at ``s``.
+
+        ``native``: by the compiled pass (``_path_native.blade``, the same terms) or in
+        numpy; None: the compiled one when it is built, as :class:`.power.PowerForm`.
+        """
         u = evaluation_points(s, self.domain)
+        if _use_compiled(native) and u.ndim == 1:
+            values = np.empty((4, u.size, 5))
+            numbers = np.array([self.a, self.b, self.twist, self.pitch, self.lean, self.tilt,
+                                self.turns])
+            _path_native.blade(numbers, np.ascontiguousarray(u, dtype=float), values)
+            return PathSamples(s=u, q=values[0], dq=values[1], ddq=values[2], dddq=values[3])
         a, b, kappa = self.a, self.b, self.twist
         # x + i y = e^(i kappa u) (a cos 2 pi u + i b sin 2 pi u), two rotating phasors
         terms = ((0.5 * (a + b), kappa + TAU), (0.5 * (a - b), kappa - TAU))
