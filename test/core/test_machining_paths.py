@@ -114,3 +114,23 @@ def test_a_blade_pass_evaluates_the_same_compiled_and_in_numpy(native):
     here, up, down = (path.evaluate(x, native=native)
                       for x in (inner, inner + 1e-6, inner - 1e-6))
     np.testing.assert_allclose((up.ddq - down.ddq) / 2e-6, here.dddq, rtol=1e-5, atol=1e-3)
+
+
+@pytest.mark.skipif(power._path_native is None, reason='_path_native not built')
+def test_the_compiled_passes_refuse_arrays_of_the_wrong_size_or_type():
+    """A ValueError naming what was expected, never a write out of bounds."""
+    native = power._path_native
+    waves, xy = np.ones((2, 5)), np.zeros((4, 10, 2))
+    with pytest.raises(ValueError, match='out \\(4, K, 3\\)'):
+        native.surface(waves, xy, np.empty((4, 10, 2)))
+    with pytest.raises(ValueError, match='waves: expected float64'):
+        native.surface(np.ones((2, 5), dtype=np.int64), xy, np.empty((4, 10, 3)))
+    with pytest.raises(ValueError, match='numbers \\(7,\\)'):
+        native.blade(np.ones(6), np.zeros(10), np.empty((4, 10, 5)))
+    with pytest.raises(ValueError, match='out \\(4, K, 5\\)'):
+        native.blade(np.ones(7), np.zeros(10), np.empty((4, 9, 5)))
+    with pytest.raises(ValueError, match='u: expected float64'):
+        native.blade(np.ones(7), np.zeros(10, dtype=np.int64), np.empty((4, 10, 5)))
+    with pytest.raises(ValueError, match='s: expected float64'):  # the spline evaluation's
+        native.evaluate(np.array([0.0, 1.0]), np.zeros(4), 1, 1, 4, np.zeros(3, dtype=np.int64),
+                        np.empty(12))

@@ -26,6 +26,15 @@
 #include <stdlib.h>
 #include <string.h>
 
+/* whether a buffer holds native float64 entries (numpy's format "d", or "d" with a native
+   byte-order prefix): its item size alone would take int64 entries for doubles */
+static int is_double(const Py_buffer *view) {
+    const char *format = view->format;
+    if (format == NULL || view->itemsize != (Py_ssize_t)sizeof(double)) return 0;
+    if (*format == '@' || *format == '=') ++format;
+    return format[0] == 'd' && format[1] == '\0';
+}
+
 /* the interval i with breaks[i] <= x < breaks[i + 1], clipped to 0 .. m - 1 */
 static Py_ssize_t interval_of(const double *breaks, Py_ssize_t m, double x) {
     Py_ssize_t low = 0, high = m;  /* breaks[low] <= x < breaks[high], as far as known */
@@ -105,12 +114,13 @@ static PyObject *call(PyObject *args, int with_motion) {
     for (int i = 0; i < MOST && ok; ++i) {
         if (objects[i] == NULL) continue;
         if (PyObject_GetBuffer(objects[i], &views[i],
-                               PyBUF_C_CONTIGUOUS | (i == 6 ? PyBUF_WRITABLE : 0)) < 0) {
+                               PyBUF_C_CONTIGUOUS | PyBUF_FORMAT
+                               | (i == 6 ? PyBUF_WRITABLE : 0)) < 0) {
             ok = 0;
             break;
         }
         taken[i] = 1;
-        if (views[i].itemsize != (Py_ssize_t)sizeof(double)) {
+        if (!is_double(&views[i])) {
             PyErr_Format(PyExc_ValueError, "%s: expected float64 entries", names[i]);
             ok = 0;
             break;
@@ -204,47 +214,56 @@ static void surface_sweep(const double *waves, Py_ssize_t count_waves, const dou
     }
 }
 
+/* Take the float64 buffers of the n objects, the last one writable: n on success, else the
+   Python error is set and no buffer is held */
+static int take_doubles(PyObject *const *objects, const char *const *names, int n,
+                        Py_buffer *views) {
+    for (int i = 0; i < n; ++i) {
+        int fault = PyObject_GetBuffer(objects[i], &views[i], PyBUF_C_CONTIGUOUS | PyBUF_FORMAT
+                                       | (i == n - 1 ? PyBUF_WRITABLE : 0));
+        if (!fault && !is_double(&views[i])) {
+            PyErr_Format(PyExc_ValueError, "%s: expected float64 entries", names[i]);
+            PyBuffer_Release(&views[i]);
+            fault = 1;
+        }
+        if (fault) {
+            while (i-- > 0) PyBuffer_Release(&views[i]);
+            return 0;
+        }
+    }
+    return n;
+}
+
+static void release_all(Py_buffer *views, int n) {
+    for (int i = 0; i < n; ++i) PyBuffer_Release(&views[i]);
+}
+
+/* entries of a float64 buffer */
+static Py_ssize_t entries(const Py_buffer *view) {
+    return view->len / (Py_ssize_t)sizeof(double);
+}
+
 /* surface(waves, xy, out): see surface_sweep */
 static PyObject *surface(PyObject *self, PyObject *args) {
     (void)self;
     PyObject *objects[3];
-    if (!PyArg_ParseTuple(args, "OOO", &objects[0], &objects[1], &objects[2])) return NULL;
     const char *names[3] = {"waves", "xy", "out"};
     Py_buffer views[3];
-    int taken = 0, ok = 1;
-    for (; taken < 3; ++taken) {
-        if (PyObject_GetBuffer(objects[taken], &views[taken],
-                               PyBUF_C_CONTIGUOUS | (taken == 2 ? PyBUF_WRITABLE : 0)) < 0) {
-            ok = 0;
-            break;
-        }
-        if (views[taken].itemsize != (Py_ssize_t)sizeof(double)) {
-            PyErr_Format(PyExc_ValueError, "%s: expected float64 entries", names[taken]);
-            ++taken;
-            ok = 0;
-            break;
-        }
+    if (!PyArg_ParseTuple(args, "OOO", &objects[0], &objects[1], &objects[2])
+            || !take_doubles(objects, names, 3, views))
+        return NULL;
+    const Py_ssize_t count_waves = entries(&views[0]) / 5, count = entries(&views[1]) / 8;
+    if (entries(&views[0]) != 5 * count_waves || entries(&views[1]) != 8 * count
+            || entries(&views[2]) != 12 * count) {
+        PyErr_SetString(PyExc_ValueError, "surface: expected waves (W, 5), xy (4, K, 2) "
+                        "and out (4, K, 3)");
+        release_all(views, 3);
+        return NULL;
     }
-    Py_ssize_t count_waves = 0, count = 0;
-    if (ok) {
-        Py_ssize_t entries[3];
-        for (int i = 0; i < 3; ++i) entries[i] = views[i].len / (Py_ssize_t)sizeof(double);
-        count_waves = entries[0] / 5;
-        count = entries[1] / 8;
-        if (entries[0] != 5 * count_waves || entries[1] != 8 * count
-                || entries[2] != 12 * count) {
-            PyErr_SetString(PyExc_ValueError, "surface: expected waves (W, 5), xy (4, K, 2) "
-                            "and out (4, K, 3)");
-            ok = 0;
-        }
-    }
-    if (ok) {
-        Py_BEGIN_ALLOW_THREADS
-        surface_sweep(views[0].buf, count_waves, views[1].buf, count, views[2].buf);
-        Py_END_ALLOW_THREADS
-    }
-    for (int i = 0; i < taken; ++i) PyBuffer_Release(&views[i]);
-    if (!ok) return NULL;
+    Py_BEGIN_ALLOW_THREADS
+    surface_sweep(views[0].buf, count_waves, views[1].buf, count, views[2].buf);
+    Py_END_ALLOW_THREADS
+    release_all(views, 3);
     Py_RETURN_NONE;
 }
 
@@ -300,40 +319,22 @@ static void blade_sweep(const double *blade, const double *u, Py_ssize_t count, 
 static PyObject *blade(PyObject *self, PyObject *args) {
     (void)self;
     PyObject *objects[3];
-    if (!PyArg_ParseTuple(args, "OOO", &objects[0], &objects[1], &objects[2])) return NULL;
     const char *names[3] = {"numbers", "u", "out"};
     Py_buffer views[3];
-    int taken = 0, ok = 1;
-    for (; taken < 3; ++taken) {
-        if (PyObject_GetBuffer(objects[taken], &views[taken],
-                               PyBUF_C_CONTIGUOUS | (taken == 2 ? PyBUF_WRITABLE : 0)) < 0) {
-            ok = 0;
-            break;
-        }
-        if (views[taken].itemsize != (Py_ssize_t)sizeof(double)) {
-            PyErr_Format(PyExc_ValueError, "%s: expected float64 entries", names[taken]);
-            ++taken;
-            ok = 0;
-            break;
-        }
+    if (!PyArg_ParseTuple(args, "OOO", &objects[0], &objects[1], &objects[2])
+            || !take_doubles(objects, names, 3, views))
+        return NULL;
+    const Py_ssize_t count = entries(&views[1]);
+    if (entries(&views[0]) != 7 || entries(&views[2]) != 20 * count) {
+        PyErr_SetString(PyExc_ValueError, "blade: expected numbers (7,), u (K,) and "
+                        "out (4, K, 5)");
+        release_all(views, 3);
+        return NULL;
     }
-    Py_ssize_t count = 0;
-    if (ok) {
-        count = views[1].len / (Py_ssize_t)sizeof(double);
-        if (views[0].len != 7 * (Py_ssize_t)sizeof(double)
-                || views[2].len != 20 * count * (Py_ssize_t)sizeof(double)) {
-            PyErr_SetString(PyExc_ValueError, "blade: expected numbers (7,), u (K,) and "
-                            "out (4, K, 5)");
-            ok = 0;
-        }
-    }
-    if (ok) {
-        Py_BEGIN_ALLOW_THREADS
-        blade_sweep(views[0].buf, views[1].buf, count, views[2].buf);
-        Py_END_ALLOW_THREADS
-    }
-    for (int i = 0; i < taken; ++i) PyBuffer_Release(&views[i]);
-    if (!ok) return NULL;
+    Py_BEGIN_ALLOW_THREADS
+    blade_sweep(views[0].buf, views[1].buf, count, views[2].buf);
+    Py_END_ALLOW_THREADS
+    release_all(views, 3);
     Py_RETURN_NONE;
 }
 
