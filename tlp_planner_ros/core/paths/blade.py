@@ -18,7 +18,7 @@ from typing import Optional
 import numpy as np
 
 from .base import evaluation_points, Path, PathSamples
-from .power import _path_native, _use_compiled
+from .power import compiled_paths
 
 TAU = 2.0 * np.pi
 
@@ -58,11 +58,12 @@ class BladePath(Path):
         numpy; None: the compiled one when it is built, as :class:`.power.PowerForm`.
         """
         u = evaluation_points(s, self.domain)
-        if _use_compiled(native) and u.ndim == 1:
+        compiled = compiled_paths(native)
+        if compiled is not None and u.ndim == 1:
             values = np.empty((4, u.size, 5))
             numbers = np.array([self.a, self.b, self.twist, self.pitch, self.lean, self.tilt,
                                 self.turns])
-            _path_native.blade(numbers, np.ascontiguousarray(u, dtype=float), values)
+            compiled.blade(numbers, np.ascontiguousarray(u, dtype=float), values)
             return PathSamples(s=u, q=values[0], dq=values[1], ddq=values[2], dddq=values[3])
         a, b, kappa = self.a, self.b, self.twist
         # x + i y = e^(i kappa u) (a cos 2 pi u + i b sin 2 pi u), two rotating phasors

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import os
+from types import ModuleType
 from typing import Callable, Optional
 
 import numpy as np
@@ -28,14 +29,20 @@ except ImportError:  # pragma: no cover - depends on the build
 NATIVE_PATHS = _path_native is not None and os.environ.get('TLP_PATH_NATIVE', '1') != '0'
 
 
-def _use_compiled(native: Optional[bool]) -> bool:
-    """Return whether to use _path_native (None: :data:`NATIVE_PATHS`); error if not built."""
+def compiled_paths(native: Optional[bool]) -> Optional[ModuleType]:
+    """
+    Return the compiled path evaluation (_path_native) to use, or None for numpy.
+
+    ``native`` None: the compiled one when it is built (:data:`NATIVE_PATHS`); True: it, or
+    RuntimeError when it is not built; False: None. Every path type with a compiled pass
+    asks here (:class:`PowerForm`, the raster, the blade).
+    """
     if native is None:
-        return NATIVE_PATHS
+        return _path_native if NATIVE_PATHS else None
     if native and _path_native is None:
         raise RuntimeError('the compiled path evaluation (_path_native) is not built: '
                            'run scripts/setup.sh (it needs a C compiler)')
-    return bool(native)
+    return _path_native if native else None
 
 
 def power_form(spline: BSpline) -> PowerForm:
@@ -103,8 +110,9 @@ class PowerForm:
     def stacked(self, s: np.ndarray, native: Optional[bool] = None) -> np.ndarray:
         """Return q, q', q'', q''' at ``s`` as one contiguous array (4, K, n), as evaluate."""
         s = np.ascontiguousarray(s, dtype=float)
-        if _use_compiled(native) and s.ndim == 1:
-            return self._compiled(_path_native.evaluate, s)
+        compiled = compiled_paths(native)
+        if compiled is not None and s.ndim == 1:
+            return self._compiled(compiled.evaluate, s)
         values = None
         if (self._by_interval is not None and s.size >= self.DENSE
                 and self._by_interval.shape[2] >= 4 * self.WIDE):
@@ -127,10 +135,10 @@ class PowerForm:
         :meth:`evaluate`; ``native`` as there.
         """
         s = np.ascontiguousarray(s, dtype=float)
-        native = _use_compiled(native)
-        if not native or s.ndim != 1:
-            return chain_rule(self.evaluate(s, native=native), sd, sdd, sddd)
-        values = self._compiled(_path_native.motion, s, *(
+        compiled = compiled_paths(native)
+        if compiled is None or s.ndim != 1:
+            return chain_rule(self.evaluate(s, native=compiled is not None), sd, sdd, sddd)
+        values = self._compiled(compiled.motion, s, *(
             np.ascontiguousarray(rate, dtype=float) for rate in (sd, sdd, sddd)))
         return values[0], values[1], values[2], values[3]
 

@@ -21,7 +21,7 @@ import numpy as np
 from scipy.interpolate import PPoly
 
 from .base import evaluation_points, Path, PathSamples
-from .power import _path_native, _use_compiled, stacked_derivatives
+from .power import compiled_paths, stacked_derivatives
 from .sampled import _hermite_matrix
 
 
@@ -159,11 +159,11 @@ class RasterPath(Path):
         built, as :class:`.power.PowerForm` decides.
         """
         s = evaluation_points(s, self.domain)
-        compiled = _use_compiled(native) and s.ndim == 1
-        xy = self._xy.stacked(s, native=compiled)
+        compiled = compiled_paths(native) if s.ndim == 1 else None
+        xy = self._xy.stacked(s, native=compiled is not None)
         values = np.empty((4, s.size, 3))
-        if compiled:
-            _path_native.surface(self.surface.table, xy, values)
+        if compiled is not None:
+            compiled.surface(self.surface.table, xy, values)
         else:
             values[:, :, :2] = xy
             values[:, :, 2] = self._height(xy)
