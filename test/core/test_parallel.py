@@ -87,7 +87,7 @@ def test_without_a_joining_window_one_process_plans_on(mould, one_process, small
     def no_plan(problem, options, grid, first, last, *args, **kwargs):
         raise WindowFailed(0, first, last, one_process[0].result)
 
-    monkeypatch.setattr(parallel, '_plan_window', no_plan)
+    monkeypatch.setattr(parallel, 'plan_window', no_plan)
     chunks = list(parallel.plan_in_parallel(mould, windows=WINDOWS))
     assert multiprocessing.active_children() == []
     assert [c.commit for c in chunks] == [c.commit for c in one_process]

@@ -167,7 +167,7 @@ def test_a_window_hands_over_a_state_within_the_joint_limits():
 def test_a_window_without_a_plan_from_the_moving_state_starts_from_rest(raster, monkeypatch):
     """The window before stops at its end, as planned (a stop chunk); the path goes on."""
     from tlp_planner_ros.core import windows as windows_module
-    original = windows_module._plan_window
+    original = windows_module.plan_window
     failed = []
 
     def no_plan_from_window_3(problem, options, grid, first, last, start, reference, stop,
@@ -178,7 +178,7 @@ def test_a_window_without_a_plan_from_the_moving_state_starts_from_rest(raster, 
                 feasible=False, message='no plan (test)', method='tlp', grid_points=0))
         return original(problem, options, grid, first, last, start, reference, stop, index)
 
-    monkeypatch.setattr(windows_module, '_plan_window', no_plan_from_window_3)
+    monkeypatch.setattr(windows_module, 'plan_window', no_plan_from_window_3)
     chunks = list(plan_in_windows(raster, windows=WindowOptions(window_points=500)))
     stops = [chunk for chunk in chunks if chunk.stop]
     assert failed and len(stops) == 1 and not stops[0].final and chunks[-1].final

@@ -42,9 +42,8 @@ import numpy as np
 from .paths.base import Stretch
 from .planner import PlannerOptions, PlanResult, problem_grid
 from .problem import BoundaryState, PlanningProblem
-from .verify import verify
-from .windows import (_committed_samples, _plan_window, _reference_after, Chunk,
-                      MAX_PATH_POINTS, plan_in_windows, WindowFailed, WindowOptions)
+from .windows import (Chunk, committed_chunk, MAX_PATH_POINTS, plan_in_windows, plan_window,
+                      reference_after, WindowFailed, WindowOptions)
 
 #: Paths with fewer grid points plan in one process: starting the worker (a new
 #: interpreter and its imports) takes about a second.
@@ -132,18 +131,12 @@ def _joined(problem: PlanningProblem, options: PlannerOptions, windows: WindowOp
         if item is None:
             return
         begin = previous.commit_time if item.stop else 0.0
-        final = item.commit == item.last and not item.stop
-        trajectory = _committed_samples(item.result.timeline, item.result.path,
-                                        item.start_time + delta, item.commit_time,
-                                        options.sample_rate, final, begin=begin)
-        chunk = Chunk(index=index, first=item.first, commit=item.commit, last=item.last,
-                      trajectory=trajectory,
-                      verification=verify(trajectory, problem.limits, problem.robot),
-                      planning_time=0.0, result=item.result,
-                      start_time=item.start_time + delta, commit_time=item.commit_time,
-                      stop=item.stop)
+        chunk = committed_chunk(problem, item.result, options.sample_rate, index, item.first,
+                                item.commit, item.last, item.start_time + delta,
+                                item.commit_time, item.commit == item.last and not item.stop,
+                                begin=begin, stop=item.stop)
         yield chunk
-        if final:
+        if chunk.final:
             return
         index, previous = index + 1, item
 
@@ -168,21 +161,16 @@ def _join(problem: PlanningProblem, options: PlannerOptions, windows: WindowOpti
     _, velocity, acceleration = target.result.state_at(target.commit_time)
     goal = BoundaryState(velocity=velocity, acceleration=acceleration)
     # as the window after ``before`` would linearise (at nothing after a stop)
-    reference = None if before.stop else _reference_after(before.result,
-                                                          grid[first:before.last + 1])
+    reference = None if before.stop else reference_after(before.result,
+                                                         grid[first:before.last + 1])
     try:
-        result = _plan_window(problem, options, grid, first, last, start, reference, None,
-                              before.index + 1, goal=goal)
+        result = plan_window(problem, options, grid, first, last, start, reference, None,
+                             before.index + 1, goal=goal)
     except WindowFailed:
         return None
-    t0, duration = before.start_time + before.commit_time, result.timeline.duration
-    trajectory = _committed_samples(result.timeline, result.path, t0, duration,
-                                    options.sample_rate, False)
-    chunk = Chunk(index=before.index + 1, first=first, commit=last, last=last,
-                  trajectory=trajectory,
-                  verification=verify(trajectory, problem.limits, problem.robot),
-                  planning_time=0.0, result=result, start_time=t0, commit_time=duration,
-                  join=True)
+    chunk = committed_chunk(problem, result, options.sample_rate, before.index + 1, first,
+                            last, last, before.start_time + before.commit_time,
+                            result.timeline.duration, False, join=True)
     return chunk, target
 
 

@@ -252,8 +252,8 @@ def plan_in_windows(problem: PlanningProblem, options: PlannerOptions = PlannerO
             last = max(last, previous.last)
         while True:
             try:
-                result = _plan_window(problem, options, grid, first, last, start, reference,
-                                      stop, index)
+                result = plan_window(problem, options, grid, first, last, start, reference,
+                                     stop, index)
             except WindowFailed:
                 if previous is None:
                     raise
@@ -278,16 +278,12 @@ def plan_in_windows(problem: PlanningProblem, options: PlannerOptions = PlannerO
             commit, t_commit, handed = _handover(problem, result, grid, first, commit)
         else:
             t_commit = timeline.duration
-        trajectory = _committed_samples(timeline, result.path, t0, t_commit,
-                                        options.sample_rate, final)
-        chunk = Chunk(index=index, first=first, commit=commit, last=last,
-                      trajectory=trajectory,
-                      verification=verify(trajectory, problem.limits, problem.robot),
-                      planning_time=time.perf_counter() - started, result=result,
-                      start_time=t0, commit_time=t_commit)
+        chunk = committed_chunk(problem, result, options.sample_rate, index, first, commit,
+                                last, t0, t_commit, final)
+        chunk.planning_time = time.perf_counter() - started
         if not final:
             start, previous = handed, chunk
-            reference = _reference_after(result, grid[commit:last + 1])
+            reference = reference_after(result, grid[commit:last + 1])
         yield chunk
         if final:
             return
@@ -316,15 +312,28 @@ def _window_end(first: int, size: int, count: int) -> int:
 
 def _stop_chunk(problem: PlanningProblem, before: Chunk, index: int, rate: float) -> Chunk:
     """Return the rest of the window of ``before``, from its commit to its end at rest."""
-    result = before.result
-    duration = result.timeline.duration
-    trajectory = _committed_samples(result.timeline, result.path, before.start_time, duration,
-                                    rate, False, begin=before.commit_time)
-    return Chunk(index=index, first=before.commit, commit=before.last, last=before.last,
-                 trajectory=trajectory,
+    return committed_chunk(problem, before.result, rate, index, before.commit, before.last,
+                           before.last, before.start_time, before.result.timeline.duration,
+                           False, begin=before.commit_time, stop=True)
+
+
+def committed_chunk(problem: PlanningProblem, result: PlanResult, rate: float, index: int,
+                    first: int, commit: int, last: int, start_time: float, commit_time: float,
+                    final: bool, begin: float = 0.0, stop: bool = False,
+                    join: bool = False) -> Chunk:
+    """
+    Return the chunk of a window's plan ``result`` that the motion keeps, sampled and verified.
+
+    Its samples are the plan's [begin, commit_time) (its end too if ``final``) on the global
+    sample grid, the window starting at ``start_time`` of the motion; ``planning_time`` is
+    left to the caller.
+    """
+    trajectory = _committed_samples(result.timeline, result.path, start_time, commit_time,
+                                    rate, final, begin=begin)
+    return Chunk(index=index, first=first, commit=commit, last=last, trajectory=trajectory,
                  verification=verify(trajectory, problem.limits, problem.robot),
-                 planning_time=0.0, result=result, start_time=before.start_time,
-                 commit_time=duration, stop=True)
+                 planning_time=0.0, result=result, start_time=start_time,
+                 commit_time=commit_time, stop=stop, join=join)
 
 
 def _handover(problem: PlanningProblem, result: PlanResult, grid: np.ndarray, first: int,
@@ -351,10 +360,10 @@ def _handover(problem: PlanningProblem, result: PlanResult, grid: np.ndarray, fi
                      'the joint limits to hand over to the next window')
 
 
-def _plan_window(problem: PlanningProblem, options: PlannerOptions, grid: np.ndarray,
-                 first: int, last: int, start: BoundaryState,
-                 reference: Optional[np.ndarray], stop: Optional[StopCondition],
-                 index: int, goal: Optional[BoundaryState] = None) -> PlanResult:
+def plan_window(problem: PlanningProblem, options: PlannerOptions, grid: np.ndarray,
+                first: int, last: int, start: BoundaryState,
+                reference: Optional[np.ndarray], stop: Optional[StopCondition],
+                index: int, goal: Optional[BoundaryState] = None) -> PlanResult:
     """
     Plan grid points [first, last] from ``start`` to ``goal``.
 
@@ -469,7 +478,7 @@ def _profile_nodes(result: PlanResult, s: np.ndarray) -> Optional[np.ndarray]:
     return index
 
 
-def _reference_after(result: PlanResult, overlap: np.ndarray) -> Optional[np.ndarray]:
+def reference_after(result: PlanResult, overlap: np.ndarray) -> Optional[np.ndarray]:
     """Return what the next window linearises at: the plan's a on its overlap's first share."""
     reference = _profile_at(result, overlap)
     if reference is None:
