@@ -9,7 +9,7 @@ from tlp_planner_ros.core.planner import plan, PlanResult
 from tlp_planner_ros.core.problem import PlanningProblem
 from tlp_planner_ros.core.programs.boundary import tangential_state
 from tlp_planner_ros.core.timing.timeline import sample_at
-from tlp_planner_ros.core.verify import merged, verify
+from tlp_planner_ros.core.verify import excess, merged, verify
 from tlp_planner_ros.core.windows import (plan_in_windows, stopping_distance, WindowFailed,
                                           WindowOptions)
 
@@ -243,3 +243,23 @@ def test_a_window_commits_where_its_plan_is_not_slowing():
         node = int(np.searchsorted(profile.s, s))
         assert profile.s[node] == pytest.approx(s, abs=1e-12)
         assert profile.b[node] >= 0.0 and profile.c[node] >= 0.0, (chunk.index, node)
+
+
+def test_a_window_reaches_past_the_one_before_by_its_overlap():
+    """
+    Window k + 1 ends at least window k's overlap past window k's end, and so needs no stop.
+
+    Ending where window k does, window k + 1 must repeat its stop, which rides the jerk
+    limit on the Franka case: its programs missed that one continuation, and the motion
+    stopped (2.97 s instead of 2.43 s).
+    """
+    from tlp_planner_ros.core.cases import franka_case
+    problem = franka_case(3000)
+    chunks = list(plan_in_windows(problem, windows=WindowOptions(window_points=1000)))
+    assert len(chunks) >= 3 and not any(chunk.stop for chunk in chunks)
+    for before, after in zip(chunks[:-1], chunks[1:]):
+        assert after.first == before.commit
+        assert after.last >= min(2 * before.last - before.commit, 2999)
+    one = plan(problem)
+    assert chunks[-1].trajectory.duration <= 1.005 * one.motion_time
+    assert excess(merged([chunk.verification for chunk in chunks])) <= 2e-3  # refine_tolerance

@@ -7,8 +7,10 @@ whole pipeline (:func:`.planner.plan`: the same three programs, the same checks)
 
 1. Window k spans grid points [i, j]; it starts from the state window k - 1 committed at
    grid point i, a moving state (ILM is what makes it plannable), and ends at rest at j:
-   a state from which the stop is feasible by construction, so window k + 1, which reaches
-   at least to j, always has a feasible candidate, the rest of window k.
+   a state from which the stop is feasible by construction. Window k + 1 reaches past j
+   by window k's overlap [c, j] at least: ending at j too it would have to repeat window
+   k's own stop, which rides the jerk limit, and its programs, linearised at another
+   profile, miss that one continuation (the Franka case stopped there).
 2. Only the part of window k up to its commit point c < j is kept; [c, j] is the overlap,
    planned again by window k + 1, which linearises at window k's own profile on the first
    :data:`REFERENCE_SHARE` of it (``PlanningProblem.reference``). c is chosen on window
@@ -248,8 +250,8 @@ def plan_in_windows(problem: PlanningProblem, options: PlannerOptions = PlannerO
     moving = 0  # windows since the motion (re)started: each doubles, from first_points
     while True:
         last = _window_end(first, _window_size(windows, count, moving), count)
-        if previous is not None:  # as far as the window before: its stop is a candidate
-            last = max(last, previous.last)
+        if previous is not None:  # past the window before by its overlap (see the module)
+            last = min(max(last, 2 * previous.last - previous.commit), count - 1)
         while True:
             try:
                 result = plan_window(problem, options, grid, first, last, start, reference,
