@@ -153,6 +153,17 @@ def test_sample_times_are_uniform_and_end_exactly():
         sample_times(1.0, 0.0)
 
 
+def test_sample_times_with_an_offset_fall_on_a_grid_that_started_before():
+    """The start, then 0.4 ms + k ms (a window of a long path), then the exact end."""
+    t = sample_times(0.0052, 1000.0, offset=4e-4)
+    np.testing.assert_allclose(t, [0.0, 4e-4, 1.4e-3, 2.4e-3, 3.4e-3, 4.4e-3, 5.2e-3],
+                               atol=1e-15)
+    t = sample_times(0.0052, 1000.0, offset=-1e-13)  # on the grid up to rounding
+    assert t[0] == 0.0 and t[1] == pytest.approx(1e-3) and t[-1] == 0.0052
+    assert list(sample_times(3e-4, 1000.0, offset=4e-4)) == [0.0, 3e-4]  # ends before it
+    assert np.all(np.diff(sample_times(0.0044 + 1e-10, 1000.0, offset=4e-4))[1:] > 0.5e-3)
+
+
 def test_interval_crossing_zero_before_its_end_is_a_stop():
     """
     Report an interval whose a(x) falls through zero as a stop, not an error of the input.

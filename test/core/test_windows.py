@@ -171,12 +171,13 @@ def test_a_window_without_a_plan_from_the_moving_state_starts_from_rest(raster, 
     failed = []
 
     def no_plan_from_window_3(problem, options, grid, first, last, start, reference, stop,
-                              index):
+                              index, start_time):
         if index == 3 and start.velocity is not None and not failed:
             failed.append(first)
             raise WindowFailed(index, first, last, PlanResult(
                 feasible=False, message='no plan (test)', method='tlp', grid_points=0))
-        return original(problem, options, grid, first, last, start, reference, stop, index)
+        return original(problem, options, grid, first, last, start, reference, stop, index,
+                        start_time=start_time)
 
     monkeypatch.setattr(windows_module, 'plan_window', no_plan_from_window_3)
     chunks = list(plan_in_windows(raster, windows=WindowOptions(window_points=500)))
@@ -263,3 +264,16 @@ def test_a_window_reaches_past_the_one_before_by_its_overlap():
     one = plan(problem)
     assert chunks[-1].trajectory.duration <= 1.005 * one.motion_time
     assert excess(merged([chunk.verification for chunk in chunks])) <= 2e-3  # refine_tolerance
+
+
+def test_a_chunk_keeps_the_very_samples_its_window_was_checked_on(windowed):
+    """Each window samples on the motion's grid; its chunk is those samples, not new ones."""
+    for chunk in windowed:
+        own = chunk.result.trajectory
+        local = chunk.trajectory.t - chunk.start_time
+        first = int(np.searchsorted(own.t, local[0] - 1e-9))
+        np.testing.assert_array_equal(chunk.trajectory.q, own.q[first:first + len(local)])
+        np.testing.assert_array_equal(chunk.trajectory.qdd, own.qdd[first:first + len(local)])
+        grid = (own.t[1:-1] + chunk.start_time) * 1e3  # on multiples of 1 ms from the start
+        np.testing.assert_allclose(grid, np.round(grid), atol=1e-6)
+        assert own.t[0] == 0.0  # and the window's own start

@@ -156,6 +156,7 @@ def _join(problem: PlanningProblem, options: PlannerOptions, windows: WindowOpti
     except (WindowFailed, WorkerFailed):
         return None
     first, last = before.commit, target.commit
+    start_time = before.start_time + before.commit_time
     _, velocity, acceleration = before.result.state_at(before.commit_time)
     start = BoundaryState(velocity=velocity, acceleration=acceleration)
     _, velocity, acceleration = target.result.state_at(target.commit_time)
@@ -165,12 +166,12 @@ def _join(problem: PlanningProblem, options: PlannerOptions, windows: WindowOpti
                                                          grid[first:before.last + 1])
     try:
         result = plan_window(problem, options, grid, first, last, start, reference, None,
-                             before.index + 1, goal=goal)
+                             before.index + 1, goal=goal, start_time=start_time)
     except WindowFailed:
         return None
     chunk = committed_chunk(problem, result, options.sample_rate, before.index + 1, first,
-                            last, last, before.start_time + before.commit_time,
-                            result.timeline.duration, False, join=True)
+                            last, last, start_time, result.timeline.duration, False,
+                            join=True)
     return chunk, target
 
 

@@ -85,7 +85,10 @@ class PlannerOptions:
     bounds the velocity at interval midpoints (see :meth:`GridModel.build`).
     ``between_grid_points`` (TLP only) also holds every limit between the grid points: the
     last program is solved again with rows wherever its profile exceeds a limit inside an
-    interval (:mod:`.between`). ``sample_rate`` is the interpolation rate in Hz.
+    interval (:mod:`.between`). ``sample_rate`` is the interpolation rate in Hz;
+    ``sample_offset`` in [0, 1 / rate) puts the samples after the start on a grid that began
+    before it (:func:`.profile.sample_times`: a window of a long path on the path's grid,
+    so that its checks and refinement see the very samples its chunk keeps).
     ``refine_rounds``: where the samples still exceed a limit by more than
     ``refine_tolerance`` (a path feature narrower than the checks between grid points, a
     bulge between them at slow feeds), plan again on a grid with those intervals split, up
@@ -103,6 +106,7 @@ class PlannerOptions:
     grid_points: Optional[int] = None
     ilm_steps: int = 10
     sample_rate: float = 1000.0
+    sample_offset: float = 0.0
     remove_oscillations: Optional[bool] = None
     oscillation_tolerance: float = 0.01
     plateau_min_length: Optional[float] = None
@@ -126,6 +130,8 @@ class PlannerOptions:
         whole('ilm_steps', self.ilm_steps, 1)
         number('sample_rate', self.sample_rate, 0.0, open_low=True,
                expected='a positive rate in Hz')
+        number('sample_offset', self.sample_offset, -1e-12, 1.0 / self.sample_rate,
+               open_high=True, expected='a time in [0, 1 / sample_rate) [s]')
         number('oscillation_tolerance', self.oscillation_tolerance, 0.0, 1.0, open_low=True,
                open_high=True, expected='a fraction of the feedrate in (0, 1)')
         number('boundary_tolerance', self.boundary_tolerance, 0.0, open_low=True,
@@ -493,7 +499,8 @@ def _plan_on(problem: PlanningProblem, options: PlannerOptions,
             f'would be {samples:.3g} samples (at most {options.max_samples})'
             f'{_slowest_stretch(outcome.profile, grid)}; lower the rate or split the path',
             timeline.duration, options.sample_rate, samples, options.max_samples)
-    result.trajectory = sample(timeline, problem.path, options.sample_rate)
+    result.trajectory = sample(timeline, problem.path, options.sample_rate,
+                               options.sample_offset)
     stages['sampling'] = time.perf_counter() - mark
     result.planning_time = time.perf_counter() - started
 

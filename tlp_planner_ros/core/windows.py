@@ -24,11 +24,12 @@ whole pipeline (:func:`.planner.plan`: the same three programs, the same checks)
    braking, which the next window's programs miss by 1e-4 of a limit. The commit steps
    back to a node whose state is within the joint limits (to half the tolerance the
    planner allows a start state; :func:`_handover`).
-3. The committed part is sampled on the global sample grid (multiples of 1 / rate from
-   the motion's start) and verified; its :class:`Chunk` goes to the caller, and nothing
-   of the window stays. Position, velocity and acceleration are continuous across windows
-   (window k + 1 starts at window k's exact state at the commit point); the jerk may step
-   there, within its limits on both sides.
+3. Each window is sampled on the global sample grid (multiples of 1 / rate from the
+   motion's start, and its own start), so its checks and refinement see the samples its
+   committed part keeps; that part is verified, its :class:`Chunk` goes to the caller,
+   and nothing of the window stays. Position, velocity and acceleration are continuous
+   across windows (window k + 1 starts at window k's exact state at the commit point); the
+   jerk may step there, within its limits on both sides.
 """
 
 from __future__ import annotations
@@ -255,7 +256,7 @@ def plan_in_windows(problem: PlanningProblem, options: PlannerOptions = PlannerO
         while True:
             try:
                 result = plan_window(problem, options, grid, first, last, start, reference,
-                                     stop, index)
+                                     stop, index, start_time=t0)
             except WindowFailed:
                 if previous is None:
                     raise
@@ -327,11 +328,12 @@ def committed_chunk(problem: PlanningProblem, result: PlanResult, rate: float, i
     Return the chunk of a window's plan ``result`` that the motion keeps, sampled and verified.
 
     Its samples are the plan's [begin, commit_time) (its end too if ``final``) on the global
-    sample grid, the window starting at ``start_time`` of the motion; ``planning_time`` is
-    left to the caller.
+    sample grid, the window starting at ``start_time`` of the motion: the plan's own samples
+    where they are on that grid (:func:`plan_window`), else sampled again (a window planned
+    with another start time, the worker's in :mod:`.parallel`). ``planning_time`` is left
+    to the caller.
     """
-    trajectory = _committed_samples(result.timeline, result.path, start_time, commit_time,
-                                    rate, final, begin=begin)
+    trajectory = _committed_samples(result, start_time, commit_time, rate, final, begin)
     return Chunk(index=index, first=first, commit=commit, last=last, trajectory=trajectory,
                  verification=verify(trajectory, problem.limits, problem.robot),
                  planning_time=0.0, result=result, start_time=start_time,
@@ -365,12 +367,15 @@ def _handover(problem: PlanningProblem, result: PlanResult, grid: np.ndarray, fi
 def plan_window(problem: PlanningProblem, options: PlannerOptions, grid: np.ndarray,
                 first: int, last: int, start: BoundaryState,
                 reference: Optional[np.ndarray], stop: Optional[StopCondition],
-                index: int, goal: Optional[BoundaryState] = None) -> PlanResult:
+                index: int, goal: Optional[BoundaryState] = None,
+                start_time: float = 0.0) -> PlanResult:
     """
-    Plan grid points [first, last] from ``start`` to ``goal``.
+    Plan grid points [first, last] from ``start`` to ``goal``, starting at ``start_time``.
 
     ``goal`` None: at rest at ``last``, the problem's goal at the path's end. The result's
-    path is the window's stretch of the path (its parameter is the path's).
+    path is the window's stretch of the path (its parameter is the path's). Its samples
+    after the start are on the motion's sample grid (``start_time`` into the motion,
+    :func:`grid_offset`): its checks and refinement see the samples its chunk keeps.
     """
     count = grid.size
     stretch = Stretch(problem.path, float(grid[first]), float(grid[last]))
@@ -383,7 +388,8 @@ def plan_window(problem: PlanningProblem, options: PlannerOptions, grid: np.ndar
     window = replace(problem, path=stretch, start=start, goal=goal,
                      grid=grid[first:last + 1], grid_points=last - first + 1,
                      reference=known)
-    result = plan(window, replace(options, grid_points=None), stop)
+    offset = grid_offset(start_time, options.sample_rate)
+    result = plan(window, replace(options, grid_points=None, sample_offset=offset), stop)
     if not result.feasible:
         raise WindowFailed(index, first, last, result)
     return result
@@ -452,19 +458,30 @@ def _time_at(timeline: Timeline, s: float) -> float:
     return float(high)
 
 
-def _committed_samples(timeline: Timeline, stretch: Stretch, t0: float, duration: float,
-                       rate: float, final: bool, begin: float = 0.0) -> SampledTrajectory:
-    """Sample [begin, duration) of a window (its end too if ``final``) on the global grid."""
+def grid_offset(start_time: float, rate: float) -> float:
+    """Return when the motion's first sample at or after ``start_time`` is, from there."""
     period = 1.0 / rate
-    first = int(np.ceil((t0 + begin) * rate - 1e-9))
-    local = first * period - t0 + np.arange(int(np.ceil((t0 + duration) * rate)) - first + 1) \
-        * period
+    return float(np.ceil(start_time * rate - 1e-9) * period - start_time)
+
+
+def _committed_samples(result: PlanResult, t0: float, duration: float, rate: float,
+                       final: bool, begin: float) -> SampledTrajectory:
+    """Return [begin, duration) of a window (its end too if ``final``) on the global grid."""
+    period = 1.0 / rate
+    offset = grid_offset(t0 + begin, rate) + begin
+    local = offset + np.arange(int(np.ceil((duration - offset) * rate)) + 1) * period
     local = local[(local >= begin - 1e-12) & (local < duration - 1e-9)]
     if final:
         local = np.concatenate([local, [duration]]) if local.size else sample_times(
             duration, rate)
     local = np.clip(local, 0.0, duration)
-    samples = sample_at(timeline, stretch, local, at_end=final)
+    own = result.trajectory  # None where the worker of :mod:`.parallel` dropped it
+    first = int(np.searchsorted(own.t, local[0] - 1e-9)) if own and local.size else 0
+    if own and first + local.size <= len(own) and np.allclose(
+            own.t[first:first + local.size], local, rtol=0.0, atol=1e-9):
+        samples = own.part(first, first + local.size)
+    else:
+        samples = sample_at(result.timeline, result.path, local, at_end=final)
     return replace(samples, t=samples.t + t0)
 
 

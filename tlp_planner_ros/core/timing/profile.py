@@ -672,17 +672,21 @@ def _turning_time(lo: np.ndarray, hi: np.ndarray, v0: np.ndarray, b: np.ndarray,
     return out
 
 
-def sample_times(duration: float, rate: float) -> np.ndarray:
+def sample_times(duration: float, rate: float, offset: float = 0.0) -> np.ndarray:
     """
-    Uniform times at ``rate`` [Hz] from 0, plus the exact end time ``duration``.
+    Uniform times at ``rate`` [Hz] from ``offset``, plus the start 0 and the end ``duration``.
 
-    The last uniform sample is dropped when it falls within 1e-9 s of the end, so the time
-    stamps always increase strictly.
+    ``offset`` in (-1e-12, 1 / rate) places the uniform times on a grid that started before
+    this motion (a window of a long path on the path's sample grid); 0: from the start.
+    A uniform time within 1e-9 s of the end is dropped, so the time stamps always increase
+    strictly.
     """
     if not (np.isfinite(rate) and rate > 0.0):
         raise ValueError(f'sample rate: expected a positive frequency in Hz, got {rate}')
     period = 1.0 / rate
-    count = int(np.floor(duration / period + 1e-12)) + 1
-    times = np.arange(count) * period
-    times = times[times < duration - 1e-9]
+    count = int(np.floor((duration - offset) / period + 1e-12)) + 1
+    times = offset + np.arange(max(count, 0)) * period
+    times = np.clip(times[(times >= -1e-12) & (times < duration - 1e-9)], 0.0, None)
+    if times[0] > 0.0 if times.size else duration > 1e-9:  # the start, off the grid
+        times = np.concatenate([[0.0], times])
     return np.concatenate([times, [duration]])

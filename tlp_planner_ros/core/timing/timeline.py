@@ -142,13 +142,16 @@ class Timeline:
                                                           joints[3])
 
 
-def sample(timeline: Timeline, path: Path, rate: float = 1000.0) -> SampledTrajectory:
+def sample(timeline: Timeline, path: Path, rate: float = 1000.0,
+           offset: float = 0.0) -> SampledTrajectory:
     """
     Sample the whole motion at ``rate`` Hz (plus the exact end) in joint space.
 
-    The last sample is at the path's end exactly (:func:`sample_at` with ``at_end``).
+    The last sample is at the path's end exactly (:func:`sample_at` with ``at_end``);
+    ``offset`` is that of :func:`.profile.sample_times`.
     """
-    return sample_at(timeline, path, sample_times(timeline.duration, rate), at_end=True)
+    return sample_at(timeline, path, sample_times(timeline.duration, rate, offset),
+                     at_end=True)
 
 
 def sample_at(timeline: Timeline, path: Path, t: np.ndarray,
