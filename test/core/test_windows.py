@@ -10,8 +10,8 @@ from tlp_planner_ros.core.problem import PlanningProblem
 from tlp_planner_ros.core.programs.boundary import tangential_state
 from tlp_planner_ros.core.timing.timeline import sample_at
 from tlp_planner_ros.core.verify import excess, merged, verify
-from tlp_planner_ros.core.windows import (plan_in_windows, stopping_distance, WindowFailed,
-                                          WindowOptions)
+from tlp_planner_ros.core.windows import (grid_offset, plan_in_windows, stopping_distance,
+                                          WindowFailed, WindowOptions)
 
 #: The paper's mould machine: feedrate 50 mm/s, axis acceleration 500 mm/s^2, jerk 1e4 mm/s^3.
 MOULD = Limits.symmetric(3, acceleration=500.0, jerk=10000.0, feedrate=50.0)
@@ -277,3 +277,17 @@ def test_a_chunk_keeps_the_very_samples_its_window_was_checked_on(windowed):
         grid = (own.t[1:-1] + chunk.start_time) * 1e3  # on multiples of 1 ms from the start
         np.testing.assert_allclose(grid, np.round(grid), atol=1e-6)
         assert own.t[0] == 0.0  # and the window's own start
+
+
+def test_windows_sample_on_the_grid_of_any_rate(raster):
+    """At 100 Hz too every window's samples are on multiples of 10 ms; a bad offset is named."""
+    from tlp_planner_ros.core.planner import PlannerOptions
+    options = PlannerOptions(sample_rate=100.0)
+    chunks = list(plan_in_windows(raster, options, WindowOptions(window_points=500)))
+    t = np.concatenate([chunk.trajectory.t for chunk in chunks])
+    np.testing.assert_allclose(t[:-1] * 100.0, np.arange(t.size - 1), atol=1e-6)
+    assert grid_offset(0.5 + 1e-13, 100.0) == 0.0  # on the grid up to rounding: no -1e-13
+    assert grid_offset(0.0004, 1000.0) == pytest.approx(6e-4, abs=1e-15)
+    for bad in (-1e-3, 0.01, float('nan')):
+        with pytest.raises(ValueError, match='sample_offset'):
+            PlannerOptions(sample_rate=100.0, sample_offset=bad).validate()

@@ -130,7 +130,7 @@ class PlannerOptions:
         whole('ilm_steps', self.ilm_steps, 1)
         number('sample_rate', self.sample_rate, 0.0, open_low=True,
                expected='a positive rate in Hz')
-        number('sample_offset', self.sample_offset, -1e-12, 1.0 / self.sample_rate,
+        number('sample_offset', self.sample_offset, 0.0, 1.0 / self.sample_rate,
                open_high=True, expected='a time in [0, 1 / sample_rate) [s]')
         number('oscillation_tolerance', self.oscillation_tolerance, 0.0, 1.0, open_low=True,
                open_high=True, expected='a fraction of the feedrate in (0, 1)')

@@ -461,7 +461,7 @@ def _time_at(timeline: Timeline, s: float) -> float:
 def grid_offset(start_time: float, rate: float) -> float:
     """Return when the motion's first sample at or after ``start_time`` is, from there."""
     period = 1.0 / rate
-    return float(np.ceil(start_time * rate - 1e-9) * period - start_time)
+    return max(float(np.ceil(start_time * rate - 1e-9) * period - start_time), 0.0)
 
 
 def _committed_samples(result: PlanResult, t0: float, duration: float, rate: float,

@@ -676,8 +676,9 @@ def sample_times(duration: float, rate: float, offset: float = 0.0) -> np.ndarra
     """
     Uniform times at ``rate`` [Hz] from ``offset``, plus the start 0 and the end ``duration``.
 
-    ``offset`` in (-1e-12, 1 / rate) places the uniform times on a grid that started before
-    this motion (a window of a long path on the path's sample grid); 0: from the start.
+    ``offset`` in [0, 1 / rate) places the uniform times on a grid that started before
+    this motion (a window of a long path on the path's sample grid; a rounding below 0
+    counts as 0); 0: from the start.
     A uniform time within 1e-9 s of the end is dropped, so the time stamps always increase
     strictly.
     """
