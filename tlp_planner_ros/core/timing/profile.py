@@ -688,6 +688,7 @@ def sample_times(duration: float, rate: float, offset: float = 0.0) -> np.ndarra
     count = int(np.floor((duration - offset) / period + 1e-12)) + 1
     times = offset + np.arange(max(count, 0)) * period
     times = np.clip(times[(times >= -1e-12) & (times < duration - 1e-9)], 0.0, None)
-    if times[0] > 0.0 if times.size else duration > 1e-9:  # the start, off the grid
+    off_grid = times[0] > 0.0 if times.size else duration > 1e-9
+    if off_grid:  # the start is a sample too
         times = np.concatenate([[0.0], times])
     return np.concatenate([times, [duration]])
