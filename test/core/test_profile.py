@@ -161,6 +161,8 @@ def test_sample_times_with_an_offset_fall_on_a_grid_that_started_before():
     t = sample_times(0.0052, 1000.0, offset=-1e-13)  # on the grid up to rounding
     assert t[0] == 0.0 and t[1] == pytest.approx(1e-3) and t[-1] == 0.0052
     assert list(sample_times(3e-4, 1000.0, offset=4e-4)) == [0.0, 3e-4]  # ends before it
+    t = sample_times(0.0052, 1000.0, offset=1e-13)  # a grid instant just after the start
+    assert t[0] == 0.0 and t[1] == pytest.approx(1e-3) and np.all(np.diff(t) > 1e-9)
     assert np.all(np.diff(sample_times(0.0044 + 1e-10, 1000.0, offset=4e-4))[1:] > 0.5e-3)
 
 

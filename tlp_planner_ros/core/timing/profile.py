@@ -677,10 +677,9 @@ def sample_times(duration: float, rate: float, offset: float = 0.0) -> np.ndarra
     Uniform times at ``rate`` [Hz] from ``offset``, plus the start 0 and the end ``duration``.
 
     ``offset`` in [0, 1 / rate) places the uniform times on a grid that started before
-    this motion (a window of a long path on the path's sample grid; a rounding below 0
-    counts as 0); 0: from the start.
-    A uniform time within 1e-9 s of the end is dropped, so the time stamps always increase
-    strictly.
+    this motion (a window of a long path on the path's sample grid); 0: from the start.
+    A uniform time within 1e-9 s of the start is the start, one within 1e-9 s of the end is
+    dropped, so the time stamps always increase strictly (by more than 1e-9 s).
     """
     if not (np.isfinite(rate) and rate > 0.0):
         raise ValueError(f'sample rate: expected a positive frequency in Hz, got {rate}')
@@ -688,7 +687,8 @@ def sample_times(duration: float, rate: float, offset: float = 0.0) -> np.ndarra
     count = int(np.floor((duration - offset) / period + 1e-12)) + 1
     times = offset + np.arange(max(count, 0)) * period
     times = np.clip(times[(times >= -1e-12) & (times < duration - 1e-9)], 0.0, None)
-    off_grid = times[0] > 0.0 if times.size else duration > 1e-9
-    if off_grid:  # the start is a sample too
+    if times.size and times[0] <= 1e-9:  # the start itself, up to rounding
+        times[0] = 0.0
+    elif duration > 1e-9:  # the start, off the grid, is a sample too
         times = np.concatenate([[0.0], times])
     return np.concatenate([times, [duration]])
