@@ -3,38 +3,48 @@
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
 from tlp_planner_ros.online.chunks import ChunkOptions, ChunkQueue
 
 
-def _chunk(planning: float, motion: float, points: int = 100):
+def _chunk(planning: float, motion: float, points: int = 100, final: bool = False):
     """Return a planned window: its planning time, the motion and grid points it commits."""
     return SimpleNamespace(planning_time=planning, commit_time=motion, stop=False, first=0,
-                           commit=points, trajectory=SimpleNamespace(t=np.array([0.0, motion])))
+                           commit=points, trajectory=SimpleNamespace(t=np.array([0.0, motion])),
+                           final=final)
+
+
+def _take(queue: ChunkQueue, planning: float, motion: float, points: int = 100) -> int:
+    """Add windows of one cost while the queue needs one; return how many it took."""
+    taken = 0
+    while queue.needs():
+        queue.add(_chunk(planning, motion, points))
+        taken += 1
+    return taken
 
 
 def test_a_path_that_plans_faster_than_it_moves_starts_after_its_second_window():
     """Once two windows cover the next window's planning; slower ones plan ahead."""
     fast = ChunkQueue(ChunkOptions(), points_left=1000)
-    assert fast.plan_next(0, None)
+    assert fast.needs()
     fast.add(_chunk(0.1, 1.0))
-    assert fast.plan_next(0, None)  # the first window, from rest, says little of the rest
+    assert fast.needs()  # the first window, from rest, says little of the rest
     fast.add(_chunk(0.1, 1.0))
-    assert not fast.plan_next(0, None)  # publish chunk 0 now
+    assert not fast.needs() and fast.starts()  # publish chunk 0 now
     even = ChunkQueue(ChunkOptions(ahead_windows=3), points_left=1000)
     even.add(_chunk(1.0, 0.5))
     even.add(_chunk(1.0, 1.0))
-    assert even.plan_next(0, None)  # 1.5 s of motion do not cover the lag of 0.33 s/s
+    assert even.needs()  # 1.5 s of motion do not cover the lag of 0.33 s/s
     even.add(_chunk(1.0, 1.5))
-    assert not even.plan_next(0, None)  # 3 s do: as fast as the motion, no lag builds
+    assert not even.needs()  # 3 s do: as fast as the motion, no lag builds
     full = ChunkQueue(ChunkOptions(ahead_windows=2), points_left=10_000)
     full.add(_chunk(5.0, 1.0))
     full.add(_chunk(5.0, 1.0))
-    assert not full.plan_next(0, None)  # at most ahead_windows wait
+    assert not full.needs() and full.starts()  # at most ahead_windows wait
     done = ChunkQueue(ChunkOptions(), points_left=1000)
-    done.add(_chunk(5.0, 1.0))
-    done.finished = True
-    assert not done.plan_next(0, None)
+    done.add(_chunk(5.0, 1.0, final=True))  # the last window: nothing more to wait for
+    assert done.finished and not done.needs() and done.starts()
 
 
 def test_a_path_that_plans_slower_than_it_moves_starts_when_no_chunk_will_be_late():
@@ -42,9 +52,7 @@ def test_a_path_that_plans_slower_than_it_moves_starts_when_no_chunk_will_be_lat
     from tlp_planner_ros.online.chunks import START_MARGIN_NS
     planning, motion, points, total = 2.0, 1.0, 100, 1500
     queue = ChunkQueue(ChunkOptions(ahead_windows=100), points_left=total)
-    while queue.plan_next(0, None):
-        queue.add(_chunk(planning, motion, points))
-    ahead = len(queue.pending)
+    ahead = _take(queue, planning, motion, points)
     assert 1 < ahead < total // points  # it waits, but not for the whole path
     # the motion starts now; window j after it is ready after j plans, and due at the
     # splice of the chunk before it: the motion committed so far, less the margin
@@ -56,17 +64,83 @@ def test_a_path_that_plans_slower_than_it_moves_starts_when_no_chunk_will_be_lat
 
     assert late(ahead) == []
     tight = ChunkQueue(ChunkOptions(ahead_windows=100, start_margin=0.0), points_left=total)
-    while tight.plan_next(0, None):
-        tight.add(_chunk(planning, motion, points))
-    assert len(tight.pending) < ahead and late(len(tight.pending))  # earlier, and late
+    early = _take(tight, planning, motion, points)
+    assert early < ahead and late(early)  # earlier, and late
 
 
-def test_while_moving_a_window_is_planned_only_if_the_next_chunk_is_not_due():
-    """One and a half window plans must fit before the next chunk is due."""
+def test_once_moving_the_caller_waits_for_a_window_only_with_none_left_to_publish():
+    """After the start the queue asks for a window only when it has none to publish."""
     queue = ChunkQueue(ChunkOptions(), points_left=1000)
     queue.add(_chunk(0.2, 2.0))
     queue.started = True
-    assert queue.plan_next(0, int(0.5e9))
-    assert not queue.plan_next(0, int(0.25e9))
+    assert not queue.needs()
     queue.pending.clear()
-    assert queue.plan_next(0, int(0.1e9))  # nothing left to publish: plan
+    assert queue.needs()
+    queue.finished = True
+    assert not queue.needs()
+
+
+def _planned(count: int, delay: float = 0.0, fail: Exception = None):
+    """Return plan(stop): ``count`` chunks, each after ``delay`` s, checking ``stop``."""
+    import time
+
+    def plan(stop):
+        for index in range(count):
+            deadline = time.monotonic() + delay
+            while time.monotonic() < deadline:
+                stop.check(f'window {index}')
+                time.sleep(0.005)
+            yield index
+        if fail is not None:
+            raise fail
+    return plan
+
+
+def test_the_window_feed_hands_on_every_window_in_order_then_the_end():
+    """Every chunk of the iterator, in its order, then None."""
+    from tlp_planner_ros.online.chunks import WindowFeed
+    feed = WindowFeed(_planned(5), lambda: False, ahead=2)
+    assert [feed.take() for _ in range(6)] == [0, 1, 2, 3, 4, None]
+    feed.close()
+
+
+def test_the_window_feed_plans_ahead_while_the_caller_waits():
+    """Windows planned while nobody asks: the caller finds them ready, at most ``ahead``."""
+    import time
+    from tlp_planner_ros.online.chunks import WindowFeed
+    feed = WindowFeed(_planned(10, delay=0.02), lambda: False, ahead=3)
+    time.sleep(0.5)  # 25 plans' worth: it stops at three waiting and one handed over
+    started = time.monotonic()
+    assert [feed.take() for _ in range(3)] == [0, 1, 2]
+    assert time.monotonic() - started < 0.1  # already planned
+    assert feed._ready.qsize() <= 3
+    feed.close()
+
+
+def test_the_window_feed_raises_what_planning_raised_in_the_callers_thread():
+    """A window with no plan (or bad input) reaches the caller as the same exception."""
+    from tlp_planner_ros.online.chunks import WindowFeed
+    failure = ValueError('window 2: no plan')
+    feed = WindowFeed(_planned(2, fail=failure), lambda: False, ahead=1)
+    assert feed.take() == 0 and feed.take() == 1
+    with pytest.raises(ValueError) as raised:
+        feed.take()
+    assert raised.value is failure
+
+
+def test_a_newer_request_or_closing_stops_the_window_feed():
+    """Cancelled: the plan in progress stops at its next check; closed: the thread ends."""
+    from tlp_planner_ros.core.stopping import PlanningStopped
+    from tlp_planner_ros.online.chunks import WindowFeed
+    newer = []
+    feed = WindowFeed(_planned(100, delay=0.05), lambda: bool(newer), ahead=1)
+    assert feed.take() == 0
+    newer.append(1)
+    with pytest.raises(PlanningStopped) as stopped:
+        while True:
+            feed.take()
+    assert stopped.value.cancelled
+    closed = WindowFeed(_planned(100, delay=0.05), lambda: False, ahead=1)
+    closed.close()
+    closed._thread.join(timeout=2.0)
+    assert not closed._thread.is_alive()

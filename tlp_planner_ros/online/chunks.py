@@ -15,17 +15,20 @@ window's plan as it comes (:func:`chunk_plan`):
 
 A chunk goes out ``ahead_ns`` before its splice instant (:func:`publish_at`), not as soon
 as it is planned, so that each message holds one window of points. The windows are
-planned ahead of the arm (:class:`ChunkQueue`): the motion starts once enough of it is
-planned to cover the lag that planning the rest will build (or every window is planned,
-or ``ahead_windows`` are), so that a plan slower than real time delays the start instead
-of leaving a chunk late for its splice.
+planned in a thread of their own (:class:`WindowFeed`), one after the other, while the
+caller waits to publish; the motion starts once enough of it is planned to cover the lag
+that planning the rest will build (:class:`ChunkQueue`; or every window is planned, or
+``ahead_windows`` are), so that a plan slower than real time delays the start instead of
+leaving a chunk late for its splice.
 """
 
 from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Optional, Sequence
+import queue
+import threading
+from typing import Callable, Iterator, Optional, Sequence
 
 import numpy as np
 
@@ -34,6 +37,7 @@ from .splice import Motion, SplicePoint
 from ..core.constraints.torque import check_holding_torque
 from ..core.paths.spline import drop_repeats
 from ..core.problem import BoundaryState, PlanningProblem
+from ..core.stopping import StopCondition
 from ..core.windows import Chunk, WindowOptions
 
 #: The motion starts with this much more motion planned than the rule needs [ns]: the
@@ -48,9 +52,10 @@ class ChunkOptions:
 
     A path with more than ``min_waypoints`` waypoints (0: never) is planned in ``windows``
     on at least ``points_per_waypoint`` grid points per waypoint; a chunk is published
-    ``ahead_ns`` before its splice instant. At most ``ahead_windows`` windows are planned
-    ahead of the arm; the motion starts once the motion planned covers what planning will
-    lag behind, times ``start_margin`` (see :class:`ChunkQueue`).
+    ``ahead_ns`` before its splice instant. At most ``ahead_windows`` windows wait to be
+    published, and as many more planned by the :class:`WindowFeed`; the motion starts once
+    the motion planned covers what planning will lag behind, times ``start_margin`` (see
+    :class:`ChunkQueue`).
     """
 
     min_waypoints: int = 500
@@ -121,9 +126,9 @@ def publish_at(splice: SplicePoint, options: ChunkOptions) -> int:
 @dataclass
 class ChunkQueue:
     """
-    The windows planned and not yet published, and whether to plan another now.
+    The windows planned and not yet published, and when the motion starts.
 
-    Before the motion starts, windows are planned until the motion they commit, B, covers
+    Before the motion starts, windows are taken until the motion they commit, B, covers
     the lag that planning the rest will build: with r the planning time per second of
     motion so far and M the motion still to plan (the motion so far per grid point, times
     the ``points_left``), chunk j is ready before its splice when
@@ -134,9 +139,8 @@ class ChunkQueue:
     windows after it, and started on the first alone 6 of its 7 chunks were late; at the
     Panda's limits 3.3 s, then 2.8 and 1.0-1.5 s). So a path that plans faster than it
     moves starts after its second window, and one that plans slower starts as early as it
-    can without a stop on the way. Every window planned, or ``ahead_windows`` waiting,
-    starts it too. Once it moves, another window is planned only while the next chunk is
-    not due within one and a half window plans.
+    can without a stop on the way. Every window planned (the last one taken), or
+    ``ahead_windows`` waiting, starts it too (:meth:`starts`).
     """
 
     options: ChunkOptions
@@ -151,7 +155,7 @@ class ChunkQueue:
     started: bool = False
 
     def add(self, chunk: Chunk) -> None:
-        """Queue a planned window."""
+        """Queue a planned window (the last one finishes the queue)."""
         self.pending.append(chunk)
         self.planning_time += chunk.planning_time
         times = chunk.trajectory.t
@@ -160,6 +164,7 @@ class ChunkQueue:
         if not chunk.stop:
             self.last_planning_time = chunk.planning_time
             self.windows_planned += 1
+        self.finished = self.finished or chunk.final
 
     def buffer_needed(self) -> float:
         """Return the motion [s] to have planned before the motion starts (see the class)."""
@@ -171,12 +176,73 @@ class ChunkQueue:
         remaining = self.motion_time * left / self.points_done
         return margin + self.options.start_margin * max(rate - 1.0, 0.0) * remaining
 
-    def plan_next(self, now_ns: int, due_ns: Optional[int]) -> bool:
-        """Return True to plan another window now (``due_ns``: when the next chunk is due)."""
+    def starts(self) -> bool:
+        """Return True when the motion may start with the windows queued (see the class)."""
+        return (self.finished or len(self.pending) >= self.options.ahead_windows
+                or (self.windows_planned >= 2 and self.motion_time >= self.buffer_needed()))
+
+    def needs(self) -> bool:
+        """Return True while the caller must wait for another window before publishing."""
         if self.finished or len(self.pending) >= self.options.ahead_windows:
             return False
-        if not self.pending:
-            return True
-        if not self.started:
-            return self.windows_planned < 2 or self.motion_time < self.buffer_needed()
-        return due_ns is not None and due_ns - now_ns > 1.5e9 * self.last_planning_time
+        return not self.pending or not (self.started or self.starts())
+
+
+class WindowFeed:
+    """
+    The windows of a long path, planned in a thread of their own, ahead of the arm.
+
+    ``plan(stop)`` returns the chunk iterator (:func:`.core.windows.plan_in_windows` with
+    the StopCondition ``stop``). Its thread plans one window after another and keeps up to
+    ``ahead`` of them for :meth:`take`: planning goes on while the caller waits to publish
+    a chunk at its instant (in one thread the next window waited behind that wait, and on
+    the 3 000-waypoint wave the window after it came late). ``cancelled()`` (a newer
+    request) and :meth:`close` stop the plan at its next check.
+    """
+
+    def __init__(self, plan: Callable[[StopCondition], Iterator[Chunk]],
+                 cancelled: Callable[[], bool], ahead: int) -> None:
+        """Start planning at once."""
+        self._closed = threading.Event()
+        self._ready: queue.Queue = queue.Queue(maxsize=max(int(ahead), 1))
+        stop = StopCondition(cancelled=lambda: self._closed.is_set() or cancelled())
+        self._chunks = plan(stop)
+        self._thread = threading.Thread(target=self._run, name='tlp_window_feed', daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        """Plan every window; hand on each chunk, then the end or what the plan raised."""
+        try:
+            for chunk in self._chunks:
+                if not self._put((chunk, None)):
+                    return
+            self._put((None, None))
+        except Exception as error:  # noqa: B902 - raised again in the caller's thread
+            self._put((None, error))
+
+    def _put(self, item: tuple) -> bool:
+        """Wait for room for ``item``; False once closed."""
+        while not self._closed.is_set():
+            try:
+                self._ready.put(item, timeout=0.05)
+                return True
+            except queue.Full:
+                continue
+        return False
+
+    def take(self) -> Optional[Chunk]:
+        """Wait for the next chunk and return it (None after the last); raise what planning did."""
+        while True:
+            try:
+                chunk, error = self._ready.get(timeout=0.05)
+            except queue.Empty:
+                if not self._thread.is_alive() and self._ready.empty():
+                    raise RuntimeError('the window planner ended without a result')
+                continue
+            if error is not None:
+                raise error
+            return chunk
+
+    def close(self) -> None:
+        """Stop planning: the thread ends at the plan's next check, or with room to hand on."""
+        self._closed.set()

@@ -14,11 +14,11 @@ one JSON line on ~/status, with the request's header; bad input is reported ther
 raised, and the motion in force goes on.
 
 An idle path with more than ``chunk_waypoints`` waypoints or poses is published in chunks
-(:mod:`.online.chunks`): planned window by window, each window published before its
-splice instant and spliced onto the chunk before it as a replan is, with one status line
-per chunk. A newer request stops the chunks; the chunk in force ends at rest. A chunk
-late for its splice is not published: the chunk in force ends at rest and the windows go
-on from there.
+(:mod:`.online.chunks`): planned window by window in a thread of its own
+(:class:`.online.chunks.WindowFeed`), each window published before its splice instant and
+spliced onto the chunk before it as a replan is, with one status line per chunk. A newer
+request stops the chunks; the chunk in force ends at rest. A chunk late for its splice is
+not published: the chunk in force ends at rest and the windows go on from there.
 """
 
 from __future__ import annotations
@@ -40,9 +40,9 @@ from .planning import (deadline, end_effector, plan_cartesian, request_settings,
 from ..core.planner import TooManySamples
 from ..core.problem import BoundaryState
 from ..core.stopping import PlanningStopped, StopCondition
-from ..core.windows import plan_in_windows, WindowFailed
+from ..core.windows import Chunk, plan_in_windows, WindowFailed
 from ..online.chunks import (chunk_plan, ChunkQueue, long_path_problem, next_splice,
-                             publish_at)
+                             publish_at, WindowFeed)
 from ..online.replanning import (arm_state, ArmState, continued, idle_waypoints, jump, MAX_JUMP,
                                  plan_while_moving, SPLICE_MARGIN_NS)
 from ..online.requests import ik_waypoints, plan_waypoints, Planned, Settings
@@ -206,23 +206,26 @@ class TopicWorker:
                          started=started, arm=arm)
             return
         notes = notes + more
-        stop_condition = StopCondition(cancelled=self._superseded(request))
-        windows = plan_in_windows(problem, settings.on_grid(), config.chunks.windows,
-                                  stop_condition)
+        superseded = self._superseded(request)
+
+        def feed(after: Optional[Chunk] = None) -> WindowFeed:
+            # the windows from the start, or on from rest where the chunk ``after`` ends
+            return WindowFeed(lambda stop: plan_in_windows(
+                problem, settings.on_grid(), config.chunks.windows, stop, stopped_after=after),
+                lambda: self._stopping or superseded(), config.chunks.ahead_windows)
+
         count = int(problem.grid.size)  # long_path_problem sets the grid
+        windows = feed()
         queue, previous = ChunkQueue(config.chunks, points_left=count - 1), None
         stops: list[str] = []
         try:
             while True:
-                # where the next chunk starts on the motion, and when it goes out
-                splice = None if previous is None else next_splice(self._motion, previous)
-                due = None if splice is None else publish_at(splice, config.chunks)
-                if queue.plan_next(self._now_ns(), due):
-                    try:
-                        queue.add(next(windows))
-                    except StopIteration:
+                while queue.needs():
+                    chunk = windows.take()
+                    if chunk is None:
                         queue.finished = True
-                    continue
+                    else:
+                        queue.add(chunk)
                 if not queue.pending:
                     return
                 chunk = queue.pending.popleft()
@@ -233,7 +236,10 @@ class TopicWorker:
                     self._logger.warning(f'{request.source}: {stops[-1]}')
                     previous = chunk
                     continue
-                if splice is not None and not self._wait_until(due, request):
+                # where the chunk starts on the motion, and when it goes out
+                splice = None if previous is None else next_splice(self._motion, previous)
+                if splice is not None and not self._wait_until(
+                        publish_at(splice, config.chunks), request):
                     self._status(request, False, SUPERSEDED,
                                  f'superseded by request {self._generation} after '
                                  f'{chunk.index} chunk(s); the last one ends at rest',
@@ -249,8 +255,8 @@ class TopicWorker:
                     stops.append(f'chunk {chunk.index} was late for its splice: chunk '
                                  f'{previous.index} ends at rest, the path goes on from there')
                     self._logger.warning(f'{request.source}: {stops[-1]}')
-                    windows = plan_in_windows(problem, settings.on_grid(), config.chunks.windows,
-                                              stop_condition, stopped_after=previous)
+                    windows.close()
+                    windows = feed(previous)
                     queue = ChunkQueue(config.chunks, points_left=count - 1 - previous.last)
                     continue
                 if code != 'SUCCESS':
@@ -267,6 +273,8 @@ class TopicWorker:
         except ValueError as error:
             self._status(request, False, 'INVALID_REQUEST', f'invalid request: {error}',
                          started=started, arm=arm)
+        finally:
+            windows.close()
 
     def _long_joint_path(self, msg: JointTrajectory, config: NodeConfig, arm: ArmState):
         """Return (waypoints, goal, names, columns, labels, notes) of a long joint path."""
