@@ -64,6 +64,30 @@ def test_a_long_path_goes_out_in_chunks_each_continuing_the_one_before(chunker):
     assert max(len(m.points) for m in messages) < 0.8 * sum(len(m.points) for m in messages)
 
 
+def test_the_next_window_is_planned_while_a_chunk_waits_for_its_instant(
+        harness_factory, monkeypatch):
+    """Each window's plan begins as the one before ends, not after a chunk goes out."""
+    import time
+    from tlp_planner_ros.ros import worker
+    harness, trajectories, statuses = start_with_outputs(harness_factory, OVERRIDES)
+    original = worker.plan_in_windows
+    ended, begun = [], []
+
+    def timed(*args, **kwargs):
+        for chunk in original(*args, **kwargs):
+            ended.append(time.monotonic())
+            yield chunk
+            begun.append(time.monotonic())  # the next window's plan begins
+
+    monkeypatch.setattr(worker, 'plan_in_windows', timed)
+    harness.publish(JointTrajectory, 'joint_path', joint_path(_long_path()))
+    lines = wait_last_chunk(statuses)
+    assert all(line['success'] for line in lines), lines[-1]
+    assert len(lines) >= 4  # chunks 1.. each wait for their instant, 1 s before the splice
+    gaps = [start - end for end, start in zip(ended, begun)]
+    assert len(gaps) == len(lines) and max(gaps) < 0.1, gaps
+
+
 def test_a_newer_request_stops_the_chunks_and_is_spliced_onto_it(chunker):
     """After the first chunk a new goal: the chunks end, the replan continues the motion."""
     harness, trajectories, statuses = chunker
