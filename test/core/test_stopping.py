@@ -83,6 +83,27 @@ def test_a_plan_past_its_deadline_stops_soon_after_it(butterfly):
         assert time.perf_counter() - deadline < duration + 1.0
 
 
+def test_a_deadline_that_moves_while_the_plan_runs_stops_it_once_set(butterfly):
+    """``due``: none at first, then a deadline set while planning, which the plan meets."""
+    problem, _ = butterfly
+    due = [None]
+    checks = []
+
+    def moving() -> float:
+        checks.append(1)
+        if len(checks) == 5:  # set while the plan runs: already passed
+            due[0] = time.perf_counter()
+        return due[0]
+
+    with pytest.raises(PlanningStopped) as stopped:
+        plan(problem, stop=StopCondition(due=moving))
+    assert not stopped.value.cancelled and len(checks) >= 5
+    both = StopCondition(deadline=10.0, due=lambda: 5.0)
+    assert both.end() == 5.0 and StopCondition(deadline=4.0, due=lambda: 5.0).end() == 4.0
+    assert StopCondition(due=lambda: None).end() is None
+    assert StopCondition(due=lambda: None).remaining() == float('inf')
+
+
 def test_no_stop_condition_leaves_the_plan_unchanged(butterfly):
     """A stop condition that never fires gives the same plan as none."""
     problem, _ = butterfly

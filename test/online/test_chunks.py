@@ -1,5 +1,6 @@
 """When the node plans the next window of a long path and when it starts the motion."""
 
+import time
 from types import SimpleNamespace
 
 import numpy as np
@@ -82,15 +83,14 @@ def test_once_moving_the_caller_waits_for_a_window_only_with_none_left_to_publis
 
 def _planned(count: int, delay: float = 0.0, fail: Exception = None):
     """Return plan(stop): ``count`` chunks, each after ``delay`` s, checking ``stop``."""
-    import time
-
     def plan(stop):
         for index in range(count):
             deadline = time.monotonic() + delay
             while time.monotonic() < deadline:
                 stop.check(f'window {index}')
                 time.sleep(0.005)
-            yield index
+            yield SimpleNamespace(index=index, start_time=1.0 * index, commit_time=0.5,
+                                  stop=False)
         if fail is not None:
             raise fail
     return plan
@@ -99,19 +99,19 @@ def _planned(count: int, delay: float = 0.0, fail: Exception = None):
 def test_the_window_feed_hands_on_every_window_in_order_then_the_end():
     """Every chunk of the iterator, in its order, then None."""
     from tlp_planner_ros.online.chunks import WindowFeed
-    feed = WindowFeed(_planned(5), lambda: False, ahead=2)
-    assert [feed.take() for _ in range(6)] == [0, 1, 2, 3, 4, None]
+    feed = WindowFeed(_planned(5), lambda: False, ahead=2, now_ns=time.monotonic_ns)
+    taken = [feed.take() for _ in range(6)]
+    assert [chunk.index for chunk in taken[:5]] == [0, 1, 2, 3, 4] and taken[5] is None
     feed.close()
 
 
 def test_the_window_feed_plans_ahead_while_the_caller_waits():
     """Windows planned while nobody asks: the caller finds them ready, at most ``ahead``."""
-    import time
     from tlp_planner_ros.online.chunks import WindowFeed
-    feed = WindowFeed(_planned(10, delay=0.02), lambda: False, ahead=3)
+    feed = WindowFeed(_planned(10, delay=0.02), lambda: False, ahead=3, now_ns=time.monotonic_ns)
     time.sleep(0.5)  # 25 plans' worth: it stops at three waiting and one handed over
     started = time.monotonic()
-    assert [feed.take() for _ in range(3)] == [0, 1, 2]
+    assert [feed.take().index for _ in range(3)] == [0, 1, 2]
     assert time.monotonic() - started < 0.1  # already planned
     assert feed._ready.qsize() <= 3
     feed.close()
@@ -121,8 +121,8 @@ def test_the_window_feed_raises_what_planning_raised_in_the_callers_thread():
     """A window with no plan (or bad input) reaches the caller as the same exception."""
     from tlp_planner_ros.online.chunks import WindowFeed
     failure = ValueError('window 2: no plan')
-    feed = WindowFeed(_planned(2, fail=failure), lambda: False, ahead=1)
-    assert feed.take() == 0 and feed.take() == 1
+    feed = WindowFeed(_planned(2, fail=failure), lambda: False, ahead=1, now_ns=time.monotonic_ns)
+    assert feed.take().index == 0 and feed.take().index == 1
     with pytest.raises(ValueError) as raised:
         feed.take()
     assert raised.value is failure
@@ -133,14 +133,74 @@ def test_a_newer_request_or_closing_stops_the_window_feed():
     from tlp_planner_ros.core.stopping import PlanningStopped
     from tlp_planner_ros.online.chunks import WindowFeed
     newer = []
-    feed = WindowFeed(_planned(100, delay=0.05), lambda: bool(newer), ahead=1)
-    assert feed.take() == 0
+    feed = WindowFeed(_planned(100, delay=0.05), lambda: bool(newer), ahead=1,
+                      now_ns=time.monotonic_ns)
+    assert feed.take().index == 0
     newer.append(1)
     with pytest.raises(PlanningStopped) as stopped:
         while True:
             feed.take()
     assert stopped.value.cancelled
-    closed = WindowFeed(_planned(100, delay=0.05), lambda: False, ahead=1)
+    closed = WindowFeed(_planned(100, delay=0.05), lambda: False, ahead=1,
+                        now_ns=time.monotonic_ns)
     closed.close()
     closed._thread.join(timeout=2.0)
     assert not closed._thread.is_alive()
+
+
+def test_once_anchored_each_window_plans_against_its_splice_instant():
+    """The deadline of window w: where chunk w - 1's part ends on the clock, less a margin."""
+    import threading
+    from tlp_planner_ros.online.chunks import DUE_MARGIN_NS, WindowFeed
+    clock = [10_000_000_000]  # the node's clock [ns], frozen for the test
+    seen, go = {}, threading.Event()
+
+    def plan(stop):
+        for index in range(5):
+            seen[index] = stop.end()  # when window ``index`` begins
+            if index == 3:
+                go.wait(2.0)  # the caller anchors while window 3 plans
+                seen['anchored'] = stop.end()
+            yield SimpleNamespace(index=index, start_time=1.0 * index, commit_time=0.5,
+                                  stop=index == 4)
+        seen['after stop'] = stop.end()
+        stop.check('window 5')
+        raise AssertionError('not stopped')
+
+    feed = WindowFeed(plan, lambda: False, ahead=10, now_ns=lambda: clock[0])
+    assert [feed.take().index for _ in range(3)] == [0, 1, 2]
+    assert seen[0] is None and seen[3] is None  # not anchored: the arm has not moved
+    # chunk 0 went out; its part ends at motion time 0.5 s, 2 s from now on the clock
+    before = time.perf_counter()
+    feed.anchor(0, 0.5, clock[0] + 2_000_000_000)
+    go.set()
+    assert feed.take().index == 3
+    # window 3 is due where chunk 2's part ends: motion time 2.5 s, 2 s after chunk 0's
+    expected = before + 4.0 - DUE_MARGIN_NS * 1e-9
+    assert abs(seen['anchored'] - expected) < 0.05, (seen['anchored'], expected)
+    assert feed.take().stop
+    assert seen['after stop'] is None  # from rest after a stop: the arm waits for it
+    feed.anchor(3, 3.5, clock[0])  # an anchor from before the stop changes nothing
+    feed.close()
+
+
+def test_a_window_still_planning_at_its_splice_instant_stops_not_cancelled():
+    """Its chunk would be late: the plan stops at the deadline, and the caller goes on."""
+    from tlp_planner_ros.core.stopping import PlanningStopped
+    from tlp_planner_ros.online.chunks import WindowFeed
+
+    def plan(stop):
+        yield SimpleNamespace(index=0, start_time=0.0, commit_time=0.1, stop=False)
+        while True:  # window 1 never ends by itself
+            stop.check('window 1')
+            time.sleep(0.005)
+
+    clock = time.monotonic_ns
+    feed = WindowFeed(plan, lambda: False, ahead=2, now_ns=clock)
+    assert feed.take().index == 0
+    feed.anchor(0, 0.1, clock() + 200_000_000)  # chunk 1 due in 0.2 s
+    started = time.monotonic()
+    with pytest.raises(PlanningStopped) as stopped:
+        feed.take()
+    assert not stopped.value.cancelled
+    assert 0.1 < time.monotonic() - started < 1.0

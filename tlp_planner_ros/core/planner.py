@@ -580,7 +580,8 @@ def _refined(problem: PlanningProblem, options: PlannerOptions,
                            options.refine_max_points or MAX_GRID_POINTS, MAX_GRID_POINTS):
             break
         round_stop = stop
-        if stop is not None and stop.deadline is not None:
+        end = stop.end() if stop is not None else None
+        if end is not None:
             # a round must not eat the time the caller needs for the plan it has (a replan
             # published after its splice instant is lost): it starts only if it should end
             # well before the deadline, and stops a fifth of the time left before it
@@ -589,7 +590,7 @@ def _refined(problem: PlanningProblem, options: PlannerOptions,
             if needed > (1.0 - REFINE_RESERVE) * remaining:
                 stopped = ' (refinement skipped: it would not end before the deadline)'
                 break
-            round_stop = StopCondition(deadline=stop.deadline - REFINE_RESERVE * remaining,
+            round_stop = StopCondition(deadline=end - REFINE_RESERVE * remaining,
                                        cancelled=stop.cancelled)
         carried = None
         if reference is not None:  # on the first grid's points, unknown on the new ones

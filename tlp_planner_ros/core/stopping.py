@@ -33,16 +33,28 @@ class StopCondition:
 
     ``deadline`` is a ``time.perf_counter()`` value; ``cancelled`` returns True once the
     plan is no longer wanted (it is called from the planning thread and must be cheap).
+    ``due`` returns a deadline that may move while the plan runs, or None (a window of a
+    long path due at a splice instant that is known once the motion runs), asked at every
+    check; the earlier of the two is the one in force (:meth:`end`).
     """
 
     deadline: Optional[float] = None
     cancelled: Optional[Callable[[], bool]] = None
+    due: Optional[Callable[[], Optional[float]]] = None
+
+    def end(self) -> Optional[float]:
+        """Return the deadline in force (a ``time.perf_counter()`` value), or None."""
+        due = self.due() if self.due is not None else None
+        if due is None or (self.deadline is not None and self.deadline <= due):
+            return self.deadline
+        return due
 
     def reason(self) -> Optional[str]:
         """Return why planning should stop now, or None."""
         if self.cancelled is not None and self.cancelled():
             return 'cancelled'
-        if self.deadline is not None and time.perf_counter() >= self.deadline:
+        end = self.end()
+        if end is not None and time.perf_counter() >= end:
             return 'deadline passed'
         return None
 
@@ -54,7 +66,8 @@ class StopCondition:
                                   cancelled=reason == 'cancelled')
 
     def remaining(self) -> float:
-        """Return the seconds left before the deadline (inf without one)."""
-        if self.deadline is None:
+        """Return the seconds left before the deadline in force (inf without one)."""
+        end = self.end()
+        if end is None:
             return math.inf
-        return self.deadline - time.perf_counter()
+        return end - time.perf_counter()

@@ -28,6 +28,7 @@ from collections import deque
 from dataclasses import dataclass, field
 import queue
 import threading
+import time
 from typing import Callable, Iterator, Optional, Sequence
 
 import numpy as np
@@ -43,6 +44,9 @@ from ..core.windows import Chunk, WindowOptions
 #: The motion starts with this much more motion planned than the rule needs [ns]: the
 #: splice margin of a replan and the time to publish
 START_MARGIN_NS = 100_000_000
+#: A window's plan must end this long before its splice instant [ns]: the splice margin
+#: of a replan and the time to publish (:class:`WindowFeed`)
+DUE_MARGIN_NS = 20_000_000
 
 
 @dataclass(frozen=True)
@@ -198,22 +202,64 @@ class WindowFeed:
     a chunk at its instant (in one thread the next window waited behind that wait, and on
     the 3 000-waypoint wave the window after it came late). ``cancelled()`` (a newer
     request) and :meth:`close` stop the plan at its next check.
+
+    Once the motion runs (:meth:`anchor`), the window in progress is due at its splice
+    instant, the commit point of the chunk before it, less :data:`DUE_MARGIN_NS`: that is
+    the deadline of its plan (``now_ns()``: the node's clock), as for a replan. A grid
+    refinement that would not end before it is skipped (the plan goes out within
+    ``reject_excess``, not late), and a plan still running at it stops with
+    PlanningStopped (not cancelled): the chunk would be late.
     """
 
     def __init__(self, plan: Callable[[StopCondition], Iterator[Chunk]],
-                 cancelled: Callable[[], bool], ahead: int) -> None:
+                 cancelled: Callable[[], bool], ahead: int,
+                 now_ns: Callable[[], int]) -> None:
         """Start planning at once."""
         self._closed = threading.Event()
         self._ready: queue.Queue = queue.Queue(maxsize=max(int(ahead), 1))
-        stop = StopCondition(cancelled=lambda: self._closed.is_set() or cancelled())
-        self._chunks = plan(stop)
+        self._now_ns = now_ns
+        self._deadline: Optional[float] = None  # of the window in progress
+        self._stop = StopCondition(cancelled=lambda: self._closed.is_set() or cancelled(),
+                                   due=lambda: self._deadline)
+        self._anchor: Optional[tuple[float, int]] = None  # (motion time, clock ns)
+        self._due: Optional[float] = None  # motion time of the splice of the window planned
+        self._stopped_at = -1  # the last stop chunk's index
+        self._lock = threading.Lock()
+        self._chunks = plan(self._stop)
         self._thread = threading.Thread(target=self._run, name='tlp_window_feed', daemon=True)
         self._thread.start()
+
+    def anchor(self, index: int, motion_time: float, t_ns: int) -> None:
+        """
+        Tell that chunk ``index`` went out and its committed part ends at ``t_ns``.
+
+        ``motion_time`` is that end's time in the motion. An anchor from before a stop
+        chunk is ignored: the arm rests at the stop for as long as it takes.
+        """
+        with self._lock:
+            if index > self._stopped_at:
+                self._anchor = (float(motion_time), int(t_ns))
+                self._set_deadline()
+
+    def _set_deadline(self) -> None:
+        """Bound the plan of the window in progress by its splice instant (holding the lock)."""
+        anchor, due = self._anchor, self._due
+        if anchor is None or due is None:
+            self._deadline = None
+            return
+        due_ns = anchor[1] + int(round((due - anchor[0]) * 1e9)) - DUE_MARGIN_NS
+        self._deadline = time.perf_counter() + (due_ns - self._now_ns()) * 1e-9
 
     def _run(self) -> None:
         """Plan every window; hand on each chunk, then the end or what the plan raised."""
         try:
             for chunk in self._chunks:
+                with self._lock:
+                    if chunk.stop:  # the next window starts from rest: the arm waits for it
+                        self._stopped_at, self._anchor, self._due = chunk.index, None, None
+                    else:  # the next window is spliced where this chunk's committed part ends
+                        self._due = chunk.start_time + chunk.commit_time
+                    self._set_deadline()
                 if not self._put((chunk, None)):
                     return
             self._put((None, None))

@@ -212,20 +212,38 @@ class TopicWorker:
             # the windows from the start, or on from rest where the chunk ``after`` ends
             return WindowFeed(lambda stop: plan_in_windows(
                 problem, settings.on_grid(), config.chunks.windows, stop, stopped_after=after),
-                lambda: self._stopping or superseded(), config.chunks.ahead_windows)
+                lambda: self._stopping or superseded(), config.chunks.ahead_windows,
+                self._now_ns)
 
         count = int(problem.grid.size)  # long_path_problem sets the grid
         windows = feed()
         queue, previous = ChunkQueue(config.chunks, points_left=count - 1), None
         stops: list[str] = []
+        late: Optional[int] = None  # a chunk late for its splice: go on from rest
         try:
             while True:
-                while queue.needs():
-                    chunk = windows.take()
-                    if chunk is None:
-                        queue.finished = True
-                    else:
-                        queue.add(chunk)
+                if late is not None:
+                    # the chunk in force runs to its end at rest; the windows go on from
+                    # rest there, planned ahead again before the arm moves on
+                    stops.append(f'chunk {late} was late for its splice: chunk '
+                                 f'{previous.index} ends at rest, the path goes on from there')
+                    self._logger.warning(f'{request.source}: {stops[-1]}')
+                    windows.close()
+                    windows = feed(previous)
+                    queue = ChunkQueue(config.chunks, points_left=count - 1 - previous.last)
+                    late = None
+                try:
+                    while queue.needs():
+                        chunk = windows.take()
+                        if chunk is None:
+                            queue.finished = True
+                        else:
+                            queue.add(chunk)
+                except PlanningStopped as stopped:
+                    if stopped.cancelled or previous is None:
+                        raise
+                    late = previous.index + 1  # its plan ran into its splice instant
+                    continue
                 if not queue.pending:
                     return
                 chunk = queue.pending.popleft()
@@ -250,18 +268,14 @@ class TopicWorker:
                 code = self._publish(request, planned, names, columns, arm, started,
                                      notes + stops, chunk=(chunk.index, chunk.final))
                 if code == LATE:
-                    # the chunk in force runs to its end at rest; the windows go on from
-                    # rest there, planned ahead again before the arm moves on
-                    stops.append(f'chunk {chunk.index} was late for its splice: chunk '
-                                 f'{previous.index} ends at rest, the path goes on from there')
-                    self._logger.warning(f'{request.source}: {stops[-1]}')
-                    windows.close()
-                    windows = feed(previous)
-                    queue = ChunkQueue(config.chunks, points_left=count - 1 - previous.last)
+                    late = chunk.index
                     continue
                 if code != 'SUCCESS':
                     return
                 previous, stops = chunk, []
+                if not chunk.final:  # the next window is due where this chunk's part ends
+                    windows.anchor(chunk.index, chunk.start_time + chunk.commit_time,
+                                   next_splice(self._motion, chunk).t_ns)
         except WindowFailed as failure:
             self._status(request, False, 'INFEASIBLE',
                          f'{failure}; the chunk in force ends at rest', started=started,
