@@ -153,22 +153,26 @@ def test_once_anchored_each_window_plans_against_its_splice_instant():
     import threading
     from tlp_planner_ros.online.chunks import DUE_MARGIN_NS, WindowFeed
     clock = [10_000_000_000]  # the node's clock [ns], frozen for the test
-    seen, go = {}, threading.Event()
+    seen = {}
+    began, go, stale, done = (threading.Event() for _ in range(4))
 
     def plan(stop):
         for index in range(5):
             seen[index] = stop.end()  # when window ``index`` begins
             if index == 3:
+                began.set()
                 go.wait(2.0)  # the caller anchors while window 3 plans
                 seen['anchored'] = stop.end()
             yield SimpleNamespace(index=index, start_time=1.0 * index, commit_time=0.5,
                                   stop=index == 4)
         seen['after stop'] = stop.end()
-        stop.check('window 5')
-        raise AssertionError('not stopped')
+        stale.wait(2.0)
+        seen['stale anchor'] = stop.end()
+        done.set()
 
     feed = WindowFeed(plan, lambda: False, ahead=10, now_ns=lambda: clock[0])
     assert [feed.take().index for _ in range(3)] == [0, 1, 2]
+    assert began.wait(2.0)
     assert seen[0] is None and seen[3] is None  # not anchored: the arm has not moved
     # chunk 0 went out; its part ends at motion time 0.5 s, 2 s from now on the clock
     before = time.perf_counter()
@@ -179,8 +183,11 @@ def test_once_anchored_each_window_plans_against_its_splice_instant():
     expected = before + 4.0 - DUE_MARGIN_NS * 1e-9
     assert abs(seen['anchored'] - expected) < 0.05, (seen['anchored'], expected)
     assert feed.take().stop
-    assert seen['after stop'] is None  # from rest after a stop: the arm waits for it
-    feed.anchor(3, 3.5, clock[0])  # an anchor from before the stop changes nothing
+    feed.anchor(3, 3.5, clock[0])  # from before the stop: the arm rests there, no deadline
+    stale.set()
+    assert done.wait(2.0)
+    assert seen['after stop'] is None and seen['stale anchor'] is None
+    assert feed.take() is None
     feed.close()
 
 
