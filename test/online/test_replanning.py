@@ -272,3 +272,31 @@ def test_a_replan_from_a_torque_saturated_state_is_not_refused_by_program_6():
                                  Settings(limits=limits, options=PlannerOptions(grid_points=250)))
     assert replanned.result.feasible, replanned.result.message
     assert replanned.result.verification.within(1e-3)
+
+
+def test_a_replan_infeasible_at_its_first_splice_point_is_spliced_later(
+        franka_motion, monkeypatch):
+    """The first splice point gives no plan: the next one along the motion does, said so."""
+    from tlp_planner_ros.online import replanning
+    robot, settings, result, motion, waypoints = franka_motion
+    real = replanning.plan_from_splice
+    tried = []
+
+    def infeasible_first(robot, splice, *args, **kwargs):
+        planned = real(robot, splice, *args, **kwargs)
+        tried.append(splice.t_ns)
+        if len(tried) == 1:
+            planned.result.feasible = False  # as a plan the old state cannot leave
+        return planned
+
+    monkeypatch.setattr(replanning, 'plan_from_splice', infeasible_first)
+    now_ns = int(0.2 * result.motion_time * 1e9)
+    # a clock 100 s behind the request: every plan is ready long before its splice instant
+    planned = replanning.plan_while_moving(
+        robot, motion, now_ns, 100_000_000, lambda q: waypoints, BoundaryState(), settings,
+        clock=lambda: now_ns - 100_000_000_000)
+    assert planned.result.feasible and len(tried) >= 2
+    assert planned.splice.t_ns == tried[-1] > tried[0] >= now_ns + 100_000_000
+    first = f'{(tried[0] - now_ns) * 1e-9:.3f} s: infeasible'
+    assert any(f'(earlier splice points after the request: {first}' in note
+               for note in planned.notes), planned.notes

@@ -1,5 +1,6 @@
 """Every published trajectory starts where the arm is: near the end, idle, later splices."""
 
+import re
 import time
 
 from conftest import (arrays, hermite, joint_path, PAPER_PARAMETERS, stamp_ns,
@@ -147,9 +148,11 @@ def test_a_replan_infeasible_at_its_splice_is_spliced_later(harness_factory):
     harness.publish(JointTrajectory, 'joint_path', joint_path([HARD_PATH[0], HARD_GOAL]))
     status = wait_status(statuses, 2)[1]
     assert status['code'] == 'SUCCESS', status
-    # on the old motion or at its end, whichever is the first with a plan
-    assert '(earlier splice points after the request: 0.5' in status['message'], status
-    assert 's: infeasible' in status['message'], status
+    # on the old motion or at its end, whichever is the first with a plan; the first splice
+    # point's plan is infeasible, or on a slow machine not ready before its instant (the
+    # infeasible case alone, with every plan in time: test/online/test_replanning.py)
+    assert re.search(r'\(earlier splice points after the request: 0\.5\d* s: '
+                     r'(infeasible|not ready in time)', status['message']), status
     assert status['splice_ns'] - sent_ns > 0.6e9
     second = trajectories.wait_for(lambda m: len(m) >= 2)[1]
     _assert_continues(motion, second)
