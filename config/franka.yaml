@@ -35,7 +35,7 @@ tlp_planner:
     max_waypoints: 10000
     ilm_steps: 10
     between_grid_points: true           # also hold the limits between grid points (false: at them only)
-    refine_rounds: 3                    # replan on a grid refined where the samples still exceed a limit by > 0.2 % (0: never)
+    refine_rounds: 3                    # replan on a refined grid, then add rows, where the samples exceed a limit by > 0.2 % (0: never)
     reject_excess: 0.05                 # a plan still over a limit by more than this on its samples is INFEASIBLE (0: warn only)
     oscillation_tolerance: 0.01
     interpolation_rate: 1000.0          # Hz: trajectory samples and the command stream

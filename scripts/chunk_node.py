@@ -14,7 +14,9 @@ run: the time from the request to the first chunk, the chunks, the points of the
 message, the chunks late for their splice (each a stop), the largest step where a
 controller switches from one chunk to the next
 (position, velocity, acceleration; quintic Hermite, as joint_trajectory_controller), the
-motion time and the wall time to the last chunk.
+motion time, the wall time to the last chunk, the largest use of a limit on the chunks'
+samples and how many chunks held their limits by rows at their samples (no time for a grid
+round).
 """
 
 import argparse
@@ -77,6 +79,13 @@ def main() -> None:
                 'late_chunks': sum(line['message'].count('was late for its splice')
                                    for line in lines),
                 'motion_time': end,
+                'largest_use': max((value for line in lines
+                                    for kind, value in (line['utilisation'] or {}).items()
+                                    if value is not None and kind != 'feedrate_overshoot'),
+                                   default=None),
+                'held_by_rows': sum('held by rows' in line['message'] for line in lines),
+                'grid_skipped': sum('refinement skipped' in line['message']
+                                    for line in lines),
                 'last_message': lines[-1]['message'][:160]}), flush=True)
         finally:
             harness.close()

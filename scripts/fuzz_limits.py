@@ -128,7 +128,8 @@ def main() -> None:
             counts['planned'] += 1
             counts['over 0.2 %'] += int(over > 2e-3)
             counts['over 1 %'] += int(over > 1e-2)
-            counts['refined'] += int('grid refined' in result.message)
+            counts['refined'] += int('grid refined' in result.message
+                                     or 'held by rows' in result.message)
             outcome[name] = {'excess': over, 'motion_time': result.motion_time,
                              'grid_points': result.grid_points, 'planning_time': elapsed}
         if any(isinstance(value, str) and value.startswith('error: sample_rate')

@@ -257,3 +257,33 @@ def test_a_plan_that_ends_early_cancels_its_evaluation_between_grid_points():
     planned = solve_tlp(model, ParameterBoundary(), between=evaluate)
     assert planned.feasible and planned.objectives['rows_between_points'] >= 0
     assert len(seen) == 1 and seen[0]()  # the plan used it, then ended
+
+
+def test_the_rows_at_given_points_are_those_between_grid_points_there():
+    """BetweenGridPoints.at at points that build checks: the same rows, the costly ones too."""
+    from tlp_planner_ros.core.cases import franka_case
+    from tlp_planner_ros.core.planner import build_constraints
+    problem = franka_case(120)
+    constraints = build_constraints(problem)
+    grid = problem.path.default_grid(problem.grid_points)
+    between = BetweenGridPoints.build(problem.path, constraints, grid, time_scale=2.0)
+    costly = between.sets[1]  # the torque rows, at the quarter points only
+    s = grid[costly.interval] + costly.theta * np.diff(grid)[costly.interval]
+    at = BetweenGridPoints.at(problem.path, constraints, grid, s, time_scale=2.0)
+    assert at.second_labels == between.second_labels
+    assert at.third_labels == between.third_labels
+    np.testing.assert_array_equal(at.sets[1].interval, costly.interval)
+    np.testing.assert_allclose(at.sets[1].theta, costly.theta, rtol=0, atol=1e-12)
+    for name in ('n', 'm', 'g', 'r', 's3', 't', 'f', 'wa', 'wb', 'wc'):
+        np.testing.assert_allclose(getattr(at.sets[1], name), getattr(costly, name),
+                                   rtol=1e-9, atol=1e-12, err_msg=name)
+    # the kinematic rows there too: build's at those fractions, the same points
+    kinematic = between.sets[0]
+    pick = np.isin(kinematic.theta, (0.25, 0.75))
+    np.testing.assert_allclose(at.sets[0].a_max, kinematic.a_max[pick], rtol=1e-9)
+    np.testing.assert_allclose(at.sets[0].n, kinematic.n[pick], rtol=1e-9, atol=1e-12)
+    # and a point off every fraction is checked where it is
+    off = np.array([grid[3] + 0.92 * (grid[4] - grid[3])])
+    single = BetweenGridPoints.at(problem.path, constraints, grid, off)
+    assert single.sets[0].interval.tolist() == [3]
+    assert single.sets[0].theta == pytest.approx([0.92], abs=1e-12)

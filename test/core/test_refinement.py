@@ -1,10 +1,11 @@
 """
-Grid refinement where the samples still exceed a limit (``planner._refined``).
+Refinement where the samples still exceed a limit (``planner._refined``, ``refinement``).
 
 The programs hold the limits at the grid points and at fractions of every interval; what
 lies between shows only on the samples. Where they exceed a limit by more than
 ``PlannerOptions.refine_tolerance``, the planner splits the intervals there and plans
-again.
+again (a grid round), or, where that would not end before the deadline, adds the rows at
+those samples to the last program and solves it again (a cut round).
 """
 
 from dataclasses import replace
@@ -13,12 +14,13 @@ import time
 import numpy as np
 import pytest
 
-from tlp_planner_ros.core import planner as planner_module
+from tlp_planner_ros.core import planner as planner_module, refinement
 from tlp_planner_ros.core.cases import butterfly_case
 from tlp_planner_ros.core.limits import Limits
 from tlp_planner_ros.core.paths.spline import SplinePath
-from tlp_planner_ros.core.planner import plan, PlannerOptions, REFINE_SPLIT, refined_grid
+from tlp_planner_ros.core.planner import plan, PlannerOptions
 from tlp_planner_ros.core.problem import PlanningProblem
+from tlp_planner_ros.core.refinement import REFINE_SPLIT, refined_grid
 from tlp_planner_ros.core.stopping import PlanningStopped, StopCondition
 from tlp_planner_ros.core.verify import excess, sample_excess, verify
 
@@ -177,7 +179,7 @@ def test_a_round_stopped_or_refused_returns_the_plan_so_far(monkeypatch):
     monkeypatch.setattr(planner_module, '_plan_on', refused_after_the_first)
     result = plan(_hook_problem())
     assert result.feasible and result.grid_points == 50
-    assert '(refinement stopped: path: joint axis0 reaches 2' in result.message
+    assert '(grid refinement stopped: path: joint axis0 reaches 2' in result.message
 
 
 class _TimeLeft(StopCondition):
@@ -193,31 +195,84 @@ class _TimeLeft(StopCondition):
 
 
 @pytest.mark.parametrize('left', [1e-4, 60.0])
-def test_a_round_starts_only_with_time_for_it_before_the_deadline(monkeypatch, left):
-    """Too little time left for a round: the first plan at once; plenty: refined."""
+def test_a_grid_round_starts_only_with_time_for_it_before_the_deadline(monkeypatch, left):
+    """Too little time left for a grid round: a cut round on the grid as given; plenty: refined."""
     seen = []
     plan_on = planner_module._plan_on
     stop = _TimeLeft(left)
 
     def recorded(problem, options, round_stop, grid, reference, started):
         seen.append(round_stop)
-        result = plan_on(problem, options, round_stop, grid, reference, started)
+        planned = plan_on(problem, options, round_stop, grid, reference, started)
         object.__setattr__(stop, 'short', True)  # after the first plan
-        return result
+        return planned
 
     monkeypatch.setattr(planner_module, '_plan_on', recorded)
     result = plan(_hook_problem(), stop=stop)
     assert result.feasible, result.message
     if left < 1.0:
+        # no second plan: the rows at the samples over the tolerance, on the 50 points
         assert len(seen) == 1 and result.grid_points == 50
-        assert '(refinement skipped: it would not end before the deadline)' in result.message
+        assert 'limits held by rows at' in result.message and 'grid refined' not in result.message
+        assert result.verification.within(PlannerOptions().refine_tolerance)
         return
     assert len(seen) >= 2 and result.grid_points > 50
     # a round's own deadline leaves the caller a fifth of the time that was left
     for round_stop in seen[1:]:
         assert round_stop.deadline == pytest.approx(
-            stop.deadline - planner_module.REFINE_RESERVE * left, abs=1e-9)
+            stop.deadline - refinement.REFINE_RESERVE * left, abs=1e-9)
         assert round_stop.cancelled is stop.cancelled
+
+
+def test_without_time_for_a_grid_round_or_rows_to_add_the_refinement_is_skipped(monkeypatch):
+    """A plan with no last program to add rows to (None) and no time: the first plan, said why."""
+    plan_on = planner_module._plan_on
+    stop = _TimeLeft(1e-4)
+
+    def without_rows(problem, options, round_stop, grid, reference, started):
+        planned, _ = plan_on(problem, options, round_stop, grid, reference, started)
+        object.__setattr__(stop, 'short', True)
+        return planned, None
+
+    monkeypatch.setattr(planner_module, '_plan_on', without_rows)
+    result = plan(_hook_problem(), stop=stop)
+    assert result.feasible and result.grid_points == 50
+    assert '(grid refinement skipped: it would not end before the deadline)' in result.message
+    assert result.verification.acceleration > 1.004  # as planned
+
+
+def test_a_cut_round_is_one_program_on_the_grid_as_given(monkeypatch):
+    """The rows at the samples: one more solve, the same grid, the first plan's motion."""
+    problem = _hook_problem()
+    first = plan(problem, UNREFINED)
+    held = plan(problem, stop=_short_after_the_first_plan(monkeypatch))
+    assert held.feasible, held.message
+    assert held.grid_points == 50 and np.array_equal(held.grid, first.grid)
+    assert excess(first.verification) > 4e-3 >= 2e-3 >= excess(held.verification)
+    # the hook's first plan and the cut round's differ by the rows at the samples only
+    assert held.motion_time == pytest.approx(first.motion_time, rel=2e-3)
+    added = held.solves[len(first.solves):]
+    assert added and all(record.name.startswith('rows between grid points')
+                         for record in added)
+    assert held.stage_times['refinement'] > 0.0
+    assert f'in {held.planning_time * 1e3:.1f} ms' in held.message
+    # still a motion along the path that ends at rest
+    np.testing.assert_allclose(held.trajectory.q[-1], HOOK[-1], atol=1e-9)
+    np.testing.assert_allclose(held.trajectory.qd[-1], 0.0, atol=1e-9)
+
+
+def _short_after_the_first_plan(monkeypatch) -> StopCondition:
+    """Return a stop condition with too little time left for a grid round after one plan."""
+    stop = _TimeLeft(1e-4)
+    plan_on = planner_module._plan_on
+
+    def first_then_short(problem, options, round_stop, grid, reference, started):
+        planned = plan_on(problem, options, round_stop, grid, reference, started)
+        object.__setattr__(stop, 'short', True)
+        return planned
+
+    monkeypatch.setattr(planner_module, '_plan_on', first_then_short)
+    return stop
 
 
 def test_a_reference_profile_is_kept_on_the_first_grid_points(monkeypatch):

@@ -8,7 +8,7 @@ is not an exception but a :class:`PlanResult` with ``feasible = False`` and a re
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import time
 from typing import Any, Callable, Optional
 
@@ -23,6 +23,8 @@ from .limits import LIMIT_KINDS
 from .problem import PlanningProblem
 from .programs.boundary import check_joint_states, check_within_limits, parameter_boundary
 from .programs.grid import GridModel, ParameterBoundary
+from .refinement import (grid_may_grow, grid_round_fits, REFINE_ROUNDS, refined_grid,
+                         round_stop)
 from .solvers import SolverOptions
 from .stopping import PlanningStopped, StopCondition
 from .timing.oscillation import Plateau, remove_oscillations, tangential_limits
@@ -43,19 +45,6 @@ MIN_GRID_POINTS = 4
 MAX_SAMPLES = 5_000_000
 # A limit exceeded on the samples by more than this fraction is named in the message.
 LIMIT_WARNING = 1e-2
-# Grid refinement (PlannerOptions.refine_rounds): this many rounds by default, each
-# splitting the intervals around the samples over the tolerance (and their neighbours)
-# into REFINE_SPLIT, as long as the grid stays within REFINE_GROWTH times its first size
-# (or REFINE_EXTRA points more, for small grids).
-REFINE_ROUNDS = 3
-REFINE_SPLIT = 4
-REFINE_GROWTH = 2.0
-REFINE_EXTRA = 250
-# With a deadline, a round starts only if REFINE_MARGIN times its estimated time (the last
-# plan's, per grid point) fits in all but REFINE_RESERVE of the time left, and stops when
-# only that reserve is left.
-REFINE_MARGIN = 1.5
-REFINE_RESERVE = 0.2
 
 
 class TooManySamples(ValueError):
@@ -92,8 +81,9 @@ class PlannerOptions:
     ``refine_rounds``: where the samples still exceed a limit by more than
     ``refine_tolerance`` (a path feature narrower than the checks between grid points, a
     bulge between them at slow feeds), plan again on a grid with those intervals split, up
-    to this many times; only when the limits are held between grid points (TLP with
-    ``between_grid_points``), so that the baselines show their raw profile.
+    to this many times, then add rows at those samples to the last program, up to this
+    many times (:mod:`.refinement`); only when the limits are held between grid points
+    (TLP with ``between_grid_points``), so that the baselines show their raw profile.
     ``refine_max_points`` caps the refined grid (None: :data:`MAX_GRID_POINTS`; the node
     passes its ``max_grid_points``). ``reject_excess``: with the limits held
     between grid points, a plan whose samples still exceed a limit by more than this
@@ -360,10 +350,10 @@ def plan(problem: PlanningProblem, options: PlannerOptions = PlannerOptions(),
     check_joint_states(problem.limits, problem.start, problem.goal)
     grid = problem_grid(problem, options)
     reference = _reference(problem, grid)
-    result = _plan_on(problem, options, stop, grid, reference, started)
+    result, tighten = _plan_on(problem, options, stop, grid, reference, started)
     if options.held_between_grid_points:
         if options.refine_rounds:
-            result = _refined(problem, options, stop, result, reference,
+            result = _refined(problem, options, stop, result, tighten, reference,
                               options.refine_rounds, started)
         if options.reject_excess is not None:
             _reject_excess(result, options.reject_excess)
@@ -395,10 +385,21 @@ def _reject_excess(result: PlanResult, allowed: float) -> None:
         'limits')
 
 
+#: Holds a plan's limits at path parameters too: (s, stop) -> (profile, J*), or None when
+#: nothing changed (a cut round of :func:`_refined`)
+Tighten = Callable[[np.ndarray, Optional[StopCondition]], Optional[tuple[Profile, float]]]
+
+
 def _plan_on(problem: PlanningProblem, options: PlannerOptions,
              stop: Optional[StopCondition], grid: np.ndarray,
-             reference: Optional[np.ndarray], started: float) -> PlanResult:
-    """Plan on ``grid`` (validated), timed from ``started``: the pipeline of :func:`plan`."""
+             reference: Optional[np.ndarray], started: float
+             ) -> tuple[PlanResult, Optional[Tighten]]:
+    """
+    Plan on ``grid`` (validated), timed from ``started``: the pipeline of :func:`plan`.
+
+    Also returns how to hold the plan's limits at more points (TLP with the rows between
+    grid points; else None).
+    """
     stages: dict[str, float] = {}
     geometry = problem.path.evaluate(grid)
     for name in ('q', 'dq', 'ddq', 'dddq'):
@@ -451,8 +452,27 @@ def _plan_on(problem: PlanningProblem, options: PlannerOptions,
     if not outcome.feasible:
         result.message = outcome.report.message()
         result.planning_time = time.perf_counter() - started
-        return result
-    rest = outcome.profile.rest_interval()
+        return result, None
+    tightening = outcome.tightening
+
+    def tighten(s: np.ndarray, round_stop: Optional[StopCondition]
+                ) -> Optional[tuple[Profile, float]]:
+        points = BetweenGridPoints.at(problem.path, constraints, grid, s, time_scale=scale)
+        profile = tightening.at(points, round_stop)
+        if profile is None:
+            return None
+        return profile.time_scaled(1.0 / scale), tightening.solution.objective / scale
+    held = between is not None and tightening is not None
+    return (_finish(problem, options, stop, result, outcome.profile, started),
+            tighten if held else None)
+
+
+def _finish(problem: PlanningProblem, options: PlannerOptions,
+            stop: Optional[StopCondition], result: PlanResult, profile: Profile,
+            started: float) -> PlanResult:
+    """Time, sample and verify the programs' ``profile`` into ``result`` (from ``started``)."""
+    grid, stages = result.grid, result.stage_times
+    rest = profile.rest_interval()
     if rest is not None:
         # an optimum of the linearised programs that comes to rest inside the path: the
         # linearisation at a near-zero point (a <= 3 lambda) holds it there
@@ -479,10 +499,10 @@ def _plan_on(problem: PlanningProblem, options: PlannerOptions,
         if (remove and limits.feedrate is not None and np.isfinite(jerk)
                 and np.isfinite(acceleration)):
             timeline, result.plateaus = remove_oscillations(
-                outcome.profile, problem.path, limits, options.oscillation_tolerance,
+                profile, problem.path, limits, options.oscillation_tolerance,
                 options.plateau_min_length, cruise_rate=options.sample_rate, robot=problem.robot)
         else:
-            timeline = Timeline.from_profile(outcome.profile)
+            timeline = Timeline.from_profile(profile)
     except ProfileStops as error:  # a stop rest_interval did not see: no input error
         result.feasible = False
         result.message = (f'infeasible: the planned {error}, so the goal is never reached '
@@ -491,13 +511,13 @@ def _plan_on(problem: PlanningProblem, options: PlannerOptions,
         return result
     result.timeline = timeline
     result.path = problem.path
-    result.profile = outcome.profile
+    result.profile = profile
     samples = int(np.floor(timeline.duration * options.sample_rate)) + 2
     if samples > options.max_samples:
         raise TooManySamples(
             f'sample_rate: {timeline.duration:.1f} s of motion at {options.sample_rate:g} Hz '
             f'would be {samples:.3g} samples (at most {options.max_samples})'
-            f'{_slowest_stretch(outcome.profile, grid)}; lower the rate or split the path',
+            f'{_slowest_stretch(profile, grid)}; lower the rate or split the path',
             timeline.duration, options.sample_rate, samples, options.max_samples)
     result.trajectory = sample(timeline, problem.path, options.sample_rate,
                                options.sample_offset)
@@ -523,109 +543,109 @@ def _planned_message(result: PlanResult, refinement: str = '') -> str:
             f'{refinement}{_excess_note(result.verification)}')
 
 
-def refined_grid(grid: np.ndarray, s: np.ndarray, split: int = REFINE_SPLIT
-                 ) -> tuple[np.ndarray, int]:
-    """
-    Return ``grid`` with the intervals around the parameters ``s`` split into ``split``.
-
-    The interval of each s and its two neighbours are split (a feature at an interval's
-    end shows on both sides); every point of ``grid`` stays, exactly. Also returns how
-    many intervals were split.
-    """
-    last = grid.size - 2
-    interval = np.clip(np.searchsorted(grid, s, side='right') - 1, 0, last)
-    marked = np.zeros(grid.size - 1, dtype=bool)
-    for shift in (-1, 0, 1):
-        marked[np.clip(interval + shift, 0, last)] = True
-    start, length = grid[:-1][marked], np.diff(grid)[marked]
-    inserted = start[:, None] + length[:, None] * (np.arange(1, split) / split)
-    return np.sort(np.concatenate([grid, inserted.ravel()])), int(marked.sum())
-
-
 def _refined(problem: PlanningProblem, options: PlannerOptions,
-             stop: Optional[StopCondition], result: PlanResult,
+             stop: Optional[StopCondition], result: PlanResult, tighten: Optional[Tighten],
              reference: Optional[np.ndarray], rounds: int, started: float) -> PlanResult:
     """
-    Plan again on refined grids while the samples exceed a limit (``options.refine_rounds``).
+    Hold the limits at the samples that exceed them: grid rounds, then cut rounds.
 
-    ``result`` is the plan on the first grid and ``reference`` the problem's reference
-    profile on it (validated), carried to every refined grid.
-
-    The programs hold the limits at the grid points and at fractions of every interval
-    (:mod:`.between`); a path feature narrower than those checks, or a bulge between them,
-    shows only on the samples (fuzzed problems: 26.8 x a jerk limit on a 2-axis corner;
-    0.2-0.6 % on 7 of 60 random 2-axis splines of 50-500 points). Each round
-    splits the intervals around the samples over ``options.refine_tolerance``
-    (:func:`refined_grid`) of the last plan and plans again (a round can be worse than the
-    one before and the next better: new features of the profile show at first); the plan
-    that exceeds its limits least is returned. It stops when nothing is over the tolerance,
-    after ``rounds`` rounds, when a plan fails or its new grid points are refused (a joint
-    outside its position limits between the old points), when the grid would outgrow
-    :data:`REFINE_GROWTH` times its first size (and :data:`REFINE_EXTRA` more points), or
-    before a deadline (the best plan so far is returned, with time left to use it:
-    :data:`REFINE_RESERVE`; a cancel request still raises).
+    ``result`` is the plan on the first grid, ``tighten`` how to hold its limits at more
+    points (None: no cut rounds), and ``reference`` the problem's reference profile on its
+    grid (validated), carried to every refined grid. While the samples exceed a limit by
+    more than ``options.refine_tolerance``, up to ``rounds`` grid rounds run as long as the
+    grid may grow and each fits the deadline (:mod:`.refinement`; a round can be worse
+    than the one before and the next better: new features of the profile show at first);
+    then up to ``rounds`` cut rounds on the plan that exceeds its limits least, while they
+    lower its excess. That plan is returned. A grid round whose plan fails or whose new
+    grid points are refused (a joint outside its position limits between the old points)
+    ends the grid rounds; a deadline ends all of them (the best plan so far is returned,
+    with time left to use it; a cancel request still raises).
     """
     first_points = result.grid_points
-    best = current = result
-    tried, split = 0, 0
+    most = min(options.refine_max_points or MAX_GRID_POINTS, MAX_GRID_POINTS)
+    best, best_tighten = result, tighten
+    current = result
+    grid_rounds = cut_rounds = cut_points = split = 0
     stopped = ''
-    while tried < rounds and current.feasible and current.trajectory is not None:
-        worst = excess(current.verification)
-        if not worst > options.refine_tolerance:
-            break
-        over = sample_excess(current.trajectory, problem.limits, problem.robot)
-        grid, marked = refined_grid(current.grid,
-                                    current.trajectory.s[over > options.refine_tolerance])
-        if grid.size > min(max(REFINE_GROWTH * first_points, first_points + REFINE_EXTRA),
-                           options.refine_max_points or MAX_GRID_POINTS, MAX_GRID_POINTS):
-            break
-        round_stop = stop
-        end = stop.end() if stop is not None else None
-        if end is not None:
-            # a round must not eat the time the caller needs for the plan it has (a replan
-            # published after its splice instant is lost): it starts only if it should end
-            # well before the deadline, and stops a fifth of the time left before it
-            remaining = stop.remaining()
-            needed = REFINE_MARGIN * current.planning_time * grid.size / current.grid_points
-            if needed > (1.0 - REFINE_RESERVE) * remaining:
-                stopped = ' (refinement skipped: it would not end before the deadline)'
+    try:
+        while grid_rounds < rounds and _over(current, options):
+            over = sample_excess(current.trajectory, problem.limits, problem.robot)
+            grid, marked = refined_grid(current.grid,
+                                        current.trajectory.s[over > options.refine_tolerance])
+            if not grid_may_grow(grid.size, first_points, most):
                 break
-            round_stop = StopCondition(deadline=end - REFINE_RESERVE * remaining,
-                                       cancelled=stop.cancelled)
-        carried = None
-        if reference is not None:  # on the first grid's points, unknown on the new ones
-            carried = np.full(grid.size, np.nan)
-            carried[np.searchsorted(grid, result.grid)] = reference
-        try:
-            current = _plan_on(problem, options, round_stop, grid, carried,
-                               time.perf_counter())
-        except PlanningStopped as error:
-            if error.cancelled:
-                raise
-            stopped = ' (refinement stopped before the deadline)'
-            break
-        except ValueError as error:  # the first plan stands; say why there is no better
-            stopped = f' (refinement stopped: {error})'
-            break
-        tried, split = tried + 1, split + marked
-        if current.feasible and excess(current.verification) < excess(best.verification):
-            best = current
-    if not tried and not stopped:
+            if not grid_round_fits(stop, current.planning_time, current.grid_points,
+                                   grid.size):
+                stopped = ' (grid refinement skipped: it would not end before the deadline)'
+                break
+            carried = None
+            if reference is not None:  # on the first grid's points, NaN on the new ones
+                carried = np.full(grid.size, np.nan)
+                carried[np.searchsorted(grid, result.grid)] = reference
+            try:
+                current, tighten = _plan_on(problem, options, round_stop(stop), grid,
+                                            carried, time.perf_counter())
+            except ValueError as error:  # the first plan stands; say why there is no better
+                stopped = f' (grid refinement stopped: {error})'
+                break
+            grid_rounds, split = grid_rounds + 1, split + marked
+            if current.feasible and excess(current.verification) < excess(best.verification):
+                best, best_tighten = current, tighten
+        while cut_rounds < rounds and best_tighten is not None and _over(best, options):
+            over = sample_excess(best.trajectory, problem.limits, problem.robot)
+            exceeding = best.trajectory.s[over > options.refine_tolerance]
+            held = _held_at(problem, options, stop, best, best_tighten, exceeding)
+            cut_rounds += 1
+            if (held is None or not held.feasible
+                    or not excess(held.verification) < excess(best.verification)):
+                break  # the rows at the samples lower nothing
+            best, cut_points = held, cut_points + exceeding.size
+    except PlanningStopped as error:
+        if error.cancelled:
+            raise
+        stopped = ' (refinement stopped before the deadline)'
+    if not (grid_rounds or cut_rounds or stopped):
         return result
     # the whole wait, every round included, but the returned plan's own verification
     elapsed = time.perf_counter() - started
     best.stage_times['refinement'] = elapsed - result.planning_time
     best.planning_time = elapsed - best.stage_times.get('verification', 0.0)
+    tolerance = f'{options.refine_tolerance:g}'
     note = ''
-    if best is not result:
-        note = (f', grid refined where the samples exceeded a limit by more than '
-                f'{options.refine_tolerance:g} ({tried} round(s), {split} intervals split, '
-                f'{first_points} -> {best.grid_points} points)')
-    elif tried:
-        note = (f', no plan on a grid refined where the samples exceed a limit ({tried} '
-                f'round(s), {split} intervals split) exceeded them less')
+    if best.grid_points != first_points:
+        note += (f', grid refined where the samples exceeded a limit by more than {tolerance} '
+                 f'({grid_rounds} round(s), {split} intervals split, {first_points} -> '
+                 f'{best.grid_points} points)')
+    if cut_points:
+        note += (f', limits held by rows at {cut_points} sample(s) that exceeded them by more '
+                 f'than {tolerance} ({cut_rounds} round(s))')
+    if best is result and (grid_rounds or cut_rounds):
+        note = (f', no plan held the limits better at the samples that exceed them '
+                f'({grid_rounds} round(s) on a refined grid, {split} intervals split; '
+                f'{cut_rounds} with rows at the samples)')
     best.message = _planned_message(best, note + stopped) if best.feasible else best.message
     return best
+
+
+def _over(result: PlanResult, options: PlannerOptions) -> bool:
+    """Return True for a plan whose samples exceed a limit by more than the tolerance."""
+    return (result.feasible and result.trajectory is not None
+            and excess(result.verification) > options.refine_tolerance)
+
+
+def _held_at(problem: PlanningProblem, options: PlannerOptions,
+             stop: Optional[StopCondition], current: PlanResult, tighten: Tighten,
+             s: np.ndarray) -> Optional[PlanResult]:
+    """Return ``current`` with its limits held at the path parameters ``s`` (a cut round)."""
+    mark = time.perf_counter()
+    within = round_stop(stop)
+    held = tighten(s, within)
+    if held is None:
+        return None
+    profile, objective = held
+    again = replace(current, stage_times=dict(current.stage_times), plateaus=[], message='',
+                    objectives=dict(current.objectives, J_star=objective))
+    return _finish(problem, options, within, again, profile, mark)
 
 
 def _excess_note(check: Verification) -> str:

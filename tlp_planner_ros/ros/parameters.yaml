@@ -113,8 +113,8 @@ between_grid_points:
 refine_rounds:
   type: int
   default_value: {from: core.planner.PlannerOptions.refine_rounds}
-  description: 'rounds of grid refinement where the samples still exceed a limit by more
-    than 0.2 % (method tlp with between_grid_points; 0: plan on the grid as given)'
+  description: 'rounds each of grid refinement and of rows at the samples where they exceed
+    a limit by more than 0.2 % (method tlp with between_grid_points; 0: none)'
   validation: {bounds: [0, 10]}
 reject_excess:
   type: double

@@ -13,20 +13,22 @@ from typing import Optional
 
 import numpy as np
 
-from .profiles import split_third, stops
+from .profiles import profile_of, split_third, stops
 from .runner import Runner
 from .safeguards import floored
 from ..constraints.between import BetweenGridPoints
 from ..programs.floors import FLOOR_LABEL
 from ..programs.program import LinearProgram
 from ..solvers import LpSolution
+from ..stopping import StopCondition
+from ..timing.profile import Profile
 
 
 def between_grid_points(runner: Runner, between: Optional[BetweenGridPoints],
                         lp: LinearProgram, result: LpSolution, passes: int = 1
-                        ) -> tuple[LpSolution, int]:
+                        ) -> tuple[LinearProgram, LpSolution, int]:
     """
-    Return ``result`` with the limits held between grid points too, and the rows added.
+    Return the program with the rows added, ``result`` with them held, and their count.
 
     Each pass adds the rows :meth:`.constraints.between.BetweenGridPoints.cuts` finds the
     profile violates and solves the program again, warm started from the last basis with
@@ -45,7 +47,7 @@ def between_grid_points(runner: Runner, between: Optional[BetweenGridPoints],
     excludes floor rows.
     """
     if between is None:
-        return result, _cut_rows(lp)
+        return lp, result, _cut_rows(lp)
     model = runner.model
     for attempt in range(1, passes + 1):
         extended, fresh = with_cuts(between, lp, *split_third(model, result.x))
@@ -63,7 +65,38 @@ def between_grid_points(runner: Runner, between: Optional[BetweenGridPoints],
                 break
             extended, tighter, _ = found
         lp, result = extended, tighter
-    return result, _cut_rows(lp)
+    return lp, result, _cut_rows(lp)
+
+
+class Tightening:
+    """
+    A plan's last program and its solution, to hold its limits at more points afterwards.
+
+    The planner checks the samples of the plan, which fall between the fractions of the
+    intervals the rows between grid points hold (:mod:`..constraints.between`); where a
+    sample exceeds a limit, :meth:`at` adds the rows at those samples' points and solves
+    the program again as a pass of :func:`between_grid_points` does, warm started, instead
+    of planning again on a refined grid.
+    """
+
+    def __init__(self, runner: Runner, lp: LinearProgram, solution: LpSolution) -> None:
+        """Keep the runner (its warm start), the last program and its solution."""
+        self.runner, self.lp, self.solution = runner, lp, solution
+
+    def at(self, points: BetweenGridPoints, stop: Optional[StopCondition]
+           ) -> Optional[Profile]:
+        """
+        Return the profile with the limits held at ``points`` too, None if nothing changed.
+
+        ``points`` are on the program's time scale; ``stop`` bounds the solve
+        (PlanningStopped). A solve that fails keeps the last solution (None).
+        """
+        self.runner.stop = stop
+        lp, result, _ = between_grid_points(self.runner, points, self.lp, self.solution)
+        if result is self.solution:
+            return None
+        self.lp, self.solution = lp, result
+        return profile_of(self.runner.model, result, lp)
 
 
 def _cut_rows(lp: LinearProgram) -> int:

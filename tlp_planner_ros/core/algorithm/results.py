@@ -9,7 +9,7 @@ could not be met, where along the path, and at which step.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Callable, Optional
+from typing import Any, Callable, Optional
 
 import numpy as np
 
@@ -94,6 +94,8 @@ class ProfileResult:
     ilm_steps: int = 0
     objectives: dict[str, float] = field(default_factory=dict)
     solves: list[SolveRecord] = field(default_factory=list)
+    #: the last program, to hold the limits at more points (:class:`.cuts.Tightening`)
+    tightening: Optional[Any] = field(default=None, repr=False, compare=False)
 
     @property
     def feasible(self) -> bool:

@@ -29,7 +29,7 @@ from typing import Any, Callable, Optional
 
 import numpy as np
 
-from .cuts import between_grid_points, with_cuts
+from .cuts import between_grid_points, Tightening, with_cuts
 from .profiles import nearly_stops, profile_of, split_third
 from .results import ProfileResult
 from .runner import Runner
@@ -182,13 +182,14 @@ def _after_seven(runner: Runner, boundary: ParameterBoundary, lam7: np.ndarray,
     # the profile at zero
     lp10, star = without_stops(runner, boundary, lam7, lp10, star)
     # a re-linearised program has none of the rows found at (7)'s profile: more passes
-    star, objectives['rows_between_points'] = between_grid_points(
+    lp10, star, objectives['rows_between_points'] = between_grid_points(
         runner, between, lp10, star, passes=1 if star is first else 3)
     if points_only and nearly_stops(model, star, lp10, policy.zero_fraction):
         return None
     objectives['J_star'] = star.objective
     return ProfileResult(method='tlp', profile=profile_of(model, star, lp10),
-                         objectives=objectives, solves=runner.solves)
+                         objectives=objectives, solves=runner.solves,
+                         tightening=Tightening(runner, lp10, star))
 
 
 def _incremental(runner: Runner, boundary: ParameterBoundary, ilm_steps: int,
@@ -230,11 +231,12 @@ def _incremental(runner: Runner, boundary: ParameterBoundary, ilm_steps: int,
         lp11, star = without_stops(runner, scaled, np.maximum(lam, bar0.x[:model.points]),
                                    lp11, star)
         previous = split_third(model, star.x)[0]
-    star, objectives['rows_between_points'] = between_grid_points(runner, between.value(),
-                                                                  lp11, star)
+    lp11, star, objectives['rows_between_points'] = between_grid_points(
+        runner, between.value(), lp11, star)
     objectives['J_star'] = star.objective
     return ProfileResult(method='tlp', profile=profile_of(model, star, lp11),
-                         ilm_steps=ilm_steps, objectives=objectives, solves=runner.solves)
+                         ilm_steps=ilm_steps, objectives=objectives, solves=runner.solves,
+                         tightening=Tightening(runner, lp11, star))
 
 
 def boundary_linearisation(model: GridModel, previous: np.ndarray,

@@ -193,18 +193,48 @@ class BetweenGridPoints:
         h = np.diff(grid)
         every = np.union1d(np.asarray(fractions, dtype=float),
                            np.asarray(costly_fractions, dtype=float))
+
+        def block_of(intervals: np.ndarray) -> _Block:
+            interval = np.repeat(intervals, every.size)
+            theta = np.tile(every, intervals.size)
+            return _evaluate_block(path, constraints, grid, interval, theta,
+                                   (np.isin(theta, fractions), np.isin(theta, costly_fractions)))
+
         blocks = []
         for first in range(0, h.size, BLOCK_INTERVALS):
             if cancelled is not None and cancelled():
                 return None
-            blocks.append(_evaluate_block(path, constraints, grid, h,
-                                          np.arange(first, min(first + BLOCK_INTERVALS, h.size)),
-                                          every, fractions, costly_fractions))
-        second_labels, third_labels = blocks[0].second_labels, blocks[0].third_labels
+            blocks.append(block_of(np.arange(first, min(first + BLOCK_INTERVALS, h.size))))
         if not all(_same_layout(block, blocks[0]) for block in blocks[1:]):
             # a constraint whose rows depend on where it is evaluated: all at once
-            blocks = [_evaluate_block(path, constraints, grid, h, np.arange(h.size), every,
-                                      fractions, costly_fractions)]
+            blocks = [block_of(np.arange(h.size))]
+        return cls._of_blocks(grid, blocks, tolerance, time_scale)
+
+    @classmethod
+    def at(cls, path: Path, constraints: Sequence[Constraint], grid: np.ndarray,
+           s: np.ndarray, tolerance: float = TOLERANCE, time_scale: float = 1.0
+           ) -> 'BetweenGridPoints':
+        """
+        Evaluate every constraint (the costly ones too) at the path parameters ``s``.
+
+        ``s`` lies inside the grid (a point on a grid point counts at the start of its
+        interval); :meth:`cuts` then checks a profile exactly there: at the samples of a plan
+        that exceed a limit between the fractions :meth:`build` checks (the 3 000-waypoint
+        wave: 0.23 % over an acceleration limit at 0.92 of an interval).
+        """
+        grid = np.asarray(grid, dtype=float)
+        s = np.asarray(s, dtype=float)
+        interval = np.clip(np.searchsorted(grid, s, side='right') - 1, 0, grid.size - 2)
+        theta = np.clip((s - grid[interval]) / np.diff(grid)[interval], 0.0, 1.0)
+        every = np.ones(s.size, dtype=bool)
+        block = _evaluate_block(path, constraints, grid, interval, theta, (every, every))
+        return cls._of_blocks(grid, [block], tolerance, time_scale)
+
+    @classmethod
+    def _of_blocks(cls, grid: np.ndarray, blocks: list['_Block'], tolerance: float,
+                   time_scale: float) -> 'BetweenGridPoints':
+        """Join evaluated blocks (of one layout) into point sets, bounds time-scaled."""
+        second_labels, third_labels = blocks[0].second_labels, blocks[0].third_labels
         sets = []
         for group in range(2):
             parts = [block.groups[group] for block in blocks]
@@ -338,13 +368,15 @@ class _Block:
 
 
 def _evaluate_block(path: Path, constraints: Sequence[Constraint], grid: np.ndarray,
-                    h: np.ndarray, intervals: np.ndarray, every: np.ndarray,
-                    fractions: Sequence[float], costly_fractions: Sequence[float]) -> _Block:
-    """Evaluate every constraint at its fractions of the intervals ``intervals``."""
-    interval = np.repeat(intervals, every.size)
-    theta = np.tile(every, intervals.size)
-    samples = path.evaluate(grid[interval] + theta * h[interval])
-    picks = (np.isin(theta, fractions), np.isin(theta, costly_fractions))
+                    interval: np.ndarray, theta: np.ndarray,
+                    picks: tuple[np.ndarray, np.ndarray]) -> _Block:
+    """
+    Evaluate the constraints at the points (``interval``, ``theta``) of ``grid``.
+
+    ``picks`` are the masks of the points where the kinematic and the costly constraints
+    are evaluated.
+    """
+    samples = path.evaluate(grid[interval] + theta * np.diff(grid)[interval])
     subsets = [PathSamples(*(getattr(samples, name)[pick] for name in
                              ('s', 'q', 'dq', 'ddq', 'dddq'))) for pick in picks]
     found = [{'a_max': None, 'second': [], 'third': [], 'rows2': [], 'rows3': []}
