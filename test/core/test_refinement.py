@@ -19,7 +19,7 @@ from tlp_planner_ros.core.cases import butterfly_case
 from tlp_planner_ros.core.limits import Limits
 from tlp_planner_ros.core.paths.spline import SplinePath
 from tlp_planner_ros.core.planner import plan, PlannerOptions
-from tlp_planner_ros.core.problem import PlanningProblem
+from tlp_planner_ros.core.problem import BoundaryState, PlanningProblem
 from tlp_planner_ros.core.refinement import REFINE_SPLIT, refined_grid
 from tlp_planner_ros.core.stopping import PlanningStopped, StopCondition
 from tlp_planner_ros.core.verify import excess, sample_excess, verify
@@ -113,9 +113,9 @@ def test_refinement_rounds_and_growth_are_bounded(monkeypatch):
     grids = []
     plan_on = planner_module._plan_on
 
-    def recorded(problem, options, stop, grid, reference, started):
+    def recorded(problem, options, stop, grid, reference, started, **how):
         grids.append(grid.size)
-        return plan_on(problem, options, stop, grid, reference, started)
+        return plan_on(problem, options, stop, grid, reference, started, **how)
 
     monkeypatch.setattr(planner_module, '_plan_on', recorded)
     result = plan(_hook_problem(), PlannerOptions(refine_rounds=1))
@@ -146,12 +146,12 @@ def test_a_round_stopped_or_refused_returns_the_plan_so_far(monkeypatch):
     plan_on = planner_module._plan_on
     calls = []
 
-    def stopped_after_the_first(problem, options, stop, grid, reference, started):
+    def stopped_after_the_first(problem, options, stop, grid, reference, started, **how):
         calls.append(grid.size)
         if len(calls) > 1:
             raise PlanningStopped('planning stopped (deadline passed) before a linear program',
                                   cancelled=False)
-        return plan_on(problem, options, stop, grid, reference, started)
+        return plan_on(problem, options, stop, grid, reference, started, **how)
 
     monkeypatch.setattr(planner_module, '_plan_on', stopped_after_the_first)
     result = plan(_hook_problem(), stop=StopCondition())
@@ -159,21 +159,21 @@ def test_a_round_stopped_or_refused_returns_the_plan_so_far(monkeypatch):
     assert '(refinement stopped before the deadline)' in result.message
     assert 'warning' not in result.message  # 0.55 %: under the warning's 1 %
 
-    def cancelled_after_the_first(problem, options, stop, grid, reference, started):
+    def cancelled_after_the_first(problem, options, stop, grid, reference, started, **how):
         if grid.size > 50:
             raise PlanningStopped('planning stopped (cancelled) before a linear program',
                                   cancelled=True)
-        return plan_on(problem, options, stop, grid, reference, started)
+        return plan_on(problem, options, stop, grid, reference, started, **how)
 
     monkeypatch.setattr(planner_module, '_plan_on', cancelled_after_the_first)
     with pytest.raises(PlanningStopped, match='cancelled'):
         plan(_hook_problem(), stop=StopCondition())
 
-    def refused_after_the_first(problem, options, stop, grid, reference, started):
+    def refused_after_the_first(problem, options, stop, grid, reference, started, **how):
         if grid.size > 50:
             raise ValueError('path: joint axis0 reaches 2 at s = 0.5, outside its position '
                              'limits [-1, 1]')
-        return plan_on(problem, options, stop, grid, reference, started)
+        return plan_on(problem, options, stop, grid, reference, started, **how)
 
     # new grid points the input checks refuse: the first plan stands, and why is said
     monkeypatch.setattr(planner_module, '_plan_on', refused_after_the_first)
@@ -201,9 +201,9 @@ def test_a_grid_round_starts_only_with_time_for_it_before_the_deadline(monkeypat
     plan_on = planner_module._plan_on
     stop = _TimeLeft(left)
 
-    def recorded(problem, options, round_stop, grid, reference, started):
+    def recorded(problem, options, round_stop, grid, reference, started, **how):
         seen.append(round_stop)
-        planned = plan_on(problem, options, round_stop, grid, reference, started)
+        planned = plan_on(problem, options, round_stop, grid, reference, started, **how)
         object.__setattr__(stop, 'short', True)  # after the first plan
         return planned
 
@@ -229,8 +229,8 @@ def test_without_time_for_a_grid_round_or_rows_to_add_the_refinement_is_skipped(
     plan_on = planner_module._plan_on
     stop = _TimeLeft(1e-4)
 
-    def without_rows(problem, options, round_stop, grid, reference, started):
-        planned, _ = plan_on(problem, options, round_stop, grid, reference, started)
+    def without_rows(problem, options, round_stop, grid, reference, started, **how):
+        planned, _ = plan_on(problem, options, round_stop, grid, reference, started, **how)
         object.__setattr__(stop, 'short', True)
         return planned, None
 
@@ -266,8 +266,8 @@ def _short_after_the_first_plan(monkeypatch) -> StopCondition:
     stop = _TimeLeft(1e-4)
     plan_on = planner_module._plan_on
 
-    def first_then_short(problem, options, round_stop, grid, reference, started):
-        planned = plan_on(problem, options, round_stop, grid, reference, started)
+    def first_then_short(problem, options, round_stop, grid, reference, started, **how):
+        planned = plan_on(problem, options, round_stop, grid, reference, started, **how)
         object.__setattr__(stop, 'short', True)
         return planned
 
@@ -284,9 +284,9 @@ def test_a_reference_profile_is_kept_on_the_first_grid_points(monkeypatch):
     seen = []
     plan_on = planner_module._plan_on
 
-    def recorded(problem, options, stop, grid, reference, started):
+    def recorded(problem, options, stop, grid, reference, started, **how):
         seen.append((grid.copy(), None if reference is None else reference.copy()))
-        return plan_on(problem, options, stop, grid, reference, started)
+        return plan_on(problem, options, stop, grid, reference, started, **how)
 
     monkeypatch.setattr(planner_module, '_plan_on', recorded)
     result = plan(replace(problem, grid=coarse.grid, reference=reference))
@@ -301,3 +301,43 @@ def test_a_reference_profile_is_kept_on_the_first_grid_points(monkeypatch):
         new = np.ones(grid.size, dtype=bool)
         new[kept] = False
         assert np.all(np.isnan(carried[new]))
+
+
+def _moving_fuzz_problem() -> PlanningProblem:
+    """Return a fuzzed 2-axis spline (``scripts/fuzz_limits.py --seed 2``, problem 119)."""
+    path = SplinePath(np.array(
+        [[0.007783, 0.000998], [0.008777, 0.000993], [-0.00718, -1.263381],
+         [-0.016167, -1.346171], [-0.008598, -1.360026], [-0.007696, -1.358976],
+         [-0.000823, -1.373801], [-0.013191, -1.371644], [0.114445, -1.733538],
+         [-0.07821, -2.785342], [-0.079211, -2.786404]]))
+    velocity = 2.265459353615326
+    limits = Limits.symmetric(2, velocity=velocity, acceleration=338.38629804154306,
+                              jerk=128.3670027075039)
+    ends = path.evaluate(np.array(path.domain))
+    start, goal = (BoundaryState(velocity=0.2 * velocity * dq / np.max(np.abs(dq)),
+                                 acceleration=np.zeros(2)) for dq in ends.dq)
+    return PlanningProblem(path=path, limits=limits, start=start, goal=goal, grid_points=1000)
+
+
+def test_a_grid_round_of_a_plan_by_ilm_plans_by_ilm_at_once(monkeypatch):
+    """(7) infeasible on the first grid: the refined grid's plan skips (6) and (7)."""
+    seen = []
+    plan_on = planner_module._plan_on
+
+    def recorded(problem, options, stop, grid, reference, started, **how):
+        planned = plan_on(problem, options, stop, grid, reference, started, **how)
+        seen.append((how.get('incremental', False), planned[0]))
+        return planned
+
+    monkeypatch.setattr(planner_module, '_plan_on', recorded)
+    result = plan(_moving_fuzz_problem())
+    assert result.feasible, result.message
+    assert 'grid refined' in result.message
+    incremental, first = seen[0]
+    assert not incremental and first.ilm_steps > 0  # (7), then ILM
+    assert [record.status for record in first.solves if record.name == '(7)'] == ['Infeasible']
+    assert len(seen) >= 2
+    for incremental, planned in seen[1:]:
+        assert incremental and planned.ilm_steps > 0
+        names = [record.name for record in planned.solves]
+        assert '(7)' not in names and '(6)' not in names and '(7) at rest' in names

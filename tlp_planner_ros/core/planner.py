@@ -392,13 +392,14 @@ Tighten = Callable[[np.ndarray, Optional[StopCondition]], Optional[tuple[Profile
 
 def _plan_on(problem: PlanningProblem, options: PlannerOptions,
              stop: Optional[StopCondition], grid: np.ndarray,
-             reference: Optional[np.ndarray], started: float
+             reference: Optional[np.ndarray], started: float, incremental: bool = False
              ) -> tuple[PlanResult, Optional[Tighten]]:
     """
     Plan on ``grid`` (validated), timed from ``started``: the pipeline of :func:`plan`.
 
     Also returns how to hold the plan's limits at more points (TLP with the rows between
-    grid points; else None).
+    grid points; else None). ``incremental``: TLP by ILM at once
+    (:func:`.algorithm.tlp.solve_tlp`).
     """
     stages: dict[str, float] = {}
     geometry = problem.path.evaluate(grid)
@@ -435,7 +436,7 @@ def _plan_on(problem: PlanningProblem, options: PlannerOptions,
         outcome = ALGORITHMS['tlp'](scaled_model, scaled_boundary, ilm_steps=options.ilm_steps,
                                     options=options.solver,
                                     reference=None if reference is None else reference * scale,
-                                    stop=stop, between=between)
+                                    stop=stop, between=between, incremental=incremental)
     elif options.method == 'lp':
         outcome = ALGORITHMS['lp'](scaled_model, scaled_boundary, options=options.solver,
                                    stop=stop,
@@ -582,9 +583,10 @@ def _refined(problem: PlanningProblem, options: PlannerOptions,
             if reference is not None:  # on the first grid's points, NaN on the new ones
                 carried = np.full(grid.size, np.nan)
                 carried[np.searchsorted(grid, result.grid)] = reference
-            try:
+            try:  # a plan by ILM ((7) infeasible) is planned by ILM again
                 current, tighten = _plan_on(problem, options, round_stop(stop), grid,
-                                            carried, time.perf_counter())
+                                            carried, time.perf_counter(),
+                                            incremental=current.ilm_steps > 0)
             except ValueError as error:  # the first plan stands; say why there is no better
                 stopped = f' (grid refinement stopped: {error})'
                 break

@@ -54,7 +54,7 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
               reference: Optional[np.ndarray] = None,
               stop: Optional[StopCondition] = None,
               between: Optional[Callable[[Callable[[], bool]], Optional[BetweenGridPoints]]]
-              = None) -> ProfileResult:
+              = None, incremental: bool = False) -> ProfileResult:
     """
     Algorithm 1: TLP, falling back to ILM with ``ilm_steps`` steps when (7) is infeasible.
 
@@ -66,10 +66,24 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
     when the plan has ended so that it can stop) the last program gets rows wherever its
     profile exceeds a limit between grid points (:func:`.cuts.between_grid_points`; their
     number is ``objectives['rows_between_points']``).
+
+    ``incremental``: ILM at once, without (6) and (7) of the full boundary: for a grid
+    refined around a plan whose (7) was infeasible, where it is infeasible again (6 of 6
+    such plans of the fuzz and the window population; the 3 000-waypoint wave at the
+    paper's limits: 3.7-6.9 s to prove it per window of 2 000 points).
     """
     if int(ilm_steps) < 1:
         raise ValueError(f'ilm_steps: expected at least 1, got {ilm_steps}')
     runner = Runner(model, options, stop)
+    # the constraints between grid points are evaluated on the worker thread while HiGHS,
+    # which releases the GIL, solves (6) (started earlier, they competed with the assembly
+    # of (6) for the GIL: 0.9 -> 7 ms)
+    between_points = Later(between, options.overlap_seeds)
+    if incremental:
+        try:
+            return _incremental(runner, boundary, int(ilm_steps), between_points, reference, {})
+        finally:
+            between_points.cancel()
     seeds = Seeds(model, boundary, options, 'tangent', stop)
     # the third-order template on the worker while (6) is solved (HiGHS and the compiled
     # interior iterations release the GIL): random 7-axis 5 ms off the main thread
@@ -77,10 +91,6 @@ def solve_tlp(model: GridModel, boundary: ParameterBoundary, ilm_steps: int = 10
                 if options.overlap_seeds else None)
     lp6 = second_order_lp(model, boundary, seeds.midpoint_rows)
     how = seeds.second_order_seeds(lp6)
-    # the constraints between grid points are evaluated on the worker thread while HiGHS,
-    # which releases the GIL, solves (6) (started earlier, they competed with the assembly
-    # of (6) for the GIL: 0.9 -> 7 ms)
-    between_points = Later(between, options.overlap_seeds)
     try:
         result, objectives = _triple(runner, seeds, boundary, lp6, how, template, between_points,
                                      reference)
