@@ -12,7 +12,7 @@ moving. With ``--panda`` the Panda arm instead, through 2-7 waypoints near the e
 factors in [0.1, 1], its torque limits as they are (gravity needs most of them). Every
 problem is planned by TLP on its grid as given and never rejected for what its samples
 exceed (``refine_rounds=0, reject_excess=None``) and with the
-planner's defaults (grid refinement, plans more than 5 % over a limit reported
+planner's defaults (refinement rounds, plans more than 5 % over a limit reported
 infeasible), and the script prints one JSON document: per variant, how many plans exceed
 a limit on the samples by more than 0.2 % and 1 %, are infeasible (and of those, rejected
 for their samples) or raise, the total planning time, and the worst problems of the

@@ -10,6 +10,8 @@ constraint at fixed fractions of every interval once per plan; :meth:`BetweenGri
 checks a third-order solution there and returns, for every limit and interval it exceeds, a
 row at the worst fraction (a cutting plane, linear in a_i, b_i, b_{i+1}), which the planner
 adds to its last program and solves again (warm started) until nothing is exceeded.
+:meth:`BetweenGridPoints.at` evaluates them at given path parameters instead: the samples
+of a plan that still exceed a limit (the planner's cut rounds, :mod:`..refinement`).
 
 On a regular interval of length h, at x = theta h (b affine in x, c = (b_{i+1} - b_i) / h):
 
