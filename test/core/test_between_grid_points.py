@@ -287,3 +287,7 @@ def test_the_rows_at_given_points_are_those_between_grid_points_there():
     single = BetweenGridPoints.at(problem.path, constraints, grid, off)
     assert single.sets[0].interval.tolist() == [3]
     assert single.sets[0].theta == pytest.approx([0.92], abs=1e-12)
+    # a parameter on a grid point is left out (the programs' rows are there), and alone: None
+    both = BetweenGridPoints.at(problem.path, constraints, grid, np.append(off, grid[7]))
+    assert both.sets[0].interval.tolist() == [3]
+    assert BetweenGridPoints.at(problem.path, constraints, grid, grid[[0, 7, -1]]) is None

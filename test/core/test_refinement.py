@@ -341,3 +341,24 @@ def test_a_grid_round_of_a_plan_by_ilm_plans_by_ilm_at_once(monkeypatch):
         assert incremental and planned.ilm_steps > 0
         names = [record.name for record in planned.solves]
         assert '(7)' not in names and '(6)' not in names and '(7) at rest' in names
+
+
+def test_rows_at_points_within_the_limits_change_nothing():
+    """A cut round at samples within every limit: no row, no solve, None (the plan stands)."""
+    problem = butterfly_case(300)
+    options = PlannerOptions()
+    grid = problem.path.default_grid(problem.grid_points)
+    planned, tighten = planner_module._plan_on(problem, options, None, grid, None,
+                                               time.perf_counter())
+    assert planned.feasible and tighten is not None
+    solves = len(planned.solves)
+    within = planned.trajectory.s[sample_excess(planned.trajectory, problem.limits) <= 0.0]
+    assert within.size > 100
+    assert tighten(within[::10], None) is None
+    assert len(planned.solves) == solves
+    # on the grid points themselves (the first and last sample among them): no point left
+    assert tighten(grid[[0, 5, -1]], None) is None
+    # the baselines have no last program to add rows to
+    _, none = planner_module._plan_on(problem, PlannerOptions(method='lp'), None, grid, None,
+                                      time.perf_counter())
+    assert none is None

@@ -83,12 +83,12 @@ class Tightening:
         """Keep the runner (its warm start), the last program and its solution."""
         self.runner, self.lp, self.solution = runner, lp, solution
 
-    def at(self, points: BetweenGridPoints, stop: Optional[StopCondition]
+    def at(self, points: Optional[BetweenGridPoints], stop: Optional[StopCondition]
            ) -> Optional[Profile]:
         """
         Return the profile with the limits held at ``points`` too, None if nothing changed.
 
-        ``points`` are on the program's time scale; ``stop`` bounds the solve
+        ``points`` (None: none) are on the program's time scale; ``stop`` bounds the solve
         (PlanningStopped). A solve that fails keeps the last solution (None).
         """
         self.runner.stop = stop

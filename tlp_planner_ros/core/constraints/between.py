@@ -215,20 +215,25 @@ class BetweenGridPoints:
     @classmethod
     def at(cls, path: Path, constraints: Sequence[Constraint], grid: np.ndarray,
            s: np.ndarray, tolerance: float = TOLERANCE, time_scale: float = 1.0
-           ) -> 'BetweenGridPoints':
+           ) -> Optional['BetweenGridPoints']:
         """
         Evaluate every constraint (the costly ones too) at the path parameters ``s``.
 
-        ``s`` lies inside the grid (a point on a grid point counts at the start of its
-        interval); :meth:`cuts` then checks a profile exactly there: at the samples of a plan
-        that exceed a limit between the fractions :meth:`build` checks (the 3 000-waypoint
-        wave: 0.23 % over an acceleration limit at 0.92 of an interval).
+        :meth:`cuts` then checks a profile exactly there: at the samples of a plan that
+        exceed a limit between the fractions :meth:`build` checks (the 3 000-waypoint wave:
+        0.23 % over an acceleration limit at 0.92 of an interval). Parameters on a grid
+        point or outside the grid are left out (the programs' own rows hold there); None if
+        no parameter is left.
         """
         grid = np.asarray(grid, dtype=float)
         s = np.asarray(s, dtype=float)
         interval = np.clip(np.searchsorted(grid, s, side='right') - 1, 0, grid.size - 2)
-        theta = np.clip((s - grid[interval]) / np.diff(grid)[interval], 0.0, 1.0)
-        every = np.ones(s.size, dtype=bool)
+        theta = (s - grid[interval]) / np.diff(grid)[interval]
+        inside = (theta > 0.0) & (theta < 1.0)
+        if not inside.any():
+            return None
+        interval, theta = interval[inside], theta[inside]
+        every = np.ones(theta.size, dtype=bool)
         block = _evaluate_block(path, constraints, grid, interval, theta, (every, every))
         return cls._of_blocks(grid, [block], tolerance, time_scale)
 
