@@ -570,9 +570,7 @@ def _refined(problem: PlanningProblem, options: PlannerOptions,
     stopped = ''
     try:
         while grid_rounds < rounds and _over(current, options):
-            over = sample_excess(current.trajectory, problem.limits, problem.robot)
-            grid, marked = refined_grid(current.grid,
-                                        current.trajectory.s[over > options.refine_tolerance])
+            grid, marked = refined_grid(current.grid, _exceeding(problem, options, current))
             if not grid_may_grow(grid.size, first_points, most):
                 break
             if not grid_round_fits(stop, current.planning_time, current.grid_points,
@@ -594,8 +592,7 @@ def _refined(problem: PlanningProblem, options: PlannerOptions,
             if current.feasible and excess(current.verification) < excess(best.verification):
                 best, best_tighten = current, tighten
         while cut_rounds < rounds and best_tighten is not None and _over(best, options):
-            over = sample_excess(best.trajectory, problem.limits, problem.robot)
-            exceeding = best.trajectory.s[over > options.refine_tolerance]
+            exceeding = _exceeding(problem, options, best)
             held = _held_at(problem, options, stop, best, best_tighten, exceeding)
             cut_rounds += 1
             if (held is None or not held.feasible
@@ -627,6 +624,13 @@ def _refined(problem: PlanningProblem, options: PlannerOptions,
                 f'{cut_rounds} with rows at the samples)')
     best.message = _planned_message(best, note + stopped) if best.feasible else best.message
     return best
+
+
+def _exceeding(problem: PlanningProblem, options: PlannerOptions, result: PlanResult
+               ) -> np.ndarray:
+    """Return the path parameters of the samples over a limit by more than the tolerance."""
+    over = sample_excess(result.trajectory, problem.limits, problem.robot)
+    return result.trajectory.s[over > options.refine_tolerance]
 
 
 def _over(result: PlanResult, options: PlannerOptions) -> bool:
